@@ -1,0 +1,142 @@
+"""Damped Newton with a central-difference Jacobian: the paper's iteration (Eq. 16).
+
+One solver serves every residual function (the paper's own equations, MuJoCo's mj_forward).
+Far from the solution the step is a weighted average of the old estimate and the Newton estimate
+(a step fraction chosen so the residual falls); once the Newton step is small the full step is
+taken, as the paper describes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class IterationLog:
+    """One Newton iteration: scaled residual norm before it, step norm (scaled), step fraction."""
+
+    iteration: int
+    residual_norm: float
+    step_norm: float
+    step_fraction: float
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """Outcome of :func:`damped_newton`.
+
+    x : (n,) final unknowns. fun : (m,) scaled residual there. converged : whether the residual
+    reached the tolerance. status : "converged", "max_iterations", "stalled" or "singular".
+    message : one line for a person. iterations, nfev : counts. residual_norm : max |fun|.
+    """
+
+    x: np.ndarray
+    fun: np.ndarray
+    converged: bool
+    status: str
+    message: str
+    iterations: int
+    nfev: int
+    residual_norm: float
+    log: tuple[IterationLog, ...] = field(default=())
+
+
+def central_jacobian(fun: Callable[[np.ndarray], np.ndarray], x: np.ndarray, steps: np.ndarray,
+                     columns: np.ndarray | None = None) -> np.ndarray:
+    """Central-difference Jacobian (m, len(columns)) of fun at x with per-variable steps (n,)."""
+    cols = np.arange(x.size) if columns is None else columns
+    jac = None
+    for j, col in enumerate(cols):
+        xp = x.copy()
+        xm = x.copy()
+        xp[col] += steps[col]
+        xm[col] -= steps[col]
+        d = (fun(xp) - fun(xm)) / (2.0 * steps[col])
+        if jac is None:
+            jac = np.empty((d.size, cols.size))
+        jac[:, j] = d
+    return jac
+
+
+def damped_newton(
+    fun: Callable[[np.ndarray], np.ndarray],
+    x0: np.ndarray,
+    *,
+    x_scale: np.ndarray,
+    fd_step: float = 1e-6,
+    tol: float = 1e-10,
+    max_iter: int = 60,
+    max_step: float = 1.0,
+    full_step_below: float = 1e-2,
+    unknowns: np.ndarray | None = None,
+    residuals: np.ndarray | None = None,
+) -> NewtonResult:
+    """Solve fun(x) = 0 by damped Newton.
+
+    fun : x (n,) -> residual (m,), already scaled to order one; NaN or Inf raises at the start.
+    x0 : (n,) start. x_scale : (n,) typical size of each unknown; steps and the finite-difference
+    increments (fd_step * x_scale) are measured in these units.
+    tol : convergence when max |residual| <= tol. max_step : largest scaled step (inf-norm).
+    full_step_below : scaled step size under which the full Newton step is always taken.
+    unknowns, residuals : index arrays to solve a square subsystem (others held fixed / ignored).
+    """
+    x = np.array(x0, dtype=float)
+    scale = np.asarray(x_scale, dtype=float)
+    if x.shape != scale.shape:
+        raise ValueError(f"x_scale: shape {scale.shape} does not match x0 {x.shape}")
+    cols = np.arange(x.size) if unknowns is None else np.asarray(unknowns)
+    rows = None if residuals is None else np.asarray(residuals)
+    nfev = 0
+
+    def f(z):
+        nonlocal nfev
+        nfev += 1
+        r = fun(z)
+        return r if rows is None else r[rows]
+
+    g = f(x)
+    if not np.all(np.isfinite(g)):
+        raise FloatingPointError("residual is not finite at the starting point")
+    norm = float(np.max(np.abs(g)))
+    merit = float(np.dot(g, g))
+    log: list[IterationLog] = []
+    steps = fd_step * scale
+    status, message = "max_iterations", f"no convergence in {max_iter} iterations"
+    it = 0
+    for it in range(1, max_iter + 1):
+        if norm <= tol:
+            status, message = "converged", f"converged in {it - 1} iterations"
+            it -= 1
+            break
+        jac = central_jacobian(f, x, steps, cols)
+        try:
+            dx = -np.linalg.solve(jac * scale[cols], g) * scale[cols]
+        except np.linalg.LinAlgError:
+            status, message = "singular", f"singular Jacobian at iteration {it}"
+            break
+        snorm = float(np.max(np.abs(dx / scale[cols])))
+        lam = 1.0 if snorm <= full_step_below else min(1.0, max_step / snorm)
+        accepted = False
+        for _ in range(30):
+            xt = x.copy()
+            xt[cols] += lam * dx
+            gt = f(xt)
+            nt = float(np.max(np.abs(gt))) if np.all(np.isfinite(gt)) else np.inf
+            mt = float(np.dot(gt, gt)) if np.isfinite(nt) else np.inf
+            # merit: the sum of squares, for which the Newton step is a descent direction
+            if snorm <= full_step_below and np.isfinite(nt) or mt < merit * (1.0 - 1e-4 * lam):
+                accepted = True
+                break
+            lam *= 0.5
+        log.append(IterationLog(it, norm, snorm, lam if accepted else 0.0))
+        if not accepted:
+            status, message = "stalled", f"no step reduced the residual at iteration {it} (residual {norm:.3g})"
+            break
+        x, g, norm, merit = xt, gt, nt, mt
+    else:
+        if norm <= tol:
+            status, message = "converged", f"converged in {max_iter} iterations"
+    return NewtonResult(x=x, fun=g, converged=status == "converged", status=status, message=message,
+                        iterations=it, nfev=nfev, residual_norm=norm, log=tuple(log))

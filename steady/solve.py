@@ -1,0 +1,248 @@
+"""Steady lunar rotation: the automatic start, the staged solve, and the result record.
+
+The residual function is supplied by the caller (the paper's equations or MuJoCo's), so both
+methods share the cold start and the damped Newton of :mod:`samara_mj.steady.newton`.
+
+Cold start (DESIGN section 2 lists why a naive start fails):
+
+1. the structure alone, at a trial spin and sink: cone, tip pose and centre of rotation solved
+   with spin and sink held, from the geometric start, trying a few spins from high to low (the
+   centrifugal load stiffens the wing);
+2. the sink released, the spin still held (10 unknowns, all residuals but the spin torque G3);
+3. the spin stepped up or down, in the direction the spin torque points, until G3 changes sign,
+   each step warm-started from the last; a secant on the bracket closes in on G3 = 0.
+   Steps 1-3 use MINPACK's hybrid Powell method (trust region) on the subsystems;
+4. the full 11-unknown Newton with full steps to round-off.
+
+A result counts as a solution only with all four cords taut, positive spin and the residual at
+the tolerance; anything else is reported as not converged with the reason.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from samara_mj import geometry
+from samara_mj.params import Params
+
+from .lunar import Q_NAMES, body_euler
+from .newton import NewtonResult, damped_newton
+from scipy import optimize
+
+ResidualFn = Callable[[np.ndarray, float], np.ndarray]
+
+#: residual and unknown indices: G3 is the centerbody spin torque, G4 its vertical force
+STRUCTURE = np.array([0, 1, 4, 5, 6, 7, 8, 9, 10])
+NO_SPIN = np.array([0, 1, 3, 4, 5, 6, 7, 8, 9, 10])
+TOLERANCE = 1e-10  # scaled residual (forces / weight, moments / (weight x rotor radius))
+
+
+def x_scale(p: Params) -> np.ndarray:
+    """Typical sizes of the 11 unknowns (SI), for steps and finite differences."""
+    length = 0.1 * p.chord
+    return np.array([100.0, 100.0, 100.0, 10.0, length, length, length, 0.1, 0.1, length, length])
+
+
+def start_from(p: Params, *, spin: float, sink: float, flap: float | None = None,
+               cone: float | None = None, twist: float = 0.0) -> np.ndarray:
+    """Unknowns q (11,) of a geometric start: spin (rad/s), sink (m/s), angles (rad).
+
+    Flap and cone default to atan(z1w / y1w): the cords' pull passes near the centerbody c.g.,
+    the span is then horizontal. The wing extends radially outward at phi_1 = 180 deg in this
+    frame, so omega = spin (0, -sin cone, cos cone). The cords are pre-stretched by the
+    centrifugal load so that none starts slack.
+    """
+    beta = math.atan2(p.root_z, p.root_y) if flap is None else flap
+    theta = beta if cone is None else cone
+    omega = spin * np.array([0.0, -math.sin(theta), math.cos(theta)])
+    pos, rot = geometry.tip_pose_from_flap_twist(p, beta, twist)
+    radius = p.root_y * math.cos(beta) + p.root_z * math.sin(beta) + p.span
+    stretch = p.tip_mass * spin**2 * radius / (3.0 * p.cord_stiffness)
+    pos = pos + stretch * np.array([0.0, math.cos(beta), math.sin(beta)])
+    psi2, theta2 = geometry.zxz_of_axis(rot[:, 2])
+    return np.array([*omega, -sink, *pos, psi2, theta2, 0.0, 0.0])
+
+
+def spin_of(q: np.ndarray) -> float:
+    """Spin rate psi_1-dot (rad/s) of unknowns q."""
+    return float(body_euler(np.ascontiguousarray(q[0:3], dtype=float))[2])
+
+
+def with_spin(q: np.ndarray, spin: float) -> np.ndarray:
+    """q with the angular velocity rescaled to the given spin rate, cone and phi kept."""
+    out = q.copy()
+    out[0:3] *= spin / spin_of(q)
+    return out
+
+
+def first_guess_rates(p: Params) -> tuple[float, float]:
+    """(spin rad/s, sink m/s) to start from: an actuator disc of thrust coefficient 0.35 on the
+    descent speed, and a tip-speed ratio of 1.6 (typical of the Table-1 solutions)."""
+    area = math.pi * p.rotor_radius**2
+    sink = math.sqrt(2.0 * p.weight / (p.air_density * area * 0.35))
+    return 1.6 * sink / p.rotor_radius, sink
+
+
+@dataclass(frozen=True)
+class ColdStart:
+    """Outcome of :func:`cold_start`: the start for the final Newton, or why there is none."""
+
+    q: np.ndarray | None
+    message: str
+    nfev: int
+    spin_bracket: tuple[float, float] | None = None
+    scanned: tuple[tuple[float, float], ...] = field(default=())  # (spin rad/s, scaled G3)
+
+
+def _newton(fun, q, p, **kw) -> NewtonResult:
+    return damped_newton(fun, q, x_scale=x_scale(p), max_step=2.0, **kw)
+
+
+@dataclass(frozen=True)
+class _Sub:
+    x: np.ndarray
+    converged: bool
+    nfev: int
+    message: str
+
+
+def _powell(fun, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray) -> _Sub:
+    """Square subsystem fun(q)[rows] = 0 over q[cols] by MINPACK's hybrid Powell method.
+
+    Used only to get near a solution: the trust region keeps it out of the stalls that the
+    tension-only cords and the stalled sections put in a plain Newton's way. The result is
+    always polished by :func:`damped_newton`, and checked by the caller.
+    """
+    scale = x_scale(p)[cols]
+
+    def f(z):
+        q = q0.copy()
+        q[cols] = z * scale
+        r = fun(q)[rows]
+        return r if np.all(np.isfinite(r)) else np.full(rows.size, 1e6)
+
+    sol = optimize.root(f, q0[cols] / scale, method="hybr", options={"xtol": 1e-12, "maxfev": 3000})
+    q = q0.copy()
+    q[cols] = sol.x * scale
+    ok = bool(np.all(np.isfinite(sol.fun)) and np.max(np.abs(sol.fun)) < 1e-8)
+    return _Sub(q, ok, int(sol.nfev), str(sol.message).strip().splitlines()[0])
+
+
+def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
+               sink: float | None = None, spin_factor: float = 1.12,
+               spin_range: tuple[float, float] = (2.0 * math.pi * 2.0, 2.0 * math.pi * 200.0),
+               restoring_only: bool = True) -> ColdStart:
+    """Find a start close to a steady state (steps 1-3 of the module docstring).
+
+    residual : (q, aero_scale) -> scaled residual (11,).
+    spin, sink : rad/s and m/s to try first (default: :func:`first_guess_rates`).
+    spin_factor : ratio of successive spins in the search. spin_range : rad/s searched.
+    restoring_only : accept only a root where the spin torque restores the spin (positive below,
+    negative above), the kind a release can settle into; others are passed over.
+    """
+    guess_spin, guess_sink = first_guess_rates(p)
+    sink = guess_sink if sink is None else sink
+    spins = (1.6 * guess_spin, 1.25 * guess_spin, 2.0 * guess_spin, guess_spin, 2.5 * guess_spin)
+    if spin is not None:
+        spins = (spin,) + spins
+    full = lambda z: residual(z, 1.0)  # noqa: E731
+    nfev = 0
+
+    def settle(qs):
+        res = _powell(full, qs, p, NO_SPIN, NO_SPIN)
+        return res, float(full(res.x)[2]) if res.converged else math.nan
+
+    q = None
+    seeds = [(s, v) for v in (sink, 1.4 * sink) for s in spins]
+    for trial, trial_sink in seeds:
+        r = _powell(full, start_from(p, spin=trial, sink=trial_sink), p, STRUCTURE, STRUCTURE)
+        nfev += r.nfev
+        if not r.converged:
+            continue
+        r, g3 = settle(r.x)
+        nfev += r.nfev
+        if r.converged:
+            q, spin = r.x, trial
+            break
+    if q is None:
+        return ColdStart(None, "the wing found no equilibrium with the weight carried at any trial "
+                         f"spin ({', '.join(f'{s / (2 * math.pi):.0f}' for s in spins)} Hz)", nfev)
+    scanned = [(spin, g3)]
+
+    def marcher(direction):
+        """Generator stepping the spin one way; yields None per step, a bracket on a sign change."""
+        nonlocal nfev, fallback
+        factor = spin_factor
+        prev_q, prev_spin, prev_g3 = q, spin, g3
+        while True:
+            trial_spin = prev_spin * factor**direction
+            if not spin_range[0] <= trial_spin <= spin_range[1]:
+                return
+            r, g = settle(with_spin(prev_q, trial_spin))
+            nfev += r.nfev
+            if not r.converged:
+                if factor < 1.005:
+                    return
+                factor = math.sqrt(factor)  # smaller steps through a difficult region
+                continue
+            scanned.append((trial_spin, g))
+            if (g > 0.0) != (prev_g3 > 0.0):
+                lo_g = prev_g3 if direction > 0 else g
+                found = (prev_q, prev_spin, prev_g3), (r.x, trial_spin, g)
+                # a spin-restoring crossing: torque positive below, negative above
+                if lo_g > 0.0 or not restoring_only:
+                    yield found
+                    return
+                if fallback is None:
+                    fallback = found
+            prev_q, prev_spin, prev_g3 = r.x, trial_spin, g
+            yield None
+
+    # the nearest sign change of the spin torque, stepping up and down in turn
+    fallback = None
+    walkers = [marcher(1.0), marcher(-1.0)]
+    bracket = None
+    while walkers and bracket is None:
+        for w in list(walkers):
+            try:
+                got = next(w)
+            except StopIteration:
+                walkers.remove(w)
+                continue
+            if got is not None:
+                bracket = got
+                break
+    if bracket is None:
+        bracket = fallback  # only roots the spin torque does not restore: the stability says more
+    if bracket is None:
+        return ColdStart(None, "the spin torque does not change sign between "
+                         f"{spin_range[0] / (2 * math.pi):.0f} and {spin_range[1] / (2 * math.pi):.0f} Hz "
+                         "where the wing holds together (no lunar rotation found)", nfev, None,
+                         tuple(scanned))
+    (qa, a, fa), (qb, b, fb) = bracket
+    # secant (Illinois) on the bracket [prev_spin, trial_spin]
+    side = 0
+    for _ in range(30):
+        m = (a * fb - b * fa) / (fb - fa)
+        rm, fm = settle(with_spin(qa if abs(m - a) < abs(m - b) else qb, m))
+        nfev += rm.nfev
+        if not rm.converged:
+            break
+        if abs(fm) < 1e-6 or abs(b - a) < 1e-9 * abs(m):
+            return ColdStart(rm.x, "bracketed", nfev, (min(a, b), max(a, b)), tuple(scanned))
+        if (fm > 0.0) == (fb > 0.0):
+            b, fb, qb = m, fm, rm.x
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            a, fa, qa = m, fm, rm.x
+            if side == 1:
+                fb *= 0.5
+            side = 1
+    best = qa if abs(fa) < abs(fb) else qb
+    return ColdStart(best, "bracketed (secant stopped early)", nfev, (min(a, b), max(a, b)), tuple(scanned))
