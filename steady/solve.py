@@ -246,3 +246,127 @@ def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
             side = 1
     best = qa if abs(fa) < abs(fb) else qb
     return ColdStart(best, "bracketed (secant stopped early)", nfev, (min(a, b), max(a, b)), tuple(scanned))
+
+
+STALL_ALPHA = math.radians(15.0)  # tip angle of attack above which a branch is called "stalled"
+
+
+@dataclass(frozen=True)
+class SteadyResult:
+    """Steady lunar rotation of one configuration (SI units and radians).
+
+    converged : True only with the residual at tolerance, all cords taut and positive spin.
+    status : "converged", or why not ("no_start", "max_iterations", "stalled", "singular",
+    "slack_cord", "no_spin"). message : one line for a person.
+    q : (11,) the paper's unknowns (Q_NAMES); sink_rate (m/s, positive down), spin_rate
+    (psi_1-dot, rad/s), cone_angle (theta_1, rad), phi_angle (phi_1, rad), flap_angle (beta, rad),
+    tip_twist (tau, rad, leading edge up), tip_alpha (rad, outermost strip), cord_tensions (4,) N in
+    geometry.CORD_NAMES order, inflow (w_i, m/s), thrust (N), branch ("stalled" or "low-alpha").
+    iterations : of the final Newton; nfev : residual evaluations in all; residual_norm : max of the
+    scaled residual; wall_time : s.
+    """
+
+    method: str
+    name: str
+    converged: bool
+    status: str
+    message: str
+    q: np.ndarray
+    sink_rate: float
+    spin_rate: float
+    cone_angle: float
+    phi_angle: float
+    flap_angle: float
+    tip_twist: float
+    tip_alpha: float
+    cord_tensions: np.ndarray
+    inflow: float
+    thrust: float
+    branch: str
+    iterations: int
+    nfev: int
+    residual_norm: float
+    wall_time: float
+    log: tuple = field(default=(), repr=False)
+
+    @property
+    def q_named(self) -> dict[str, float]:
+        """The 11 unknowns by name (SI)."""
+        return {k: float(v) for k, v in zip(Q_NAMES, self.q)}
+
+
+Evaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def solve(p: Params, residual: ResidualFn, evaluate: Evaluate, *, method: str,
+          start: "SteadyResult | np.ndarray | None" = None, tol: float = TOLERANCE,
+          max_iter: int = 40) -> SteadyResult:
+    """Steady state from a residual function; see :func:`samara_mj.steady.steady_state`.
+
+    residual : (q, aero_scale) -> scaled residual (11,). evaluate : q -> (raw residual,
+    aerodynamic kernel output, cord tensions) for the report. start : a previous result or q to
+    warm-start from; the cold start runs when there is none or the warm start fails.
+    """
+    t0 = time.perf_counter()
+    nfev = 0
+    full = lambda z: residual(z, 1.0)  # noqa: E731
+    result = None
+    if start is not None:
+        q0 = start.q if isinstance(start, SteadyResult) else np.asarray(start, dtype=float)
+        if q0.shape != (11,):
+            raise ValueError(f"start: expected 11 unknowns, got shape {q0.shape}")
+        result = damped_newton(full, q0, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
+        nfev += result.nfev
+        if not (result.converged and _valid(p, evaluate, result.x) is None):
+            result = None
+    if result is None:
+        cs = cold_start(p, residual)
+        nfev += cs.nfev
+        if cs.q is None:
+            return _report(p, method, evaluate, start_q(p), False, "no_start", cs.message, 0, nfev,
+                           math.inf, time.perf_counter() - t0, ())
+        result = damped_newton(full, cs.q, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
+        nfev += result.nfev
+    status, message = result.status, result.message
+    if result.converged:
+        problem = _valid(p, evaluate, result.x)
+        if problem is not None:
+            status, message = problem
+    return _report(p, method, evaluate, result.x, status == "converged", status, message,
+                   result.iterations, nfev, result.residual_norm, time.perf_counter() - t0, result.log)
+
+
+def start_q(p: Params) -> np.ndarray:
+    """The geometric start at the first-guess spin and sink (for reports of a failed start)."""
+    spin, sink = first_guess_rates(p)
+    return start_from(p, spin=spin, sink=sink)
+
+
+def _valid(p: Params, evaluate: Evaluate, q: np.ndarray):
+    """None for a physical solution, else (status, message): taut cords and positive spin."""
+    _, _, tensions = evaluate(q)
+    if spin_of(q) <= 0.0:
+        return "no_spin", "the solution found does not spin (the false solution of DESIGN section 2)"
+    slack = [name for name, t in zip(geometry.CORD_NAMES, tensions) if not t > 0.0]
+    if slack:
+        return "slack_cord", f"the solution found has slack cords ({', '.join(slack)}); not a lunar rotation"
+    return None
+
+
+def _report(p, method, evaluate, q, converged, status, message, iterations, nfev, residual_norm,
+            wall, log) -> SteadyResult:
+    from samara_mj import aero
+
+    _, out, tensions = evaluate(q)
+    phi, theta, spin = body_euler(np.ascontiguousarray(q[0:3], dtype=float))
+    alpha_tip = float(out[aero.O_ALPHA_TIP])
+    return SteadyResult(
+        method=method, name=p.name, converged=bool(converged), status=status, message=message,
+        q=np.array(q, dtype=float), sink_rate=float(-q[3]), spin_rate=float(spin),
+        cone_angle=float(theta), phi_angle=float(phi), flap_angle=float(out[aero.O_FLAP]),
+        tip_twist=float(out[aero.O_TWIST]), tip_alpha=alpha_tip,
+        cord_tensions=np.array(tensions, dtype=float), inflow=float(out[aero.O_INFLOW]),
+        thrust=float(out[aero.O_THRUST]),
+        branch="stalled" if abs(alpha_tip) > STALL_ALPHA else "low-alpha",
+        iterations=int(iterations), nfev=int(nfev), residual_norm=float(residual_norm),
+        wall_time=float(wall), log=tuple(log))
