@@ -38,6 +38,7 @@ ResidualFn = Callable[[np.ndarray, float], np.ndarray]
 #: residual and unknown indices: G3 is the centerbody spin torque, G4 its vertical force
 STRUCTURE = np.array([0, 1, 4, 5, 6, 7, 8, 9, 10])
 NO_SPIN = np.array([0, 1, 3, 4, 5, 6, 7, 8, 9, 10])
+ALL = np.arange(11)
 TOLERANCE = 1e-10  # scaled residual (forces / weight, moments / (weight x rotor radius))
 
 
@@ -133,7 +134,7 @@ def _powell(fun, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray) 
 
 
 def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
-               sink: float | None = None, spin_factor: float = 1.12,
+               sink: float | None = None, spin_factor: float = 1.15,
                spin_range: tuple[float, float] = (2.0 * math.pi * 2.0, 2.0 * math.pi * 200.0),
                restoring_only: bool = True) -> ColdStart:
     """Find a start close to a steady state (steps 1-3 of the module docstring).
@@ -173,52 +174,57 @@ def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
                          f"spin ({', '.join(f'{s / (2 * math.pi):.0f}' for s in spins)} Hz)", nfev)
     scanned = [(spin, g3)]
 
-    def marcher(direction):
-        """Generator stepping the spin one way; yields None per step, a bracket on a sign change."""
-        nonlocal nfev, fallback
+    def walk(direction, *, stop_at_first):
+        """Step the spin one way from the start; returns the sign changes of G3 met, in order,
+        each as ((q, spin, g3) at the lower spin, (q, spin, g3) at the higher spin)."""
+        nonlocal nfev
+        found = []
+        ends.append(None)
         factor = spin_factor
-        prev_q, prev_spin, prev_g3 = q, spin, g3
+        prev = (q, spin, g3)
         while True:
-            trial_spin = prev_spin * factor**direction
+            trial_spin = prev[1] * factor**direction
             if not spin_range[0] <= trial_spin <= spin_range[1]:
-                return
-            r, g = settle(with_spin(prev_q, trial_spin))
+                return found
+            r, g = settle(with_spin(prev[0], trial_spin))
             nfev += r.nfev
             if not r.converged:
-                if factor < 1.005:
-                    return
+                if factor < spin_factor ** 0.125:
+                    ends[-1] = prev
+                    return found  # the wing no longer holds together this way
                 factor = math.sqrt(factor)  # smaller steps through a difficult region
                 continue
             scanned.append((trial_spin, g))
-            if (g > 0.0) != (prev_g3 > 0.0):
-                lo_g = prev_g3 if direction > 0 else g
-                found = (prev_q, prev_spin, prev_g3), (r.x, trial_spin, g)
-                # a spin-restoring crossing: torque positive below, negative above
-                if lo_g > 0.0 or not restoring_only:
-                    yield found
-                    return
-                if fallback is None:
-                    fallback = found
-            prev_q, prev_spin, prev_g3 = r.x, trial_spin, g
-            yield None
+            here = (r.x, trial_spin, g)
+            if (g > 0.0) != (prev[2] > 0.0):
+                found.append((prev, here) if direction > 0 else (here, prev))
+                if stop_at_first and (found[-1][0][2] > 0.0 or not restoring_only):
+                    return found
+            prev = here
 
-    # the nearest sign change of the spin torque, stepping up and down in turn
-    fallback = None
-    walkers = [marcher(1.0), marcher(-1.0)]
-    bracket = None
-    while walkers and bracket is None:
-        for w in list(walkers):
-            try:
-                got = next(w)
-            except StopIteration:
-                walkers.remove(w)
+    # A release spins up from low spin and stops at the first root where the spin torque turns
+    # from positive to negative: look below the start first, then above it.
+    ends: list = []
+    below = walk(-1.0, stop_at_first=False)
+    restoring_below = [b for b in below if b[0][2] > 0.0 or not restoring_only]
+    if restoring_below:
+        bracket = restoring_below[-1]  # the lowest spin
+    else:
+        above = walk(1.0, stop_at_first=True)
+        restoring = [b for b in above if b[0][2] > 0.0 or not restoring_only]
+        others = below[::-1] + above
+        # only roots the spin torque does not restore: the stability analysis says more
+        bracket = restoring[0] if restoring else (others[0] if others else None)
+    if bracket is None:
+        # the sign change may sit where the settled wing folds over: let the spin go free too
+        for end in ends:
+            if end is None:
                 continue
-            if got is not None:
-                bracket = got
-                break
-    if bracket is None:
-        bracket = fallback  # only roots the spin torque does not restore: the stability says more
-    if bracket is None:
+            r = _powell(full, end[0], p, ALL, ALL)
+            nfev += r.nfev
+            if r.converged:
+                return ColdStart(r.x, "found with the spin free past the end of the spin search",
+                                 nfev, None, tuple(scanned))
         return ColdStart(None, "the spin torque does not change sign between "
                          f"{spin_range[0] / (2 * math.pi):.0f} and {spin_range[1] / (2 * math.pi):.0f} Hz "
                          "where the wing holds together (no lunar rotation found)", nfev, None,
