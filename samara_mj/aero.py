@@ -87,24 +87,127 @@ def _cross(a, b):
 
 @numba.njit(cache=True)
 def _thrust(w, vt, vn0, wcoef, alpha0, normal_z, table, P):
-    """Wing thrust (N) along z1 for in-flow w (m/s); per-strip kinematics precomputed by the caller."""
+    """Wing thrust T (N) along z1 for in-flow w (m/s), and dT/dw (N s/m).
+
+    Per-strip kinematics are precomputed by the caller; the slope uses the table's piecewise
+    constant derivative, so it is exact away from the 1 deg knots.
+    """
     n = vt.size
     ds = P[P_SPAN] / n
-    half_rho_c = 0.5 * P[P_RHO] * P[P_CHORD]
+    k = 0.5 * P[P_RHO] * P[P_CHORD] * normal_z * ds
     total = 0.0
-    for k in range(n):
-        vn = vn0[k] - wcoef * w
-        v2 = vt[k] * vt[k] + vn * vn
+    slope = 0.0
+    for j in range(n):
+        vn = vn0[j] - wcoef * w
+        v2 = vt[j] * vt[j] + vn * vn
         if v2 <= 0.0:
             continue
-        cl, cd, _ = section_coefficients(alpha0[k] + math.atan2(vn, vt[k]), table)
+        v = math.sqrt(v2)
+        alpha = alpha0[j] + math.atan2(vn, vt[j])
+        cl, cd, _, dcl, dcd = _coefficients_and_slopes(alpha, table)
         # normal force per span (lift and drag resolved on the section normal); e_x has no z1 part
-        total += half_rho_c * math.sqrt(v2) * (cl * vt[k] + cd * vn) * normal_z * ds
-    return total
+        total += k * v * (cl * vt[j] + cd * vn)
+        dv = -wcoef * vn / v
+        dalpha = -wcoef * vt[j] / v2
+        slope += k * (dv * (cl * vt[j] + cd * vn)
+                      + v * (dcl * dalpha * vt[j] + dcd * dalpha * vn - cd * wcoef))
+    return total, slope
 
 
 @numba.njit(cache=True)
-def aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, out):
+def _coefficients_and_slopes(alpha, table):
+    """(cl, cd, cm, dcl/dalpha, dcd/dalpha) at alpha (rad), linear in the 1 deg table."""
+    a = (alpha + math.pi) % (2.0 * math.pi)
+    u = a / _DEG
+    i = int(u)
+    if i >= 360:
+        i = 359
+    f = u - i
+    dl = table[0, i + 1] - table[0, i]
+    dd = table[1, i + 1] - table[1, i]
+    return (table[0, i] + f * dl, table[1, i] + f * dd,
+            table[2, i] + f * (table[2, i + 1] - table[2, i]), dl / _DEG, dd / _DEG)
+
+
+@numba.njit(cache=True)
+def _inflow_residual(w, vd, vt, vn0, wcoef, alpha0, normal_z, table, P):
+    """g(w) = w - w_i(V_d, T(w)) and g'(w)."""
+    rho = P[P_RHO]
+    area = P[P_DISC_AREA]
+    t, dt = _thrust(w, vt, vn0, wcoef, alpha0, normal_z, table, P)
+    disc = 0.25 * vd * vd - t / (2.0 * rho * area)
+    # d w_i / d T on either branch of inflow.induced_velocity (infinite at the seam: no slope)
+    dwi = 1.0 / (4.0 * rho * area * math.sqrt(abs(disc))) if disc != 0.0 else math.inf
+    return w - induced_velocity(vd, t, rho, area), 1.0 - dwi * dt
+
+
+@numba.njit(cache=True)
+def solve_inflow(vd, vt, vn0, wcoef, alpha0, normal_z, table, P, w_guess):
+    """In-flow w (m/s) with w = w_i(V_d, T(w)), and the number of thrust evaluations.
+
+    From a finite w_guess (the last value, in a time-stepping run) a safeguarded Newton; from
+    none, or when Newton does not settle, a bracket and Illinois regula falsi. g is increasing in
+    w (more in-flow, less thrust, less in-flow demanded), so the root is unique.
+    """
+    scale = abs(vd) + math.sqrt(vt[vt.size - 1] * vt[vt.size - 1] + 1.0)
+    tol = _INFLOW_TOL * scale
+    iters = 0
+    if math.isfinite(w_guess):
+        w = w_guess
+        for _ in range(6):
+            g, dg = _inflow_residual(w, vd, vt, vn0, wcoef, alpha0, normal_z, table, P)
+            iters += 1
+            if abs(g) <= tol:
+                return w, iters
+            if not (dg > 0.0 and math.isfinite(dg)):
+                break
+            step = g / dg
+            w -= step
+            if abs(step) <= tol:
+                return w, iters
+    wlo = 0.0
+    glo, _ = _inflow_residual(wlo, vd, vt, vn0, wcoef, alpha0, normal_z, table, P)
+    iters += 1
+    if glo == 0.0:
+        return 0.0, iters
+    step = max(abs(glo), 1e-3 * scale)
+    whi = wlo
+    ghi = glo
+    for _ in range(200):
+        whi = wlo + (step if glo < 0.0 else -step)
+        ghi, _ = _inflow_residual(whi, vd, vt, vn0, wcoef, alpha0, normal_z, table, P)
+        iters += 1
+        if (ghi > 0.0) != (glo > 0.0) or ghi == 0.0:
+            break
+        wlo, glo = whi, ghi
+        step *= 2.0
+    a, fa, b, fb = wlo, glo, whi, ghi
+    w = b
+    side = 0
+    for _ in range(200):
+        if fb == 0.0:
+            return b, iters
+        m = (a * fb - b * fa) / (fb - fa)
+        fm, _ = _inflow_residual(m, vd, vt, vn0, wcoef, alpha0, normal_z, table, P)
+        iters += 1
+        w = m
+        if abs(fm) <= tol or abs(b - a) <= tol:
+            break
+        if (fm > 0.0) == (fb > 0.0):
+            b, fb = m, fm
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            a, fa = m, fm
+            if side == 1:
+                fb *= 0.5
+            side = 1
+    return w, iters
+
+
+@numba.njit(cache=True)
+def aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     """Aerodynamic loads on both bodies.
 
     P, table : from :func:`pack`.
@@ -113,6 +216,8 @@ def aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, out):
     w1 : centerbody angular velocity, world, rad/s, (3,).
     x2, R2, v2, w2 : the same for the tip mass.
     wind : air velocity at the vehicle, world, m/s, (3,).
+    w_guess : a start for the in-flow (m/s), e.g. the last value; NaN for none. The in-flow
+              found is the same root to solver tolerance either way.
     out : (O_SIZE,) written: forces (world, N) and moments about each c.m. (world, N m) at O_F1,
           O_M1, O_F2, O_M2, and the diagnostics at O_INFLOW ... (in-flow m/s, thrust N, flap and
           twist rad, tip and root angle of attack rad, tip Vt and Vn m/s, in-flow iterations).
@@ -171,51 +276,8 @@ def aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, out):
             vn0[k] = v0 * sb - w0 * cbeta - wb[0] * r
     wcoef = cbeta if exact else 1.0
 
-    # in-flow consistent with the thrust: g(w) = w - w_i(V_d, T(w)) = 0, increasing in w
-    vd = -w0
-    area = P[P_DISC_AREA]
-    scale = abs(vd) + math.sqrt(abs(vt[n - 1] * vt[n - 1]) + 1.0)
-    wlo = 0.0
-    glo = wlo - induced_velocity(vd, _thrust(wlo, vt, vn0, wcoef, alpha0, cbeta, table, P), rho, area)
-    iters = 1
-    if glo == 0.0:
-        wi = 0.0
-    else:
-        step = max(abs(glo), 1e-3 * scale)
-        whi = wlo
-        ghi = glo
-        for _ in range(200):
-            whi = wlo + (step if glo < 0.0 else -step)
-            ghi = whi - induced_velocity(vd, _thrust(whi, vt, vn0, wcoef, alpha0, cbeta, table, P), rho, area)
-            iters += 1
-            if (ghi > 0.0) != (glo > 0.0) or ghi == 0.0:
-                break
-            wlo, glo = whi, ghi
-            step *= 2.0
-        # Illinois regula falsi on the bracket [wlo, whi]
-        a, fa, b, fb = wlo, glo, whi, ghi
-        wi = b
-        side = 0
-        for _ in range(200):
-            if fb == 0.0:
-                wi = b
-                break
-            m = (a * fb - b * fa) / (fb - fa)
-            fm = m - induced_velocity(vd, _thrust(m, vt, vn0, wcoef, alpha0, cbeta, table, P), rho, area)
-            iters += 1
-            wi = m
-            if abs(fm) <= _INFLOW_TOL * scale or abs(b - a) <= _INFLOW_TOL * scale:
-                break
-            if (fm > 0.0) == (fb > 0.0):
-                b, fb = m, fm
-                if side == -1:
-                    fa *= 0.5
-                side = -1
-            else:
-                a, fa = m, fm
-                if side == 1:
-                    fb *= 0.5
-                side = 1
+    # in-flow consistent with the thrust
+    wi, iters = solve_inflow(-w0, vt, vn0, wcoef, alpha0, cbeta, table, P, w_guess)
 
     # strip loads with the converged in-flow, shared between root and tip
     f_root = np.zeros(3)
@@ -240,15 +302,23 @@ def aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, out):
         qc = 0.5 * rho * v2s * c
         fx = qc * (-cl * vn + cd * vt[k]) / v  # along e_x = x1
         fn = qc * (cl * vt[k] + cd * vn) / v  # along the normal
-        f = np.array([fx, fn * normal[1], fn * normal[2]]) * ds
-        thrust += f[2]
+        fy = fn * normal[1] * ds
+        fz = fn * normal[2] * ds
+        fx *= ds
+        thrust += fz
         s = (k + 0.5) * ds / span
-        f_tip += s * f
-        f_root += (1.0 - s) * f
+        f_tip[0] += s * fx
+        f_tip[1] += s * fy
+        f_tip[2] += s * fz
+        f_root[0] += (1.0 - s) * fx
+        f_root[1] += (1.0 - s) * fy
+        f_root[2] += (1.0 - s) * fz
         if use_cm:
-            couple = qc * c * cm * ds * e_span  # nose-up couple about the span axis
-            m_tip += s * couple
-            m_root += (1.0 - s) * couple
+            couple = qc * c * cm * ds  # nose-up couple about the span axis
+            m_tip[1] += s * couple * e_span[1]
+            m_tip[2] += s * couple * e_span[2]
+            m_root[1] += (1.0 - s) * couple * e_span[1]
+            m_root[2] += (1.0 - s) * couple * e_span[2]
     # load points: the chord's reference point (x_ref from the LE) at the root and on the tip rod
     p_root = np.array([-0.5 * c + xref * c, yw, zw])
     p_tip = rt - pcg * c * d + xref * c * d
@@ -294,7 +364,7 @@ def evaluate(p: Params, x1, R1, v1, w1, x2, R2, v2, w2, wind=(0.0, 0.0, 0.0)) ->
     vec, table = pack(p)
     out = np.zeros(O_SIZE)
     f = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
-    aero_loads(vec, table, f(x1), f(R1), f(v1), f(w1), f(x2), f(R2), f(v2), f(w2), f(wind), out)
+    aero_loads(vec, table, f(x1), f(R1), f(v1), f(w1), f(x2), f(R2), f(v2), f(w2), f(wind), math.nan, out)
     return AeroLoads(out[0:3].copy(), out[3:6].copy(), out[6:9].copy(), out[9:12].copy(),
                      float(out[O_INFLOW]), float(out[O_THRUST]), float(out[O_FLAP]),
                      float(out[O_TWIST]), float(out[O_ALPHA_TIP]), float(out[O_ALPHA_ROOT]))

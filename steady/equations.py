@@ -10,6 +10,7 @@ the same answer as MuJoCo's rigid-body dynamics.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -38,7 +39,7 @@ def paper_residual(q, P, table, S, roots, tips, rest, aero_scale, gravity_on, G,
     x1, R1, v1, w1, x2, R2, v2, w2, a1, a2, spin = lunar_state(q, m1, m2)
     aero_out[:] = 0.0
     if aero_scale != 0.0:
-        aero.aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(3), aero_out)
+        aero.aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(3), math.nan, aero_out)
         aero_out[0:12] *= aero_scale
     cl = np.zeros(12)
     cords.cord_loads(roots, tips, rest, S[S_K], x1, R1, x2, R2, cl, tensions)
