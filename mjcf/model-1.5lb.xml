@@ -1,0 +1,47 @@
+<mujoco model="samara model-1.5lb">
+  <compiler angle="radian" inertiafromgeom="false"/>
+
+  <option timestep="0.0001" gravity="0 0 -9.80664" integrator="RK4">
+    <flag contact="disable"/>
+  </option>
+
+  <size nuserdata="1133"/>
+
+  <statistic extent="0.42418" center="0 0.106045 0"/>
+
+  <worldbody>
+    <body name="centerbody">
+      <inertial pos="0 0 0" mass="0.698532" diaginertia="0.000453591 0.000453591 0.000468223"/>
+      <joint name="centerbody_free" type="free"/>
+      <geom name="centerbody_cylinder" size="0.03175 0.033655" type="cylinder" contype="0" conaffinity="0" rgba="0.55 0.58 0.62 1" mass="0"/>
+      <site name="root_le" size="0.001016" pos="-0.0254 0.03175 0.033655" rgba="0.9 0.1 0.1 1"/>
+      <site name="root_te" size="0.001016" pos="0.0254 0.03175 0.033655" rgba="0.9 0.1 0.1 1"/>
+    </body>
+    <body name="tip" pos="-0.0127 0.21209 0.033655" quat="0.5 0.5 0.5 0.5">
+      <inertial pos="0 0 0" mass="0.0340194" diaginertia="7.31599e-06 7.31599e-06 4.38959e-07"/>
+      <joint name="tip_free" type="free"/>
+      <geom name="tip_rod" size="0.001524 0.0254" pos="0 0 0.0127" quat="0 1 0 0" type="capsule" contype="0" conaffinity="0" rgba="0.85 0.45 0.15 1" mass="0"/>
+      <site name="tip_le" size="0.001016" pos="0 0 -0.0127" rgba="0.9 0.1 0.1 1"/>
+      <site name="tip_te" size="0.001016" pos="0 0 0.0381" rgba="0.9 0.1 0.1 1"/>
+    </body>
+  </worldbody>
+
+  <tendon>
+    <spatial name="cord_leading_edge" limited="false" width="0.000508" stiffness="145939" rgba="0.1 0.1 0.1 1" springlength="0 0.18034">
+      <site site="root_le"/>
+      <site site="tip_le"/>
+    </spatial>
+    <spatial name="cord_trailing_edge" limited="false" width="0.000508" stiffness="145939" rgba="0.1 0.1 0.1 1" springlength="0 0.18034">
+      <site site="root_te"/>
+      <site site="tip_te"/>
+    </spatial>
+    <spatial name="cord_diagonal_le_te" limited="false" width="0.000508" stiffness="145939" rgba="0.1 0.1 0.1 1" springlength="0 0.187358">
+      <site site="root_le"/>
+      <site site="tip_te"/>
+    </spatial>
+    <spatial name="cord_diagonal_te_le" limited="false" width="0.000508" stiffness="145939" rgba="0.1 0.1 0.1 1" springlength="0 0.187358">
+      <site site="root_te"/>
+      <site site="tip_le"/>
+    </spatial>
+  </tendon>
+</mujoco>

@@ -1,0 +1,47 @@
+<mujoco model="samara model-5lb">
+  <compiler angle="radian" inertiafromgeom="false"/>
+
+  <option timestep="0.0001" gravity="0 0 -9.80664" integrator="RK4">
+    <flag contact="disable"/>
+  </option>
+
+  <size nuserdata="1133"/>
+
+  <statistic extent="0.508" center="0 0.127 0"/>
+
+  <worldbody>
+    <body name="centerbody">
+      <inertial pos="0 0 0" mass="2.10013" diaginertia="0.00453591 0.00453591 0.00535531"/>
+      <joint name="centerbody_free" type="free"/>
+      <geom name="centerbody_cylinder" size="0.0635 0.054864" type="cylinder" contype="0" conaffinity="0" rgba="0.55 0.58 0.62 1" mass="0"/>
+      <site name="root_le" size="0.002032" pos="-0.0508 0.0635 0.054864" rgba="0.9 0.1 0.1 1"/>
+      <site name="root_te" size="0.002032" pos="0.0508 0.0635 0.054864" rgba="0.9 0.1 0.1 1"/>
+    </body>
+    <body name="tip" pos="-0.0254 0.254 0.054864" quat="0.5 0.5 0.5 0.5">
+      <inertial pos="0 0 0" mass="0.0483076" diaginertia="4.15548e-05 4.15548e-05 2.49329e-06"/>
+      <joint name="tip_free" type="free"/>
+      <geom name="tip_rod" size="0.003048 0.0508" pos="0 0 0.0254" quat="0 1 0 0" type="capsule" contype="0" conaffinity="0" rgba="0.85 0.45 0.15 1" mass="0"/>
+      <site name="tip_le" size="0.002032" pos="0 0 -0.0254" rgba="0.9 0.1 0.1 1"/>
+      <site name="tip_te" size="0.002032" pos="0 0 0.0762" rgba="0.9 0.1 0.1 1"/>
+    </body>
+  </worldbody>
+
+  <tendon>
+    <spatial name="cord_leading_edge" limited="false" width="0.001016" stiffness="145939" rgba="0.1 0.1 0.1 1" springlength="0 0.1905">
+      <site site="root_le"/>
+      <site site="tip_le"/>
+    </spatial>
+    <spatial name="cord_trailing_edge" limited="false" width="0.001016" stiffness="145939" rgba="0.1 0.1 0.1 1" springlength="0 0.1905">
+      <site site="root_te"/>
+      <site site="tip_te"/>
+    </spatial>
+    <spatial name="cord_diagonal_le_te" limited="false" width="0.001016" stiffness="145939" rgba="0.1 0.1 0.1 1" springlength="0 0.2159">
+      <site site="root_le"/>
+      <site site="tip_te"/>
+    </spatial>
+    <spatial name="cord_diagonal_te_le" limited="false" width="0.001016" stiffness="145939" rgba="0.1 0.1 0.1 1" springlength="0 0.2159">
+      <site site="root_te"/>
+      <site site="tip_le"/>
+    </spatial>
+  </tendon>
+</mujoco>

@@ -1,0 +1,15 @@
+"""Layout of ``mjData.userdata`` for the aerodynamic callback (float64 slots).
+
+The model builder reserves the space; :mod:`samara_mj.sim.callback` fills and reads it.
+"""
+from __future__ import annotations
+
+from .aero import O_SIZE, P_SIZE
+
+MAGIC = 2718281.828459045  # marks data that carries our aerodynamics
+U_MAGIC, U_SCALE, U_INFLOW, U_WIND, U_CALLS = 0, 1, 2, 3, 6
+U_P = 8
+U_OUT = U_P + P_SIZE + 2
+U_TABLE = U_OUT + O_SIZE + 2
+N_TABLE = 3 * 361
+N_USERDATA = U_TABLE + N_TABLE

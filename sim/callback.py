@@ -1,0 +1,206 @@
+"""Aerodynamics in MuJoCo: a compiled passive-force callback calling the one aerodynamic kernel.
+
+MuJoCo's ``mjcb_passive`` is process-global. The callback here is a numba ``cfunc`` (native code,
+no Python in the loop) that finds everything it needs in the ``mjData`` it is handed: the
+configuration's packed parameters, the section table, the wind, the last in-flow and the
+diagnostics of the last evaluation all live in ``mjData.userdata`` behind a marker. Data without
+the marker (any other model) is left untouched, so two simulations in one process never see each
+other's aerodynamics, and :func:`installed` puts back whatever callback was there before.
+
+The callback adds to ``qfrc_passive`` (after MuJoCo's own tendon springs): for each free joint the
+aerodynamic force at the c.m. in world axes and the moment about the c.m. in body axes, which are
+the generalized forces of the free joint's (world linear, body angular) velocities.
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import functools
+import math
+
+import mujoco
+import numba
+import numpy as np
+from numba import types
+from numba.core import cgutils  # noqa: F401  (imported for the intrinsic's codegen context)
+from numba.extending import intrinsic
+
+from samara_mj import aero
+from samara_mj.params import Params
+
+from samara_mj.userdata import (MAGIC, N_TABLE, N_USERDATA, U_CALLS, U_INFLOW, U_MAGIC, U_OUT,  # noqa: F401
+                                 U_P, U_SCALE, U_TABLE, U_WIND)
+
+
+@intrinsic
+def _f64_ptr(typingctx, addr):
+    """An int64 address as a float64 pointer."""
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
+@intrinsic
+def _i32_ptr(typingctx, addr):
+    """An int64 address as an int32 pointer."""
+    sig = types.CPointer(types.int32)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
+
+    return sig, codegen
+
+
+def _candidates(base: int, target: int, size: int, dtype) -> set[int]:
+    raw = np.frombuffer(ctypes.string_at(base, size), dtype=dtype)
+    return {int(i) * np.dtype(dtype).itemsize for i in np.flatnonzero(raw == target)}
+
+
+_PROBES = (
+    '<mujoco><size nuserdata="1231"/><worldbody><body><freejoint/><geom size=".1"/></body>'
+    '</worldbody></mujoco>',
+    '<mujoco><size nuserdata="1237"/><worldbody><body><joint name="h" type="hinge"/>'
+    '<geom size=".1"/></body><body><freejoint/><geom size=".1"/></body></worldbody>'
+    '<actuator><general joint="h" dyntype="filter" dynprm="1"/></actuator></mujoco>',
+)
+
+
+@functools.lru_cache(maxsize=None)
+def _offsets() -> tuple[int, int, int, int, int]:
+    """Byte offsets of (nuserdata in mjModel; qpos, qvel, qfrc_passive, userdata pointers in
+    mjData), found by matching known values in probe models of different sizes, so that only the
+    true field survives (arrays of zero size share addresses with their neighbours)."""
+    sets = None
+    for xml in _PROBES:
+        m = mujoco.MjModel.from_xml_string(xml)
+        d = mujoco.MjData(m)
+        # the pointers sit after mjData's fixed-size statistics blocks, well inside 256 KiB
+        found = [_candidates(m._address, m.nuserdata, 4096, np.int32)]
+        found += [_candidates(d._address, arr.ctypes.data, 262144, np.int64)
+                  for arr in (d.qpos, d.qvel, d.qfrc_passive, d.userdata)]
+        sets = found if sets is None else [a & b for a, b in zip(sets, found)]
+    if any(not s for s in sets):
+        raise RuntimeError(f"cannot locate the mjData fields in this MuJoCo build ({mujoco.__version__})")
+    # where two fields hold the same address in every probe, either serves
+    return tuple(min(s) for s in sets)
+
+
+O_NUSER, O_QPOS, O_QVEL, O_QFRC, O_USER = _offsets()
+
+
+@numba.njit(cache=True)
+def _quat_to_mat(q):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+@numba.njit(cache=True)
+def apply_aero(qpos, qvel, qfrc, user):
+    """Add the aerodynamic generalized forces of the two free bodies to qfrc (12,)."""
+    P = user[U_P:U_P + aero.P_SIZE]
+    out = user[U_OUT:U_OUT + aero.O_SIZE]
+    table = user[U_TABLE:U_TABLE + N_TABLE].reshape((3, 361))
+    scale = user[U_SCALE]
+    R1 = _quat_to_mat(qpos[3:7])
+    R2 = _quat_to_mat(qpos[10:14])
+    x1 = qpos[0:3].copy()
+    x2 = qpos[7:10].copy()
+    v1 = qvel[0:3].copy()
+    v2 = qvel[6:9].copy()
+    w1 = R1 @ qvel[3:6]
+    w2 = R2 @ qvel[9:12]
+    wind = user[U_WIND:U_WIND + 3].copy()
+    aero.aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, user[U_INFLOW], out)
+    user[U_INFLOW] = out[aero.O_INFLOW]
+    user[U_CALLS] += 1.0
+    m1 = R1.T @ out[aero.O_M1:aero.O_M1 + 3]
+    m2 = R2.T @ out[aero.O_M2:aero.O_M2 + 3]
+    for i in range(3):
+        qfrc[i] += scale * out[aero.O_F1 + i]
+        qfrc[3 + i] += scale * m1[i]
+        qfrc[6 + i] += scale * out[aero.O_F2 + i]
+        qfrc[9 + i] += scale * m2[i]
+
+
+@intrinsic
+def _addr(typingctx, ptr):
+    """The address held by a pointer, as int64."""
+    sig = types.int64(ptr)
+
+    def codegen(context, builder, signature, args):
+        return builder.ptrtoint(args[0], context.get_value_type(types.int64))
+
+    return sig, codegen
+
+
+# not cached: the field offsets above are baked in and belong to the MuJoCo build loaded now
+@numba.cfunc(types.void(types.CPointer(types.int64), types.CPointer(types.int64)))
+def _passive(mp, dp):
+    nuser = numba.carray(_i32_ptr(_addr(mp) + O_NUSER), 1)[0]
+    if nuser < N_USERDATA:
+        return
+    user = numba.carray(_f64_ptr(dp[O_USER // 8]), N_USERDATA)
+    if user[U_MAGIC] != MAGIC:
+        return
+    qpos = numba.carray(_f64_ptr(dp[O_QPOS // 8]), 14)
+    qvel = numba.carray(_f64_ptr(dp[O_QVEL // 8]), 12)
+    qfrc = numba.carray(_f64_ptr(dp[O_QFRC // 8]), 12)
+    apply_aero(qpos, qvel, qfrc, user)
+
+
+def callback_pointer():
+    """The native callback (a ctypes function) for ``mujoco.set_mjcb_passive``."""
+    return _passive.ctypes
+
+
+def configure(model: mujoco.MjModel, data: mujoco.MjData, params: Params, *,
+              wind=(0.0, 0.0, 0.0), aero_scale: float = 1.0) -> None:
+    """Load a configuration's aerodynamics into `data.userdata` (the model must come from
+    :func:`samara_mj.model.build_model`, which reserves the space and the joint order)."""
+    if model.nuserdata < N_USERDATA:
+        raise ValueError(f"model: nuserdata {model.nuserdata} < {N_USERDATA}; build it with "
+                         "samara_mj.model.build_model")
+    if model.njnt != 2 or list(model.jnt_qposadr) != [0, 7] or list(model.jnt_dofadr) != [0, 6]:
+        raise ValueError("model: expected the two free joints of samara_mj.model (centerbody, tip)")
+    P, table = aero.pack(params)
+    u = data.userdata
+    u[:] = 0.0
+    u[U_P:U_P + aero.P_SIZE] = P
+    u[U_TABLE:U_TABLE + N_TABLE] = table.ravel()
+    u[U_WIND:U_WIND + 3] = wind
+    u[U_SCALE] = aero_scale
+    u[U_INFLOW] = math.nan
+    u[U_MAGIC] = MAGIC
+
+
+def set_wind(data: mujoco.MjData, wind) -> None:
+    """Change the air velocity (world, m/s, (3,)) seen by the callback."""
+    data.userdata[U_WIND:U_WIND + 3] = wind
+
+
+def set_aero_scale(data: mujoco.MjData, scale: float) -> None:
+    """Scale the aerodynamic loads (0 switches them off)."""
+    data.userdata[U_SCALE] = scale
+
+
+def diagnostics(data: mujoco.MjData) -> np.ndarray:
+    """A copy of the kernel output of the last evaluation (aero.O_* layout)."""
+    return data.userdata[U_OUT:U_OUT + aero.O_SIZE].copy()
+
+
+@contextlib.contextmanager
+def installed():
+    """Install the callback for the duration of a block; restore the previous one after."""
+    previous = mujoco.get_mjcb_passive()
+    mujoco.set_mjcb_passive(callback_pointer())
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_passive(previous)

@@ -1,0 +1,290 @@
+"""The `samara` command line: exit codes, one-line errors, the JSON and text of `samara steady`.
+
+All but one test call :func:`samara_mj.cli.main` in-process (capsys); one runs the installed
+console script in a subprocess to check that the entry point works.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from samara_mj import cli
+from samara_mj.config import dump_toml, load_config
+from samara_mj.steady import Q_NAMES
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+STEADY_KEYS = ("converged", "sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg", "flap_angle_deg",
+               "tip_twist_deg", "iterations", "residual_norm", "wall_s", "q")
+NUMBER_KEYS = ("sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg", "flap_angle_deg",
+               "tip_twist_deg")
+
+DESIGN_A_WING = ("--set", "wing.span_in=10", "--set", "wing.tip_mass_lbm=0.1",
+                 "--set", "wing.tip_cg_pct_chord=25")
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    """(exit code, stdout, stderr) of `samara ARGV` run in-process."""
+    code = cli.main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# --- files for the catalogue of bad input -----------------------------------------------------
+
+def _valid_toml() -> str:
+    return dump_toml(load_config("model-5lb", fill_derived=False))
+
+
+FILES = {
+    # written into tmp_path before the case runs: name -> bytes
+    "broken.toml": b"name = \"broken\"\n[wing\nspan_in = 7.5\n",
+    "latin1.toml": "name = \"caf\u00e9\"\n".encode("latin-1"),
+    "wings.toml": None,  # filled below: a valid file plus an unknown table
+    "string_mass.toml": None,
+    "no_mass.toml": None,
+}
+
+
+def _file_bytes(name: str) -> bytes:
+    if FILES[name] is not None:
+        return FILES[name]
+    text = _valid_toml()
+    if name == "wings.toml":
+        return (text + "\n[wings]\nspan_in = 7.5\n").encode()
+    if name == "string_mass.toml":
+        return text.replace("mass_lbm = 4.63", 'mass_lbm = "4.63"').encode()
+    if name == "no_mass.toml":
+        return "\n".join(ln for ln in text.splitlines() if not ln.startswith("mass_lbm")).encode()
+    raise KeyError(name)
+
+
+# (id, argv after 'steady' with {tmp} for the temporary folder, text the error line must contain)
+BAD_INPUT = [
+    ("unknown-key-did-you-mean", ["model-5lb", "--set", "wing.spam_in=3"],
+     ["wing.spam_in", "did you mean 'wing.span_in'"]),
+    ("unknown-key-wrong-table", ["model-5lb", "--set", "wing.strips=12"],
+     ["wing.strips", "did you mean 'model.strips'"]),
+    ("unknown-table-set", ["model-5lb", "--set", "foo.bar=1"], ["foo.bar"]),
+    ("unknown-table-file", ["{tmp}/wings.toml"], ["wings", "did you mean 'wing'"]),
+    ("set-a-whole-table", ["model-5lb", "--set", "wing=3"], ["wing"]),
+    ("wrong-type-set", ["model-5lb", "--set", "centerbody.mass_lbm=abc"],
+     ["centerbody.mass_lbm", "number"]),
+    ("wrong-type-bool", ["model-5lb", "--set", "wing.span_in=true"], ["wing.span_in"]),
+    ("wrong-type-file", ["{tmp}/string_mass.toml"], ["centerbody.mass_lbm", "number"]),
+    ("missing-key-file", ["{tmp}/no_mass.toml"], ["centerbody.mass_lbm", "missing"]),
+    ("negative-mass", ["model-5lb", "--set", "centerbody.mass_lbm=-1"], ["centerbody.mass_lbm"]),
+    ("negative-tip-mass", ["model-5lb", "--set", "wing.tip_mass_lbm=-0.1"], ["wing.tip_mass_lbm"]),
+    ("zero-span", ["model-5lb", "--set", "wing.span_in=0"], ["wing.span_in"]),
+    ("nan-chord", ["model-5lb", "--set", "wing.chord_in=nan"], ["wing.chord_in", "finite"]),
+    ("inf-chord", ["model-5lb", "--set", "wing.chord_in=inf"], ["wing.chord_in", "finite"]),
+    ("minus-inf-density", ["model-5lb", "--set", "air.density_slug_ft3=-inf"],
+     ["air.density_slug_ft3"]),
+    ("tip-cg-120-pct", ["model-5lb", "--set", "wing.tip_cg_pct_chord=120"],
+     ["wing.tip_cg_pct_chord"]),
+    ("strips-1", ["model-5lb", "--set", "model.strips=1"], ["model.strips"]),
+    ("strips-2.5", ["model-5lb", "--set", "model.strips=2.5"], ["model.strips", "integer"]),
+    ("unknown-section-table", ["model-5lb", "--set", "model.section_table=naca4412"],
+     ["model.section_table", "tn3361", "sheldahl"]),
+    ("unknown-kinematics", ["model-5lb", "--set", "model.kinematics=fast"], ["model.kinematics"]),
+    ("root-off-the-body", ["model-5lb", "--set", "model.root_y_in=3"], ["model.root_y_in"]),
+    ("malformed-set-no-equals", ["model-5lb", "--set", "wing.span_in"], ["wing.span_in", "="]),
+    ("malformed-set-no-key", ["model-5lb", "--set", "=3"], ["--set"]),
+    ("missing-file", ["{tmp}/nowhere.toml"], ["nowhere.toml", "not found"]),
+    ("builtin-typo", ["model-5b"], ["model-5b", "did you mean 'model-5lb'"]),
+    ("directory", ["{tmp}"], ["{tmp}", "directory"]),
+    ("broken-toml", ["{tmp}/broken.toml"], ["broken.toml", "TOML"]),
+    ("non-utf8", ["{tmp}/latin1.toml"], ["latin1.toml", "UTF-8"]),
+    ("design-a-without-wing", ["design-a"], ["design-a", "wing.span_in"]),
+    ("design-a-part-of-wing", ["design-a", "--set", "wing.span_in=10"],
+     ["wing.tip_mass_lbm", "wing.tip_cg_pct_chord"]),
+    ("unknown-method", ["model-5lb", "--method", "fastest"], ["--method", "fastest"]),
+    ("inertia-triangle", ["model-5lb", "--set", "centerbody.inertia_z_lb_in2=40"],
+     ["centerbody.inertia_z_lb_in2", "centerbody.inertia_xy_lb_in2"]),
+    ("tip-rod-inertia-triangle", ["model-5lb", "--set", "model.tip_rod_axial_inertia_lb_in2=1"],
+     ["model.tip_rod_axial_inertia_lb_in2"]),
+]
+
+
+@pytest.mark.parametrize("argv, expected", [pytest.param(a, e, id=i) for i, a, e in BAD_INPUT])
+def test_bad_input_one_line_exit_2(capsys, tmp_path, argv, expected):
+    for name in FILES:
+        (tmp_path / name).write_bytes(_file_bytes(name))
+    tmp = str(tmp_path)
+    argv = [a.replace("{tmp}", tmp) for a in argv]
+    code, out, err = run(capsys, "steady", *argv)
+    assert code == EXIT_BAD_INPUT, err
+    assert out == ""
+    assert err.endswith("\n") and err.count("\n") == 1, repr(err)
+    assert "Traceback" not in err
+    assert err.startswith("samara: error: "), err
+    for text in expected:
+        assert text.replace("{tmp}", tmp) in err, err
+
+
+def test_catalogue_is_distinct():
+    ids = [i for i, _, _ in BAD_INPUT]
+    argvs = [tuple(a) for _, a, _ in BAD_INPUT]
+    assert len(set(ids)) == len(ids) and len(set(argvs)) == len(argvs) >= 12
+
+
+@pytest.mark.parametrize("argv, expected", [
+    pytest.param([], "COMMAND", id="no-command"),
+    pytest.param(["stedy", "model-5lb"], "stedy", id="unknown-command"),
+    pytest.param(["steady"], "config", id="no-config"),
+    pytest.param(["steady", "model-5lb", "--jsn"], "--jsn", id="unknown-flag"),
+])
+def test_bad_command_line_one_line_exit_2(capsys, argv, expected):
+    code, out, err = run(capsys, *argv)
+    assert code == EXIT_BAD_INPUT
+    assert out == ""
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert expected in err
+
+
+# --- good input -------------------------------------------------------------------------------
+
+def _check_steady_json(d: dict) -> None:
+    for key in STEADY_KEYS:
+        assert key in d, key
+    assert isinstance(d["converged"], bool)
+    assert isinstance(d["iterations"], int)
+    assert isinstance(d["wall_s"], float) and d["wall_s"] >= 0.0
+    assert len(d["q"]) == len(Q_NAMES) == 11
+    for key, name in zip(d["q"], Q_NAMES):  # the paper's unknowns in order, unit in the name
+        assert key.startswith(name + "_"), (key, name)
+    if d["converged"]:
+        for key in NUMBER_KEYS:
+            assert isinstance(d[key], float) and math.isfinite(d[key]), key
+        assert all(isinstance(v, float) for v in d["q"].values())
+        assert d["residual_norm"] is not None and d["residual_norm"] < 1e-8
+    else:
+        for key in NUMBER_KEYS:
+            assert d[key] is None, key  # never a number as if it had converged
+        assert all(v is None for v in d["q"].values())
+
+
+def test_steady_json_model_5lb(capsys):
+    code, out, err = run(capsys, "steady", "model-5lb", "--json")
+    assert code == EXIT_OK, err
+    assert err == ""
+    d = json.loads(out)
+    _check_steady_json(d)
+    assert d["converged"] is True
+    assert 10.0 < d["sink_rate_ft_s"] < 300.0
+    assert 1.0 < d["spin_rate_hz"] < 200.0
+    assert 0.0 < d["cone_angle_deg"] < 90.0
+
+
+def test_steady_text_model_5lb(capsys):
+    code, out, err = run(capsys, "steady", "model-5lb")
+    assert code == EXIT_OK, err
+    assert err == ""
+    assert "sink rate" in out and "ft/s" in out
+    assert "spin rate" in out and "Hz" in out
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(out)
+
+
+def test_file_config_same_as_builtin(capsys, tmp_path):
+    path = tmp_path / "five.toml"
+    path.write_text(_valid_toml(), encoding="utf-8")
+    code, out, _ = run(capsys, "steady", "model-5lb", "--json")
+    assert code == EXIT_OK
+    builtin = json.loads(out)
+    code, out, err = run(capsys, "steady", str(path), "--json")
+    assert code == EXIT_OK, err
+    from_file = json.loads(out)
+    for key in NUMBER_KEYS:
+        assert from_file[key] == pytest.approx(builtin[key], rel=1e-9, abs=1e-9), key
+
+
+def test_set_override_changes_result_and_last_wins(capsys):
+    code, out, _ = run(capsys, "steady", "model-5lb", "--json")
+    base = json.loads(out)
+    code, out, err = run(capsys, "steady", "model-5lb", "--json", "--set", "wing.span_in=3",
+                         "--set", "wing.span_in=8.0")
+    assert code == EXIT_OK, err
+    longer = json.loads(out)
+    assert longer["converged"]
+    assert longer["sink_rate_ft_s"] != base["sink_rate_ft_s"]
+    code, out, _ = run(capsys, "steady", "model-5lb", "--json", "--set", "wing.span_in=8.0")
+    assert json.loads(out)["sink_rate_ft_s"] == pytest.approx(longer["sink_rate_ft_s"], rel=1e-9)
+
+
+def test_design_a_with_a_wing(capsys):
+    code, out, err = run(capsys, "steady", "design-a", "--json", *DESIGN_A_WING)
+    assert code in (EXIT_OK, EXIT_FAILED), err
+    d = json.loads(out)
+    _check_steady_json(d)
+    assert d["converged"] is (code == EXIT_OK)
+    if not d["converged"]:
+        assert d["sink_rate_ft_s"] is None
+    code_text, text, _ = run(capsys, "steady", "design-a", *DESIGN_A_WING)
+    assert code_text == code
+    if code == EXIT_OK:
+        assert "sink rate" in text and "ft/s" in text
+    else:
+        assert "NOT CONVERGED" in text
+
+
+def test_not_converged_exit_1_null_numbers(capsys, monkeypatch):
+    """A solve that stops short: exit 1, JSON with converged false and null sink, no fake numbers."""
+    import samara_mj.steady as steady
+
+    real = steady.steady_state
+
+    def starved(p, **kw):  # an unreachable tolerance and three iterations: cannot converge
+        return real(p, **kw, tol=1e-30, max_iter=3)
+
+    monkeypatch.setattr(steady, "steady_state", starved)
+    code, out, err = run(capsys, "steady", "model-5lb", "--json")
+    assert code == EXIT_FAILED
+    d = json.loads(out)  # strict JSON (no NaN / Infinity tokens)
+    assert d["converged"] is False
+    assert d["sink_rate_ft_s"] is None
+    _check_steady_json(d)
+    code, out, err = run(capsys, "steady", "model-5lb")
+    assert code == EXIT_FAILED
+    assert "NOT CONVERGED" in out
+    assert "Traceback" not in out + err
+
+
+def test_internal_error_is_one_line(capsys, monkeypatch):
+    import samara_mj.steady as steady
+
+    def broken(p, **kw):
+        raise RuntimeError("boom\nsecond line")
+
+    monkeypatch.setattr(steady, "steady_state", broken)
+    monkeypatch.delenv("SAMARA_DEBUG", raising=False)
+    code, out, err = run(capsys, "steady", "model-5lb", "--json")
+    assert code == EXIT_FAILED
+    assert out == ""
+    assert err.count("\n") == 1 and "Traceback" not in err and "boom" in err
+
+
+# --- the installed console script -------------------------------------------------------------
+
+def _console_script() -> str | None:
+    here = Path(sys.executable).parent / ("samara.exe" if os.name == "nt" else "samara")
+    return str(here) if here.exists() else shutil.which("samara")
+
+
+def test_console_script_steady_json():
+    exe = _console_script()
+    if exe is None:
+        pytest.fail("the `samara` console script is not installed (pip install -e .)")
+    proc = subprocess.run([exe, "steady", "model-5lb", "--json"], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == EXIT_OK, proc.stderr
+    d = json.loads(proc.stdout)
+    _check_steady_json(d)
+    assert d["converged"] is True
