@@ -255,25 +255,26 @@ def aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     vn0 = np.empty(n)
     alpha0 = np.empty(n)
     ds = span / n
-    if exact:
-        # tip rod mid-point velocity relative to the air, in the centerbody frame
-        rm_world = R1 @ (rod_mid - rt)
-        vtip = R1.T @ (v2 - wind + np.array([w2[1] * rm_world[2] - w2[2] * rm_world[1],
-                                             w2[2] * rm_world[0] - w2[0] * rm_world[2],
-                                             w2[0] * rm_world[1] - w2[1] * rm_world[0]]))
-        vroot = vb + _cross(wb, root_mid)
+    # tip rod mid-point velocity relative to the air, in the centerbody frame, and its part
+    # that is not the centerbody's rigid rotation: the wing's own flap, lag and stretch rates
+    # (zero in steady lunar rotation, so the steady state is the paper's; in a transient it
+    # gives the wing its aerodynamic damping)
+    rm_world = R1 @ (rod_mid - rt)
+    vtip = R1.T @ (v2 - wind + _cross(w2, rm_world))
+    dvtip = vtip - (vb + _cross(wb, rod_mid))
+    vroot = vb + _cross(wb, root_mid)
     for k in range(n):
         eta = (k + 0.5) * ds
+        s = eta / span
         alpha0[k] = eta * tau / span
         if exact:
-            s = eta / span
             vel = (1.0 - s) * vroot + s * vtip
             vt[k] = -vel[0]
             vn0[k] = -(vel[1] * normal[1] + vel[2] * normal[2])
         else:
             r = yw + eta
-            vt[k] = -u0 + wb[2] * r - wb[1] * zw
-            vn0[k] = v0 * sb - w0 * cbeta - wb[0] * r
+            vt[k] = -u0 + wb[2] * r - wb[1] * zw - s * dvtip[0]
+            vn0[k] = v0 * sb - w0 * cbeta - wb[0] * r - s * (dvtip[1] * normal[1] + dvtip[2] * normal[2])
     wcoef = cbeta if exact else 1.0
 
     # in-flow consistent with the thrust
@@ -324,6 +325,9 @@ def aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     p_tip = rt - pcg * c * d + xref * c * d
     m_root += _cross(p_root, f_root)
     m_tip += _cross(p_tip - rt, f_tip)
+    # the tip mass is held so that no moment acts about the rod's own axis (the paper's
+    # assumption); the couple about the span line has a small component along a swept rod
+    m_tip -= (m_tip[0] * d[0] + m_tip[1] * d[1] + m_tip[2] * d[2]) * d
 
     # centerbody: axial and crossflow drag at its c.m. (reference area pi D^2 / 4)
     qa = 0.5 * rho * P[P_BODY_AREA]

@@ -1,0 +1,685 @@
+"""Rerun recordings of drops: the scene on a sim-time timeline, the time series, a blueprint.
+
+A :class:`DropRecorder` writes one ``.rrd`` file (Rerun SDK 0.41). Everything logged while the
+simulation runs is buffered in Python and sent in columns (``RecordingStream.send_columns``), so a
+display frame costs a few numpy appends and a sample one list append; the SDK is called once per
+entity per batch. The file is written under a temporary name beside the target (``.NAME.PID.part``),
+finished (footer and chunk manifest), checked by reading its manifest back, and only then renamed
+onto the target: an interrupted run leaves either the complete recording of what ran or nothing.
+
+Units: the scene is in metres (SI, world axes, +z up, the ground at z = 0); the series are in the
+user's units, named by their key (``sink_rate_ft_s``, ``spin_rate_hz``, ``cone_angle_deg``,
+``tension_leading_edge_lbf`` ...), the unit also in the plotted series name.
+
+Entities::
+
+    /world                      view coordinates (right-handed, z up)
+    /world/centerbody           Transform3D per frame; /world/centerbody/body its cylinder (static)
+    /world/tip                  Transform3D per frame; /world/tip/rod its capsule (static)
+    /world/cords                the four cords, LineStrips3D coloured by tension
+    /world/wing                 the wing surface, a two-triangle Mesh3D
+    /world/trail/<slot>         the descent trail (the centerbody path), in segments
+    /world/scan/<slot>          the sensor's ground scan (boresight hits on z = 0), in segments
+    /world/sensor_ray           the boresight from the centerbody to the ground (empty when it misses)
+    /series/<group>/<key>       Scalars; groups rates, angles, tensions, inflow, other
+
+The trail and the scan grow: each is a polyline cut into segments of ``_SEGMENT`` display points
+logged on a ring of entity slots, so a frame re-sends only the open segment and the visible line
+is bounded to the last ~``trail_points`` points (the oldest segment is overwritten).
+
+Determinism: the recording id is deterministic (the name unless given), the SDK's wall-clock
+``log_time`` timeline and the recording start-time property are turned off and the batcher has no
+time trigger, so two identical runs decode to identical data (:func:`content_digest`). The files are
+not byte-identical: every row and chunk id is a Rerun TUID (wall-clock nanoseconds plus a random
+counter) and the embedded blueprint is a separate store with a random id, random view/container
+UUIDs and its own ``log_time``; none of these is settable through the 0.41 Python API.
+"""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import pathlib
+import re
+import signal
+import sys
+import threading
+import warnings
+from datetime import timedelta
+
+import numpy as np
+
+APPLICATION_ID = "samara_mj"
+TIMELINE = "sim_time"
+RECORDINGS_DIR = "recordings"
+
+_SEGMENT = 100                   # display points per trail/scan segment
+_NS = 1_000_000_000
+_KEY = re.compile(r"^[A-Za-z0-9_]+$")
+
+# series key -> group (the time-series view it is drawn in)
+_GROUP_OF = {
+    "sink_rate_ft_s": "rates", "spin_rate_hz": "rates",
+    "cone_angle_deg": "angles", "flap_angle_deg": "angles", "tip_twist_deg": "angles",
+}
+_GROUPS = ("rates", "angles", "tensions", "inflow", "other")
+_VIEW_NAMES = {
+    "rates": "Sink rate (ft/s), spin rate (Hz)",
+    "angles": "Cone, flap, tip twist (deg)",
+    "tensions": "Cord tensions (lbf)",
+    "inflow": "In-flow (ft/s)",
+}
+_UNITS = (("_ft_s", "ft/s"), ("_m_s", "m/s"), ("_hz", "Hz"), ("_deg", "deg"), ("_rad", "rad"),
+          ("_lbf", "lbf"), ("_n", "N"), ("_ft", "ft"), ("_m", "m"), ("_s", "s"))
+_PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+            (140, 86, 75), (227, 119, 194), (127, 127, 127))
+
+_BODY_RGB = (140, 148, 158)
+_TIP_RGB = (217, 115, 38)
+_WING_RGBA = (235, 200, 90, 170)
+_TRAIL_RGB = (90, 160, 255)
+_SCAN_RGB = (60, 200, 90)
+_RAY_RGB = (60, 200, 90)
+_SLACK_RGB = (150, 150, 150)
+_LOW_RGB = np.array([40.0, 90.0, 255.0])
+_HIGH_RGB = np.array([255.0, 40.0, 40.0])
+
+
+def series_group(key: str) -> str:
+    """The time-series view (entity group) a sample key is drawn in."""
+    if key in _GROUP_OF:
+        return _GROUP_OF[key]
+    if key.startswith("tension_"):
+        return "tensions"
+    if key.startswith("inflow"):
+        return "inflow"
+    return "other"
+
+
+def series_entity(key: str) -> str:
+    """The entity path of a sample key, e.g. ``/series/rates/sink_rate_ft_s``."""
+    return f"/series/{series_group(key)}/{key}"
+
+
+def series_label(key: str) -> str:
+    """A plot label with the unit, e.g. ``sink rate [ft/s]``."""
+    for suffix, unit in _UNITS:
+        if key.endswith(suffix) and len(key) > len(suffix):
+            return f"{key[:-len(suffix)].replace('_', ' ')} [{unit}]"
+    return key.replace("_", " ")
+
+
+def default_path(name: str) -> pathlib.Path:
+    """``recordings/<name>.rrd`` relative to the current directory (the name made file-safe)."""
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._") or "recording"
+    return pathlib.Path(RECORDINGS_DIR) / f"{safe}.rrd"
+
+
+def blueprint():
+    """The layout: the 3D scene on the left, four time-series views stacked on the right."""
+    import rerun.blueprint as rrb
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="/world", name="Drop (m)"),
+            rrb.Vertical(*[rrb.TimeSeriesView(origin=f"/series/{g}", name=_VIEW_NAMES[g])
+                           for g in ("rates", "angles", "tensions", "inflow")]),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=False,
+    )
+
+
+def _quats_xyzw(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (x, y, z, w) of rotation matrices R (n, 3, 3), vectorized Shepperd."""
+    R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
+    m00, m11, m22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    tr = m00 + m11 + m22
+    q = np.empty((len(R), 4))
+    cases = np.argmax(np.stack([tr, m00, m11, m22], axis=1), axis=1)
+    for c in range(4):
+        i = cases == c
+        if not np.any(i):
+            continue
+        r = R[i]
+        if c == 0:
+            s = 2.0 * np.sqrt(1.0 + tr[i])
+            q[i] = np.stack([(r[:, 2, 1] - r[:, 1, 2]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s,
+                             (r[:, 1, 0] - r[:, 0, 1]) / s, 0.25 * s], axis=1)
+        elif c == 1:
+            s = 2.0 * np.sqrt(np.maximum(1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2], 1e-300))
+            q[i] = np.stack([0.25 * s, (r[:, 0, 1] + r[:, 1, 0]) / s, (r[:, 0, 2] + r[:, 2, 0]) / s,
+                             (r[:, 2, 1] - r[:, 1, 2]) / s], axis=1)
+        elif c == 2:
+            s = 2.0 * np.sqrt(np.maximum(1.0 + r[:, 1, 1] - r[:, 0, 0] - r[:, 2, 2], 1e-300))
+            q[i] = np.stack([(r[:, 0, 1] + r[:, 1, 0]) / s, 0.25 * s, (r[:, 1, 2] + r[:, 2, 1]) / s,
+                             (r[:, 0, 2] - r[:, 2, 0]) / s], axis=1)
+        else:
+            s = 2.0 * np.sqrt(np.maximum(1.0 + r[:, 2, 2] - r[:, 0, 0] - r[:, 1, 1], 1e-300))
+            q[i] = np.stack([(r[:, 0, 2] + r[:, 2, 0]) / s, (r[:, 1, 2] + r[:, 2, 1]) / s, 0.25 * s,
+                             (r[:, 1, 0] - r[:, 0, 1]) / s], axis=1)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return q
+
+
+def _quat_z_to(d: np.ndarray) -> np.ndarray:
+    """The quaternion (x, y, z, w) turning +z onto the unit vector d."""
+    z = np.array([0.0, 0.0, 1.0])
+    c = float(np.dot(z, d))
+    if c < -1.0 + 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    axis = np.cross(z, d)
+    q = np.array([axis[0], axis[1], axis[2], 1.0 + c])
+    return q / np.linalg.norm(q)
+
+
+def _tension_colors(tensions: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    """RGB (n*4, 3) uint8: blue at zero tension to red at the scale, grey when slack."""
+    T = np.asarray(tensions, dtype=float).reshape(-1)
+    s = np.repeat(np.asarray(scales, dtype=float), 4)
+    frac = np.clip(np.where(s > 0, T / np.where(s > 0, s, 1.0), 0.0), 0.0, 1.0)
+    rgb = _LOW_RGB + frac[:, None] * (_HIGH_RGB - _LOW_RGB)
+    rgb[~(T > 0.0)] = _SLACK_RGB
+    return np.rint(rgb).astype(np.uint8)
+
+
+class _RingPolyline:
+    """A growing polyline cut into segments on a ring of entity slots.
+
+    ``add(point or None)`` returns (slot, strips) for this frame: the strips of the open segment
+    (None breaks the line). Completed segments stay visible in the viewer (latest-at) until their
+    slot is reused ``n_slots`` segments later, which bounds the visible line.
+    """
+
+    def __init__(self, max_points: int, segment: int = _SEGMENT):
+        self.segment = max(2, int(segment))
+        self.n_slots = max(2, math.ceil(max(1, int(max_points)) / self.segment) + 1)
+        self.index = 0
+        self.count = 0
+        self.strips: list[list[np.ndarray]] = [[]]
+
+    def add(self, p) -> tuple[int, list[np.ndarray]]:
+        if self.count >= self.segment:     # open the next segment, continuing the line
+            last = self.strips[-1][-1:] if self.strips[-1] else []
+            self.index += 1
+            self.count = 0
+            self.strips = [list(last)]
+        if p is None:
+            if self.strips[-1]:
+                self.strips.append([])
+        else:
+            self.strips[-1].append(np.asarray(p, dtype=np.float32).reshape(3))
+        self.count += 1
+        return self.index % self.n_slots, [np.array(s) for s in self.strips if len(s) >= 2]
+
+
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Hold off Ctrl-C (in the main thread) while a batch is sent or the file is finished."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield
+        return
+    hit = []
+    previous = signal.signal(signal.SIGINT, lambda *_: hit.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if hit:
+        raise KeyboardInterrupt
+
+
+def _check_output(path: pathlib.Path) -> None:
+    """Refuse an output location that cannot be written, with one line naming the path."""
+    parent = path.parent
+    if path.is_dir():
+        raise IsADirectoryError(f"cannot write recording {path}: it is a directory")
+    if not parent.exists():
+        raise FileNotFoundError(f"cannot write recording {path}: directory {parent} does not exist")
+    if not parent.is_dir():
+        raise NotADirectoryError(f"cannot write recording {path}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"cannot write recording {path}: directory {parent} is not writable")
+
+
+def _validate_rrd(path: pathlib.Path, recording_id: str) -> None:
+    """Raise unless the file is a finished .rrd (footer and manifest) holding our recording."""
+    from rerun.chunk import RrdReader
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reader = RrdReader(path)
+        stores = [s for s in reader.recordings() if s.recording_id == recording_id]
+        if not stores:
+            raise ValueError("the recording store is missing")
+        reader.store(store=stores[0])    # reads the footer's manifest: fails on a truncated file
+
+
+class DropRecorder:
+    """Records a drop into a Rerun ``.rrd`` file; see the module docstring.
+
+    path : the output file (None: :func:`default_path` of `name`, creating ``recordings/``).
+    name : the recording's name (shown in the viewer) and, by default, its recording id.
+    recording_id : the Rerun recording id (default: `name`; the same id gives the same recording).
+    display_rate_hz : scene frames per simulated second (see :meth:`frame_due`).
+    tension_scale_n : cord tension drawn full red (default: the largest seen so far).
+    trail_points : about how many display points of the trail and the scan stay visible.
+    sample_batch, frame_batch : samples / frames buffered before they are sent.
+
+    The output location is checked here, before any simulation: a missing or non-writable
+    directory raises an ``OSError`` subclass naming the path. Use as a context manager: on normal
+    exit and on any exception (KeyboardInterrupt included) :meth:`close` keeps the complete
+    recording of what ran, then the exception propagates.
+    """
+
+    def __init__(self, path=None, *, name: str, recording_id: str | None = None,
+                 display_rate_hz: float = 60.0, tension_scale_n: float | None = None,
+                 trail_points: int = 2000, sample_batch: int = 2000, frame_batch: int = 120):
+        import rerun as rr
+        self._rr = rr
+        self._closed = True                  # until the stream is open (abort/__del__ safety)
+        if not (isinstance(display_rate_hz, (int, float)) and math.isfinite(display_rate_hz)
+                and display_rate_hz > 0):
+            raise ValueError(f"display_rate_hz must be a positive number, not {display_rate_hz!r}")
+        if tension_scale_n is not None and not (math.isfinite(tension_scale_n) and tension_scale_n > 0):
+            raise ValueError(f"tension_scale_n must be positive, not {tension_scale_n!r}")
+        if path is None:
+            path = default_path(name)
+            path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = pathlib.Path(os.fspath(path))
+        _check_output(self.path)
+        self.name = str(name)
+        self.recording_id = str(recording_id) if recording_id is not None else self.name
+        self._tmp = self.path.parent / f".{self.path.name}.{os.getpid()}.part"
+        self._interval_ns = max(1, int(round(_NS / float(display_rate_hz))))
+        self._next_frame_ns: int | None = None
+        self._tension_scale = tension_scale_n
+        self._max_tension = 0.0
+        self._sample_batch = max(1, int(sample_batch))
+        self._frame_batch = max(1, int(frame_batch))
+        self._rows: list[tuple[int, dict]] = []        # buffered samples
+        self._frames: list[tuple] = []                  # buffered frames
+        self._keys_seen: dict[str, int] = {}            # series key -> colour index
+        self._static_done = False
+        self._trail = _RingPolyline(trail_points)
+        self._scan = _RingPolyline(trail_points)
+        self.n_samples = 0
+        self.n_frames = 0
+        self.path_written: pathlib.Path | None = None
+
+        batcher = rr.ChunkBatcherConfig(flush_tick=timedelta(days=3650), flush_num_bytes=1 << 20,
+                                        flush_num_rows=4096)
+        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id,
+                                       send_properties=False, batcher_config=batcher)
+        self._rec.set_log_time_enabled(False)
+        self._rec.set_log_tick_enabled(False)
+        try:
+            self._rec.save(self._tmp, default_blueprint=blueprint())
+        except Exception as e:
+            with contextlib.suppress(Exception):
+                self._rec.disconnect()
+            with contextlib.suppress(OSError):
+                self._tmp.unlink()
+            raise PermissionError(f"cannot write recording {self.path}: {e}") from None
+        self._closed = False
+        rec = self._rec
+        rec.send_recording_name(self.name)
+        rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log("/world/cords", rr.LineStrips3D.from_fields(
+            labels=["leading edge", "trailing edge", "diagonal LE-TE", "diagonal TE-LE"]), static=True)
+        rec.log("/world/wing", rr.Mesh3D.from_fields(
+            triangle_indices=[[0, 1, 2], [0, 2, 3]], albedo_factor=_WING_RGBA,
+            face_rendering=rr.components.MeshFaceRendering.DoubleSided), static=True)
+        for base, rgb, n in (("/world/trail", _TRAIL_RGB, self._trail.n_slots),
+                             ("/world/scan", _SCAN_RGB, self._scan.n_slots)):
+            for k in range(n):
+                rec.log(f"{base}/{k}", rr.LineStrips3D.from_fields(
+                    colors=[rgb], radii=rr.Radius.ui_points(1.5)), static=True)
+        rec.log("/world/sensor_ray", rr.LineStrips3D.from_fields(
+            colors=[_RAY_RGB], radii=rr.Radius.ui_points(1.0)), static=True)
+
+    # -- time ---------------------------------------------------------------------------------
+    @staticmethod
+    def _ns(t: float) -> int:
+        return int(round(float(t) * _NS))
+
+    def frame_due(self, t: float) -> bool:
+        """True when sim time t has reached the next display frame (frames on a 1/rate grid)."""
+        return self._next_frame_ns is None or self._ns(t) >= self._next_frame_ns
+
+    # -- scene --------------------------------------------------------------------------------
+    def log_frame(self, t, *, body_pos, body_rot, tip_pos, tip_rot, cord_ends, cord_tensions,
+                  wing_corners, body_radius, body_height, rod_length, scan_point) -> None:
+        """Buffer one display frame of the scene (world metres; rotations' columns = body axes)."""
+        self._require_open()
+        tn = self._ns(t)
+        x1 = np.array(body_pos, dtype=float).reshape(3)
+        R1 = np.array(body_rot, dtype=float).reshape(3, 3)
+        x2 = np.array(tip_pos, dtype=float).reshape(3)
+        R2 = np.array(tip_rot, dtype=float).reshape(3, 3)
+        ends = np.array(cord_ends, dtype=np.float32).reshape(4, 2, 3)
+        ten = np.array(cord_tensions, dtype=float).reshape(4)
+        corners = np.array(wing_corners, dtype=np.float32).reshape(4, 3)
+        if not self._static_done:
+            self._log_bodies(x2, R2, corners, float(body_radius), float(body_height), float(rod_length))
+        finite = ten[np.isfinite(ten)]
+        if finite.size:
+            self._max_tension = max(self._max_tension, float(finite.max()))
+        scale = self._tension_scale if self._tension_scale is not None else self._max_tension
+        trail = self._trail.add(x1)
+        scan = None if scan_point is None else np.array(scan_point, dtype=float).reshape(3)
+        if scan is not None and not np.all(np.isfinite(scan)):
+            scan = None
+        scan_row = self._scan.add(scan)
+        ray = [] if scan is None else [np.array([x1, scan], dtype=np.float32)]
+        self._frames.append((tn, x1, R1, x2, R2, ends, ten, scale, corners, trail, scan_row, ray))
+        self.n_frames += 1
+        self._next_frame_ns = (tn // self._interval_ns + 1) * self._interval_ns
+        if len(self._frames) >= self._frame_batch:
+            self._flush()
+
+    def _log_bodies(self, x2, R2, corners, radius, height, rod_length) -> None:
+        rr = self._rr
+        self._rec.log("/world/centerbody/body", rr.Cylinders3D(
+            lengths=[height], radii=[radius], colors=[_BODY_RGB]), static=True)
+        # the tip rod in the tip's frame: along its leading-edge -> trailing-edge line (rigid)
+        le = R2.T @ (corners[3].astype(float) - x2)
+        te = R2.T @ (corners[2].astype(float) - x2)
+        d = te - le
+        n = float(np.linalg.norm(d))
+        u = d / n if n > 0 else np.array([0.0, 0.0, 1.0])
+        length = rod_length if rod_length > 0 else n
+        start = 0.5 * (le + te) - 0.5 * length * u
+        self._rec.log("/world/tip/rod", rr.Capsules3D(
+            lengths=[length], radii=[max(0.03 * length, 1e-4)], translations=[start],
+            quaternions=[rr.Quaternion(xyzw=_quat_z_to(u))], colors=[_TIP_RGB]), static=True)
+        self._static_done = True
+
+    # -- series -------------------------------------------------------------------------------
+    def add_sample(self, t, **values: float) -> None:
+        """Buffer one sample of the time series at sim time t (keys: see the module docstring)."""
+        self._require_open()
+        self._rows.append((self._ns(t), values))
+        self.n_samples += 1
+        if len(self._rows) >= self._sample_batch:
+            self._flush()
+
+    # -- sending ------------------------------------------------------------------------------
+    def _time(self, times_ns) -> list:
+        arr = np.asarray(times_ns, dtype=np.int64).astype("timedelta64[ns]")
+        return [self._rr.TimeColumn(TIMELINE, duration=arr)]
+
+    def _flush(self) -> None:
+        with _sigint_deferred():
+            self._send_samples()
+            self._send_frames()
+
+    def _send_samples(self) -> None:
+        rows, rr, rec = self._rows, self._rr, self._rec
+        if not rows:
+            return
+        cols: dict[str, tuple[list, list]] = {}
+        for tn, vals in rows:
+            for k, v in vals.items():
+                c = cols.get(k)
+                if c is None:
+                    c = cols[k] = ([], [])
+                c[0].append(tn)
+                c[1].append(v)
+        for k in cols:
+            if k not in self._keys_seen:
+                if not _KEY.match(k):
+                    raise ValueError(f"series key {k!r} must be letters, digits and underscores")
+                self._keys_seen[k] = len(self._keys_seen)
+                rec.log(series_entity(k), rr.SeriesLines(
+                    names=series_label(k), colors=[_PALETTE[self._keys_seen[k] % len(_PALETTE)]]),
+                    static=True)
+        for k, (ts, vs) in cols.items():
+            rec.send_columns(series_entity(k), indexes=self._time(ts),
+                             columns=rr.Scalars.columns(scalars=np.asarray(vs, dtype=np.float64)))
+        self._rows = []
+
+    def _send_frames(self) -> None:
+        frames, rr, rec = self._frames, self._rr, self._rec
+        if not frames:
+            return
+        n = len(frames)
+        tn = [f[0] for f in frames]
+        T = self._time(tn)
+        for ent, ip, ir in (("/world/centerbody", 1, 2), ("/world/tip", 3, 4)):
+            pos = np.array([f[ip] for f in frames])
+            quat = _quats_xyzw(np.array([f[ir] for f in frames]))
+            rec.send_columns(ent, indexes=T, columns=rr.Transform3D.columns(translation=pos, quaternion=quat))
+        ends = np.concatenate([f[5] for f in frames])
+        colors = _tension_colors(np.array([f[6] for f in frames]), np.array([f[7] for f in frames]))
+        rec.send_columns("/world/cords", indexes=T, columns=rr.LineStrips3D.columns(
+            strips=ends, colors=colors).partition([4] * n))
+        rec.send_columns("/world/wing", indexes=T, columns=rr.Mesh3D.columns(
+            vertex_positions=np.concatenate([f[8] for f in frames])).partition([4] * n))
+        for base, idx in (("/world/trail", 9), ("/world/scan", 10)):
+            by_slot: dict[int, tuple[list, list, list]] = {}
+            for f in frames:
+                slot, strips = f[idx]
+                b = by_slot.setdefault(slot, ([], [], []))
+                b[0].append(f[0])
+                b[1].extend(strips)
+                b[2].append(len(strips))
+            for slot, (ts, strips, lens) in by_slot.items():
+                rec.send_columns(f"{base}/{slot}", indexes=self._time(ts),
+                                 columns=rr.LineStrips3D.columns(strips=strips).partition(lens))
+        rays = [s for f in frames for s in f[11]]
+        rec.send_columns("/world/sensor_ray", indexes=T, columns=rr.LineStrips3D.columns(
+            strips=rays).partition([len(f[11]) for f in frames]))
+        self._frames = []
+
+    # -- finishing ----------------------------------------------------------------------------
+    def _require_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"the recording {self.path} is closed")
+
+    def close(self) -> pathlib.Path:
+        """Send everything buffered, finish the file and rename it onto `path`; idempotent.
+
+        On a failure (e.g. a full disk) the temporary file is removed and an OSError naming the
+        path is raised: there is then no file, never a truncated one.
+        """
+        if self._closed:
+            if self.path_written is None:
+                raise OSError(f"the recording {self.path} was not written")
+            return self.path_written
+        with _sigint_deferred():
+            self._closed = True
+            try:
+                self._send_samples()
+                self._send_frames()
+                self._rec.flush()
+                self._rec.disconnect()
+                _validate_rrd(self._tmp, self.recording_id)
+                with open(self._tmp, "rb") as fh:
+                    os.fsync(fh.fileno())
+                os.replace(self._tmp, self.path)
+                with contextlib.suppress(OSError):
+                    fd = os.open(self.path.parent, os.O_RDONLY)
+                    try:
+                        os.fsync(fd)
+                    finally:
+                        os.close(fd)
+            except Exception as e:
+                self._discard()
+                raise OSError(f"could not write recording {self.path}: {e}") from e
+            except BaseException:
+                self._discard()
+                raise
+        self.path_written = self.path
+        return self.path
+
+    def abort(self) -> None:
+        """Drop the recording: close the stream and remove the temporary file (no output)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._discard()
+
+    def _discard(self) -> None:
+        with contextlib.suppress(Exception):
+            self._rec.disconnect()
+        with contextlib.suppress(OSError):
+            self._tmp.unlink()
+
+    def __enter__(self) -> DropRecorder:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+            return
+        try:
+            self.close()
+        except OSError as e:     # keep the original exception; say why there is no file
+            print(f"warning: {e}", file=sys.stderr)
+
+    def __del__(self):
+        with contextlib.suppress(Exception):
+            self.abort()
+
+
+# -- reading back -------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class RecordingSummary:
+    """What a recording holds. Times in seconds of sim time, values in the series' units.
+
+    entity_paths : every entity of the data (sorted, the SDK's ``/__properties`` left out).
+    n_times : distinct sim-time points of the series; n_frames : of the scene (/world/centerbody).
+    last : series key -> its value at the latest time; series : key -> (times, values) arrays.
+    timelines : the data's timelines; has_blueprint and blueprint_views ((class, origin, name)).
+    """
+    entity_paths: tuple
+    n_times: int
+    last: dict
+    series: dict
+    n_frames: int = 0
+    timelines: tuple = ()
+    application_id: str = ""
+    recording_id: str = ""
+    recording_name: str | None = None
+    has_blueprint: bool = False
+    blueprint_views: tuple = ()
+
+
+def _index_ns(col) -> np.ndarray:
+    import pyarrow as pa
+    return col.cast(pa.int64()).to_numpy(zero_copy_only=False)
+
+
+def _blueprint_views(reader) -> tuple:
+    views: dict[str, dict] = {}
+    for store in reader.blueprints():
+        for chunk in reader.stream(store=store):
+            if not chunk.entity_path.startswith("/view/") or chunk.entity_path.endswith("ViewContents"):
+                continue
+            rb = chunk.to_record_batch()
+            v = views.setdefault(chunk.entity_path, {})
+            for key, col in (("cls", "ViewBlueprint:class_identifier"), ("origin", "ViewBlueprint:space_origin"),
+                             ("name", "ViewBlueprint:display_name")):
+                if col in rb.schema.names:
+                    vals = [x for x in rb.column(col).to_pylist() if x]
+                    if vals:
+                        last = vals[-1]
+                        v[key] = last[0] if isinstance(last, list) else last
+    return tuple(sorted((v.get("cls", ""), v.get("origin", ""), v.get("name", "")) for v in views.values()))
+
+
+def read_recording(path) -> RecordingSummary:
+    """Read a recording back (Rerun 0.41 ``rerun.chunk.RrdReader``) and summarize it."""
+    from rerun.chunk import RrdReader
+    reader = RrdReader(os.fspath(path))
+    stores = reader.recordings()
+    if not stores:
+        raise ValueError(f"{path}: no recording in the file")
+    store = stores[0]
+    entities: set[str] = set()
+    timelines: set[str] = set()
+    parts: dict[str, list] = {}
+    frame_times: set[int] = set()
+    name = None
+    for chunk in reader.stream(store=store):
+        ent = chunk.entity_path
+        if ent == "/__properties":
+            rb = chunk.to_record_batch()
+            if "RecordingInfo:name" in rb.schema.names:
+                name = rb.column("RecordingInfo:name").to_pylist()[-1][0]
+            continue
+        entities.add(ent)
+        timelines.update(chunk.timeline_names)
+        if chunk.is_static:
+            continue
+        rb = chunk.to_record_batch()
+        if ent.startswith("/series/") and "Scalars:scalars" in rb.schema.names:
+            col = rb.column("Scalars:scalars")
+            vals = np.array([x[0] if x else np.nan for x in col.to_pylist()], dtype=np.float64)
+            parts.setdefault(ent.rsplit("/", 1)[-1], []).append((_index_ns(rb.column(TIMELINE)), vals))
+        elif ent == "/world/centerbody" and TIMELINE in rb.schema.names:
+            frame_times.update(_index_ns(rb.column(TIMELINE)).tolist())
+    series, last = {}, {}
+    all_times: set[int] = set()
+    for key, chunks in parts.items():
+        tn = np.concatenate([c[0] for c in chunks])
+        vals = np.concatenate([c[1] for c in chunks])
+        order = np.argsort(tn, kind="stable")
+        tn, vals = tn[order], vals[order]
+        all_times.update(tn.tolist())
+        series[key] = (tn / _NS, vals)
+        last[key] = float(vals[-1])
+    return RecordingSummary(
+        entity_paths=tuple(sorted(entities)), n_times=len(all_times), last=last, series=series,
+        n_frames=len(frame_times), timelines=tuple(sorted(timelines)),
+        application_id=store.application_id, recording_id=store.recording_id, recording_name=name,
+        has_blueprint=bool(reader.blueprints()), blueprint_views=_blueprint_views(reader))
+
+
+def _canonical(value):
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _canonical(v) for k, v in value.items()}
+    if isinstance(value, bytes):
+        return value.hex()
+    return value
+
+
+def content_digest(path) -> str:
+    """SHA-256 of what a recording holds, independent of the SDK's row/chunk ids and chunking.
+
+    Covers every row of the data store (entity, static or not, time indexes, component values),
+    the recording's ids and the blueprint's view layout (class, origin, name). Two runs that log
+    the same thing give the same digest even though their files differ byte for byte.
+    """
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+    reader = RrdReader(os.fspath(path))
+    lines = []
+    for store in reader.recordings():
+        lines.append(json.dumps(["store", store.application_id, store.recording_id]))
+        for chunk in reader.stream(store=store):
+            rb = chunk.to_record_batch()
+            cols = {}
+            for name in rb.schema.names:
+                if name == "rerun.controls.RowId":
+                    continue
+                col = rb.column(name)
+                if pa.types.is_timestamp(col.type) or pa.types.is_duration(col.type):
+                    col = col.cast(pa.int64())
+                cols[name] = col.to_pylist()
+            for i in range(rb.num_rows):
+                row = {k: v[i] for k, v in cols.items() if v[i] is not None}
+                lines.append(json.dumps([chunk.entity_path, chunk.is_static, _canonical(row)], sort_keys=True))
+    lines.append(json.dumps(["blueprint", _blueprint_views(reader)]))
+    h = hashlib.sha256()
+    for line in sorted(lines):
+        h.update(line.encode())
+        h.update(b"\n")
+    return h.hexdigest()
