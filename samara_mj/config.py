@@ -108,8 +108,9 @@ _SCHEMA: tuple[_Key, ...] = (
     # model: the open choices of DESIGN section 1
     _Key("model", "section_table", "enum", "", default="tn3361", choices=SECTION_TABLES,
          reason="NACA 0012 through 180 deg from TN 3361, the paper's own reference 8"),
-    _Key("model", "kinematics", "enum", "", default="paper", choices=KINEMATICS,
-         reason="strip velocities at the unflapped radius y1w + eta, as the paper's equations"),
+    _Key("model", "kinematics", "enum", "", default="exact", choices=KINEMATICS,
+         reason="strips on the true wing surface; with the paper's unflapped radius every Table-1"
+                " lunar rotation is unstable in a drop (Floquet multipliers > 1)"),
     _Key("model", "centre_of_pressure", "enum", "", default="table", choices=CENTRES_OF_PRESSURE,
          reason="from the table's moment coefficient: the c.p. against the tip c.g. sets the twist"),
     _Key("model", "root_y_in", "number", "in", derived="centerbody.diameter_in / 2",
@@ -121,9 +122,10 @@ _SCHEMA: tuple[_Key, ...] = (
          reason="uniform slender rod one chord long, about its c.m. normal to the rod",
          check="positive"),
     _Key("model", "tip_rod_axial_inertia_lb_in2", "number", "lbm in^2",
-         derived="m2 * (chord_in / 10)^2 / 2 (m2 with half the fabric)",
-         reason="solid rod of radius chord/10 about its own axis (small; the cords exert no moment"
-                " about it)", check="positive"),
+         derived="tip_rod_inertia_lb_in2 / 1000",
+         reason="thin rod: the paper drops the tip's spin about its axis; a larger axial inertia"
+                " couples that conserved spin into the twist and moves the spin ~20 %",
+         check="positive"),
     _Key("model", "fabric_mass_lbm", "number", "lbm", default=0.0,
          reason="Table 1 gives none; half of it is added to the tip mass, as the paper",
          check="nonneg"),
@@ -359,7 +361,7 @@ def _derived(cfg: dict) -> dict[str, float]:
         m2 = wing["tip_mass_lbm"] + model["fabric_mass_lbm"] / 2.0
         c = wing["chord_in"]
         out["model.tip_rod_inertia_lb_in2"] = m2 * c * c / 12.0
-        out["model.tip_rod_axial_inertia_lb_in2"] = m2 * (c / 10.0) ** 2 / 2.0
+        out["model.tip_rod_axial_inertia_lb_in2"] = m2 * c * c / 12.0 / 1000.0
     return out
 
 

@@ -36,7 +36,7 @@ class Params:
     cord_stiffness : stiffness of each of the four cords, N/m.
     strips : number of spanwise strips of the strip theory.
     section_table : "tn3361" or "sheldahl".
-    kinematics : "paper" (unflapped radius, as the paper) or "exact" (strip on the true surface).
+    kinematics : "exact" (strip on the true surface) or "paper" (unflapped radius, as the paper).
     centre_of_pressure : "table" (from the moment coefficient) or "quarter-chord".
     air_density : rho, kg/m^3.
     gravity : g, m/s^2.
@@ -59,7 +59,7 @@ class Params:
     cord_stiffness: float
     strips: int
     section_table: str = "tn3361"
-    kinematics: str = "paper"
+    kinematics: str = "exact"
     centre_of_pressure: str = "table"
     air_density: float = 1.225
     gravity: float = 9.80665

@@ -43,22 +43,22 @@ class DropOptions:
     scenario : one of SCENARIOS. altitude : release height, m. spin : initial spin, rad/s
     (default 0.4 x the first-guess spin; hand-launch 2 Hz). sink : initial descent speed, m/s
     (default 0.5 x the first-guess sink; 0 in the tunnel). sample_dt : s between series samples.
-    rel_tol, cone_tol : steadiness between revolution means (relative for sink and spin, rad for
-    the cone). window : consecutive revolutions that must agree. min_time : s before steadiness
-    may be declared. scan_cant : sensor boresight cant from the centerbody axis, rad.
+    rel_tol, cone_tol : steadiness: the means over two consecutive windows of whole revolutions
+    must agree to these (relative for sink and spin, rad for the cone). window_time : s spanned
+    by each window. min_time : s before steadiness may be declared. scan_cant : sensor boresight cant from the centerbody axis, rad.
     """
 
-    duration: float = 30.0
-    dt: float = 1e-4
+    duration: float = 60.0
+    dt: float = 2e-4
     integrator: str = "RK4"
     scenario: str = "still-air"
     altitude: float = 600.0
     spin: float | None = None
     sink: float | None = None
     sample_dt: float = 1e-3
-    rel_tol: float = 2e-4
-    cone_tol: float = math.radians(0.01)
-    window: int = 4
+    rel_tol: float = 1e-4
+    cone_tol: float = math.radians(0.005)
+    window_time: float = 1.0
     min_time: float = 1.0
     scan_cant: float = 0.0
 
@@ -72,8 +72,8 @@ class DropOptions:
         if self.dt > 1e-3:
             raise ValueError(f"dt: {self.dt} s is too large for the cords (stiffest mode ~1 kHz); "
                              "use 2e-4 s or less")
-        if self.window < 2:
-            raise ValueError(f"window: need at least 2 revolutions, got {self.window}")
+        if not (math.isfinite(self.window_time) and self.window_time > 0):
+            raise ValueError(f"window_time: must be positive, got {self.window_time!r}")
 
 
 @dataclass(frozen=True)
@@ -129,20 +129,28 @@ class _Revolutions:
             return True
         return False
 
-    def steady(self, window, rel_tol, cone_tol):
-        """Mean (sink, spin, cone) of the last `window` revolutions if they agree, else None."""
-        if len(self.done) < window:
+    def steady(self, window_time, rel_tol, cone_tol):
+        """Mean (sink, spin, cone) over the last whole revolutions spanning `window_time` s if it
+        agrees with the mean over the window before it, else None. A slow exponential approach
+        with time constant tau leaves an error of about (change between windows) x tau /
+        window_time, which the tolerances keep well inside the 0.5 % the comparison needs."""
+        if not self.done:
             return None
-        last = np.array(self.done[-window:])
-        sink, spin, cone = last[:, 1], last[:, 2], last[:, 3]
-        ok = (np.ptp(sink) <= rel_tol * abs(sink.mean()) and np.ptp(spin) <= rel_tol * abs(spin.mean())
-              and np.ptp(cone) <= cone_tol)
-        if not ok:
+        ends = np.array([r[0] for r in self.done])
+        t_last = ends[-1]
+        n = int(np.count_nonzero(ends > t_last - window_time))
+        if n < 2 or 2 * n + 1 > len(self.done):
             return None
-        span = np.diff(np.concatenate([[self.done[-window - 1][0] if len(self.done) > window else 0.0],
-                                       last[:, 0]]))
-        w = span / span.sum()
-        return float(w @ sink), float(w @ spin), float(w @ cone)
+        rows = np.array(self.done)
+        span = np.diff(ends)  # durations of revolutions 1..; revolution 0 is dropped
+        last, prev = rows[-n:], rows[-2 * n:-n]
+        w_last, w_prev = span[-n:], span[-2 * n:-n]
+        m_last = (w_last / w_last.sum()) @ last[:, 1:4]
+        m_prev = (w_prev / w_prev.sum()) @ prev[:, 1:4]
+        ok = (abs(m_last[0] - m_prev[0]) <= rel_tol * abs(m_last[0])
+              and abs(m_last[1] - m_prev[1]) <= rel_tol * abs(m_last[1])
+              and abs(m_last[2] - m_prev[2]) <= cone_tol)
+        return (float(m_last[0]), float(m_last[1]), float(m_last[2])) if ok else None
 
 
 class _Progress:
@@ -273,7 +281,7 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
                     if recorder.frame_due(t):
                         _log_frame(recorder, t, p, model, data, tensions, rod, options.scan_cant)
                 if done and t >= options.min_time:
-                    steady = revs.steady(options.window, options.rel_tol, options.cone_tol)
+                    steady = revs.steady(options.window_time, options.rel_tol, options.cone_tol)
                     if steady is not None:
                         status = "converged"
                         message = f"lunar rotation after {len(revs.done)} revolutions"

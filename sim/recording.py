@@ -185,34 +185,62 @@ def _tension_colors(tensions: np.ndarray, scales: np.ndarray) -> np.ndarray:
     return np.rint(rgb).astype(np.uint8)
 
 
+def _strips_array(strips):
+    """LineStrip3D components as one Arrow array built in numpy (the SDK converts strip by strip)."""
+    import pyarrow as pa
+    from rerun.components import LineStrip3DBatch
+    dtype = LineStrip3DBatch._ARROW_DATATYPE
+    lens = np.fromiter((len(x) for x in strips), dtype=np.int32, count=len(strips))
+    offsets = np.zeros(len(strips) + 1, dtype=np.int32)
+    np.cumsum(lens, out=offsets[1:])
+    flat = (np.concatenate([np.asarray(x, dtype=np.float32).reshape(-1) for x in strips])
+            if len(strips) else np.zeros(0, dtype=np.float32))
+    inner = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), type=dtype.value_type)
+    return pa.ListArray.from_arrays(pa.array(offsets), inner, type=dtype)
+
+
 class _RingPolyline:
     """A growing polyline cut into segments on a ring of entity slots.
 
     ``add(point or None)`` returns (slot, strips) for this frame: the strips of the open segment
     (None breaks the line). Completed segments stay visible in the viewer (latest-at) until their
-    slot is reused ``n_slots`` segments later, which bounds the visible line.
+    slot is reused ``n_slots`` segments later, which bounds the visible line. A segment's points
+    live in one array written in place; the strips handed out are views of its filled part, which
+    later points never overwrite (each segment gets a fresh array).
     """
 
     def __init__(self, max_points: int, segment: int = _SEGMENT):
         self.segment = max(2, int(segment))
         self.n_slots = max(2, math.ceil(max(1, int(max_points)) / self.segment) + 1)
-        self.index = 0
-        self.count = 0
-        self.strips: list[list[np.ndarray]] = [[]]
+        self.count = self.segment          # forces a fresh segment on the first point
+        self.index = -1
+        self.buf = np.empty((0, 3), dtype=np.float32)
+        self.n = 0                         # points in buf
+        self.start = 0                     # where the open strip starts in buf
 
     def add(self, p) -> tuple[int, list[np.ndarray]]:
         if self.count >= self.segment:     # open the next segment, continuing the line
-            last = self.strips[-1][-1:] if self.strips[-1] else []
+            buf = np.empty((self.segment + 1, 3), dtype=np.float32)
+            carry = self.n > self.start    # the open strip had a point: continue from it
+            if carry:
+                buf[0] = self.buf[self.n - 1]
+            self.buf, self.n, self.start = buf, int(carry), 0
+            self.closed: list[np.ndarray] = []
             self.index += 1
             self.count = 0
-            self.strips = [list(last)]
         if p is None:
-            if self.strips[-1]:
-                self.strips.append([])
+            if self.n > self.start:        # break the line: close the open strip
+                if self.n - self.start >= 2:
+                    self.closed.append(self.buf[self.start:self.n])
+                self.start = self.n
         else:
-            self.strips[-1].append(np.asarray(p, dtype=np.float32).reshape(3))
+            self.buf[self.n] = p
+            self.n += 1
         self.count += 1
-        return self.index % self.n_slots, [np.array(s) for s in self.strips if len(s) >= 2]
+        strips = list(self.closed)
+        if self.n - self.start >= 2:
+            strips.append(self.buf[self.start:self.n])
+        return self.index % self.n_slots, strips
 
 
 @contextlib.contextmanager
@@ -293,7 +321,7 @@ class DropRecorder:
         self.name = str(name)
         self.recording_id = str(recording_id) if recording_id is not None else self.name
         self._tmp = self.path.parent / f".{self.path.name}.{os.getpid()}.part"
-        self._interval_ns = max(1, int(round(_NS / float(display_rate_hz))))
+        self._rate = float(display_rate_hz)
         self._next_frame_ns: int | None = None
         self._tension_scale = tension_scale_n
         self._max_tension = 0.0
@@ -302,6 +330,8 @@ class DropRecorder:
         self._rows: list[tuple[int, dict]] = []        # buffered samples
         self._frames: list[tuple] = []                  # buffered frames
         self._keys_seen: dict[str, int] = {}            # series key -> colour index
+        self._valid_keys: set[str] = set()
+        self._slots_styled: set[tuple[str, int]] = set()
         self._static_done = False
         self._trail = _RingPolyline(trail_points)
         self._scan = _RingPolyline(trail_points)
@@ -322,7 +352,7 @@ class DropRecorder:
                 self._rec.disconnect()
             with contextlib.suppress(OSError):
                 self._tmp.unlink()
-            raise PermissionError(f"cannot write recording {self.path}: {e}") from None
+            raise OSError(f"cannot write recording {self.path}: {e}") from None
         self._closed = False
         rec = self._rec
         rec.send_recording_name(self.name)
@@ -332,11 +362,6 @@ class DropRecorder:
         rec.log("/world/wing", rr.Mesh3D.from_fields(
             triangle_indices=[[0, 1, 2], [0, 2, 3]], albedo_factor=_WING_RGBA,
             face_rendering=rr.components.MeshFaceRendering.DoubleSided), static=True)
-        for base, rgb, n in (("/world/trail", _TRAIL_RGB, self._trail.n_slots),
-                             ("/world/scan", _SCAN_RGB, self._scan.n_slots)):
-            for k in range(n):
-                rec.log(f"{base}/{k}", rr.LineStrips3D.from_fields(
-                    colors=[rgb], radii=rr.Radius.ui_points(1.5)), static=True)
         rec.log("/world/sensor_ray", rr.LineStrips3D.from_fields(
             colors=[_RAY_RGB], radii=rr.Radius.ui_points(1.0)), static=True)
 
@@ -346,7 +371,11 @@ class DropRecorder:
         return int(round(float(t) * _NS))
 
     def frame_due(self, t: float) -> bool:
-        """True when sim time t has reached the next display frame (frames on a 1/rate grid)."""
+        """True when sim time t has reached the next display frame.
+
+        The first call is due; after a frame at t the next is due at the next multiple of
+        1/display_rate_hz, so frames come at the display rate on average whatever the sample step.
+        """
         return self._next_frame_ns is None or self._ns(t) >= self._next_frame_ns
 
     # -- scene --------------------------------------------------------------------------------
@@ -376,7 +405,8 @@ class DropRecorder:
         ray = [] if scan is None else [np.array([x1, scan], dtype=np.float32)]
         self._frames.append((tn, x1, R1, x2, R2, ends, ten, scale, corners, trail, scan_row, ray))
         self.n_frames += 1
-        self._next_frame_ns = (tn // self._interval_ns + 1) * self._interval_ns
+        k = math.floor(tn * self._rate / _NS + 1e-6)        # frames on the grid k / rate
+        self._next_frame_ns = math.ceil((k + 1) * _NS / self._rate - 1e-3)
         if len(self._frames) >= self._frame_batch:
             self._flush()
 
@@ -401,10 +431,20 @@ class DropRecorder:
     def add_sample(self, t, **values: float) -> None:
         """Buffer one sample of the time series at sim time t (keys: see the module docstring)."""
         self._require_open()
+        if not values.keys() <= self._valid_keys:
+            self._check_keys(values)
         self._rows.append((self._ns(t), values))
         self.n_samples += 1
         if len(self._rows) >= self._sample_batch:
             self._flush()
+
+    def _check_keys(self, values: dict) -> None:
+        for k, v in values.items():
+            if not _KEY.match(k):
+                raise ValueError(f"series key {k!r} must be letters, digits and underscores")
+            if not isinstance(v, (int, float, np.floating, np.integer)):
+                raise TypeError(f"series {k!r}: value {v!r} is not a number")
+            self._valid_keys.add(k)
 
     # -- sending ------------------------------------------------------------------------------
     def _time(self, times_ns) -> list:
@@ -430,8 +470,6 @@ class DropRecorder:
                 c[1].append(v)
         for k in cols:
             if k not in self._keys_seen:
-                if not _KEY.match(k):
-                    raise ValueError(f"series key {k!r} must be letters, digits and underscores")
                 self._keys_seen[k] = len(self._keys_seen)
                 rec.log(series_entity(k), rr.SeriesLines(
                     names=series_label(k), colors=[_PALETTE[self._keys_seen[k] % len(_PALETTE)]]),
@@ -452,10 +490,10 @@ class DropRecorder:
             pos = np.array([f[ip] for f in frames])
             quat = _quats_xyzw(np.array([f[ir] for f in frames]))
             rec.send_columns(ent, indexes=T, columns=rr.Transform3D.columns(translation=pos, quaternion=quat))
-        ends = np.concatenate([f[5] for f in frames])
+        ends = list(np.concatenate([f[5] for f in frames]))
         colors = _tension_colors(np.array([f[6] for f in frames]), np.array([f[7] for f in frames]))
         rec.send_columns("/world/cords", indexes=T, columns=rr.LineStrips3D.columns(
-            strips=ends, colors=colors).partition([4] * n))
+            strips=_strips_array(ends), colors=colors).partition([4] * n))
         rec.send_columns("/world/wing", indexes=T, columns=rr.Mesh3D.columns(
             vertex_positions=np.concatenate([f[8] for f in frames])).partition([4] * n))
         for base, idx in (("/world/trail", 9), ("/world/scan", 10)):
@@ -467,11 +505,16 @@ class DropRecorder:
                 b[1].extend(strips)
                 b[2].append(len(strips))
             for slot, (ts, strips, lens) in by_slot.items():
+                if (base, slot) not in self._slots_styled:
+                    self._slots_styled.add((base, slot))
+                    rec.log(f"{base}/{slot}", rr.LineStrips3D.from_fields(
+                        colors=[_TRAIL_RGB if base == "/world/trail" else _SCAN_RGB],
+                        radii=rr.Radius.ui_points(1.5)), static=True)
                 rec.send_columns(f"{base}/{slot}", indexes=self._time(ts),
-                                 columns=rr.LineStrips3D.columns(strips=strips).partition(lens))
+                                 columns=rr.LineStrips3D.columns(strips=_strips_array(strips)).partition(lens))
         rays = [s for f in frames for s in f[11]]
         rec.send_columns("/world/sensor_ray", indexes=T, columns=rr.LineStrips3D.columns(
-            strips=rays).partition([len(f[11]) for f in frames]))
+            strips=_strips_array(rays)).partition([len(f[11]) for f in frames]))
         self._frames = []
 
     # -- finishing ----------------------------------------------------------------------------
@@ -609,7 +652,8 @@ def read_recording(path) -> RecordingSummary:
         if ent == "/__properties":
             rb = chunk.to_record_batch()
             if "RecordingInfo:name" in rb.schema.names:
-                name = rb.column("RecordingInfo:name").to_pylist()[-1][0]
+                name = rb.column("RecordingInfo:name").to_pylist()[-1]
+                name = name[0] if isinstance(name, list) else name
             continue
         entities.add(ent)
         timelines.update(chunk.timeline_names)
@@ -618,7 +662,11 @@ def read_recording(path) -> RecordingSummary:
         rb = chunk.to_record_batch()
         if ent.startswith("/series/") and "Scalars:scalars" in rb.schema.names:
             col = rb.column("Scalars:scalars")
-            vals = np.array([x[0] if x else np.nan for x in col.to_pylist()], dtype=np.float64)
+            flat = col.flatten()
+            if len(flat) == len(col) and col.null_count == 0:
+                vals = flat.to_numpy(zero_copy_only=False).astype(np.float64)
+            else:
+                vals = np.array([x[0] if x else np.nan for x in col.to_pylist()], dtype=np.float64)
             parts.setdefault(ent.rsplit("/", 1)[-1], []).append((_index_ns(rb.column(TIMELINE)), vals))
         elif ent == "/world/centerbody" and TIMELINE in rb.schema.names:
             frame_times.update(_index_ns(rb.column(TIMELINE)).tolist())

@@ -294,6 +294,7 @@ class SteadyResult:
     residual_norm: float
     wall_time: float
     log: tuple = field(default=(), repr=False)
+    params: Params | None = field(default=None, repr=False)
 
     @property
     def q_named(self) -> dict[str, float]:
@@ -318,7 +319,10 @@ def solve(p: Params, residual: ResidualFn, evaluate: Evaluate, *, method: str,
     full = lambda z: residual(z, 1.0)  # noqa: E731
     result = None
     if start is not None:
-        q0 = start.q if isinstance(start, SteadyResult) else np.asarray(start, dtype=float)
+        if isinstance(start, SteadyResult):
+            q0 = start.q if start.params is None else adapt_start(start.q, start.params, p)
+        else:
+            q0 = np.asarray(start, dtype=float)
         if q0.shape != (11,):
             raise ValueError(f"start: expected 11 unknowns, got shape {q0.shape}")
         result = damped_newton(full, q0, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
@@ -340,6 +344,22 @@ def solve(p: Params, residual: ResidualFn, evaluate: Evaluate, *, method: str,
             status, message = problem
     return _report(p, method, evaluate, result.x, status == "converged", status, message,
                    result.iterations, nfev, result.residual_norm, time.perf_counter() - t0, result.log)
+
+
+def adapt_start(q: np.ndarray, old: Params, new: Params) -> np.ndarray:
+    """The unknowns of a solution for `old` carried over to the geometry of `new`: the wing's
+    shape kept, stretched to the new span and root and shifted to the new tip c.g., so that the
+    stiff cords do not start far from their length (a warm start for a neighbouring design)."""
+    from samara_mj.steady.lunar import rot_zxz
+
+    out = np.array(q, dtype=float)
+    d = rot_zxz(q[7], q[8], 0.0)[:, 2]  # rod axis in the centerbody frame
+    root_old = np.array([0.0, old.root_y, old.root_z])
+    root_new = np.array([0.0, new.root_y, new.root_z])
+    rod_mid = q[4:7] + (0.5 - old.tip_cg_fraction) * old.chord * d
+    rod_mid = root_new + (rod_mid - root_old) * (new.span / old.span)
+    out[4:7] = rod_mid - (0.5 - new.tip_cg_fraction) * new.chord * d
+    return out
 
 
 def start_q(p: Params) -> np.ndarray:
@@ -375,4 +395,4 @@ def _report(p, method, evaluate, q, converged, status, message, iterations, nfev
         thrust=float(out[aero.O_THRUST]),
         branch="stalled" if abs(alpha_tip) > STALL_ALPHA else "low-alpha",
         iterations=int(iterations), nfev=int(nfev), residual_norm=float(residual_norm),
-        wall_time=float(wall), log=tuple(log))
+        wall_time=float(wall), log=tuple(log), params=p)

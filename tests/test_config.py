@@ -155,10 +155,11 @@ def test_builtin_models_load_and_convert(name):
     assert p.root_z == pytest.approx(h / 2 * 0.0254, **r)
     kg_m2 = 0.45359237 * 0.0254**2
     assert p.tip_inertia_transverse == pytest.approx(m2 * chord**2 / 12 * kg_m2, rel=1e-14)
-    assert p.tip_inertia_axial == pytest.approx(m2 * (chord / 10) ** 2 / 2 * kg_m2, rel=1e-14)
+    # default: a thin rod, one thousandth of the transverse inertia (config.DEFAULTS)
+    assert p.tip_inertia_axial == pytest.approx(m2 * chord**2 / 12 / 1000 * kg_m2, rel=1e-14)
     assert p.cord_stiffness == pytest.approx(1e4 * 4.4482216152605 / 0.3048, **r)
     assert p.strips == 24 and isinstance(p.strips, int)
-    assert (p.section_table, p.kinematics, p.centre_of_pressure) == ("tn3361", "paper", "table")
+    assert (p.section_table, p.kinematics, p.centre_of_pressure) == ("tn3361", "exact", "table")
     assert p.air_density == pytest.approx(1.225, rel=1e-5)  # rel 1e-5: 0.0023769 is rounded
     assert p.gravity == pytest.approx(32.174 * 0.3048, **r)
 
@@ -211,10 +212,10 @@ def test_set_later_wins_and_ints_become_floats():
     assert cfg["wing"]["span_in"] == 9.0 and isinstance(cfg["wing"]["span_in"], float)
 
 
-@pytest.mark.parametrize("text", ["model.kinematics=exact", "model.kinematics='exact'",
-                                  'model.kinematics="exact"'])
+@pytest.mark.parametrize("text", ["model.kinematics=paper", "model.kinematics='paper'",
+                                  'model.kinematics="paper"'])
 def test_set_strings_quoted_or_not(text):
-    assert load_params("model-5lb", [text]).kinematics == "exact"
+    assert load_params("model-5lb", [text]).kinematics == "paper"
 
 
 def test_set_other_keys():

@@ -1,0 +1,401 @@
+"""Drop recordings (.rrd, Rerun 0.41): what is in them, read back; interruption; output errors.
+
+Synthetic runs: 3 s of fake data sampled every 1 ms, scene frames at 60 Hz, values known in
+closed form, so the read-back can be checked exactly (the series are stored as float64, the sim
+time as integer nanoseconds; the scene as float32).
+"""
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from samara_mj.sim import recording
+from samara_mj.sim.recording import (DropRecorder, _RingPolyline, _quats_xyzw, content_digest,
+                                     default_path, read_recording)
+
+DT = 1e-3
+DURATION = 3.0
+CORDS = ("leading_edge", "trailing_edge", "diagonal_le_te", "diagonal_te_le")
+SERIES = ("sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg", "flap_angle_deg", "tip_twist_deg",
+          "inflow_ft_s") + tuple(f"tension_{c}_lbf" for c in CORDS)
+SCENE = ("/world", "/world/centerbody", "/world/centerbody/body", "/world/tip", "/world/tip/rod",
+         "/world/cords", "/world/wing", "/world/trail/0", "/world/scan/0", "/world/sensor_ray")
+
+
+def values(t: float) -> dict:
+    """The fake series at time t (closed form, so the expected values are exact)."""
+    v = {
+        "sink_rate_ft_s": 10.0 + 2.0 * math.sin(t),
+        "spin_rate_hz": 3.0 + 0.1 * t,
+        "cone_angle_deg": 20.0 + t,
+        "flap_angle_deg": 5.0 * math.cos(t),
+        "tip_twist_deg": -2.0 + 0.5 * t * t,
+        "inflow_ft_s": 1.0 / (1.0 + t),
+    }
+    for k, c in enumerate(CORDS):
+        v[f"tension_{c}_lbf"] = (k + 1) * t
+    return v
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def scene(t: float) -> dict:
+    """A spinning, sinking pair of bodies; the scan misses the ground for t in [1, 1.5)."""
+    R = rot_z(2 * math.pi * 3.0 * t)
+    x1 = np.array([0.0, 0.0, 10.0 - 3.0 * t])
+    x2 = x1 + R @ [0.0, 0.25, 0.05]
+    roots = x1 + np.array([[-0.05, 0.06, 0.05], [0.05, 0.06, 0.05]]) @ R.T
+    tips = x2 + np.array([[-0.025, 0.0, 0.0], [0.075, 0.0, 0.0]]) @ R.T
+    ends = np.array([[roots[0], tips[0]], [roots[1], tips[1]], [roots[0], tips[1]], [roots[1], tips[0]]])
+    scan = None if 1.0 <= t < 1.5 else np.array([x1[0] + 0.5, x1[1], 0.0])
+    return dict(body_pos=x1, body_rot=R, tip_pos=x2, tip_rot=R, cord_ends=ends,
+                cord_tensions=np.array([1.0, 2.0, 0.0, 4.0 * t]),
+                wing_corners=np.array([roots[0], roots[1], tips[1], tips[0]]),
+                body_radius=0.0635, body_height=0.11, rod_length=0.1016, scan_point=scan)
+
+
+def run(path, *, name="synthetic", recording_id="synthetic-1", stop_at=None, exc=None,
+        duration=DURATION, **kw) -> DropRecorder:
+    """Record a synthetic drop; raise `exc` once t reaches `stop_at` (inside the with block)."""
+    n = int(round(duration / DT))
+    with DropRecorder(path, name=name, recording_id=recording_id, **kw) as rec:
+        for i in range(1, n + 1):
+            t = i * DT
+            rec.add_sample(t, **values(t))
+            if rec.frame_due(t):
+                rec.log_frame(t, **scene(t))
+            if stop_at is not None and i == int(round(stop_at / DT)):
+                raise exc
+    return rec
+
+
+def chunks(path, entity):
+    from rerun.chunk import RrdReader
+    reader = RrdReader(path)
+    return [c.to_record_batch() for c in reader.stream() if c.entity_path == entity and not c.is_static]
+
+
+def last_row(path, entity, column):
+    """The component value of `entity` at its latest sim time."""
+    import pyarrow as pa
+    best = None
+    for rb in chunks(path, entity):
+        tn = rb.column("sim_time").cast(pa.int64()).to_numpy()
+        i = int(np.argmax(tn))
+        if best is None or tn[i] >= best[0]:
+            best = (tn[i], rb.column(column)[i].as_py())
+    return best
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rec")
+    path = d / "drop.rrd"
+    rec = run(path)
+    return path, rec, read_recording(path)
+
+
+def test_contents_read_back(synthetic):
+    path, rec, s = synthetic
+    n = int(round(DURATION / DT))
+    for e in SCENE:
+        assert e in s.entity_paths, e
+    for k in SERIES:
+        assert recording.series_entity(k) in s.entity_paths
+    assert s.n_times == n == rec.n_samples
+    assert set(s.series) == set(SERIES)
+    expected = values(n * DT)
+    for k in SERIES:
+        times, vals = s.series[k]
+        assert len(times) == n
+        assert s.last[k] == expected[k]                 # float64 stored: exact
+        np.testing.assert_allclose(times, np.arange(1, n + 1) * DT, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(vals, [values(i * DT)[k] for i in range(1, n + 1)])
+    assert s.n_frames == rec.n_frames == 1 + round(DURATION * 60)   # the first, then at 60 Hz
+    assert s.timelines == ("sim_time",)                  # no wall-clock log_time
+    assert s.application_id == recording.APPLICATION_ID
+    assert s.recording_id == "synthetic-1" and s.recording_name == "synthetic"
+
+
+def test_blueprint_embedded(synthetic):
+    _, _, s = synthetic
+    assert s.has_blueprint
+    views = {(cls, origin) for cls, origin, _ in s.blueprint_views}
+    assert ("3D", "/world") in views
+    for g in ("rates", "angles", "tensions", "inflow"):
+        assert ("TimeSeries", f"/series/{g}") in views
+
+
+def test_only_the_final_file(synthetic):
+    path, rec, _ = synthetic
+    assert sorted(os.listdir(path.parent)) == [path.name]
+    assert rec.close() == path                           # idempotent
+    with pytest.raises(RuntimeError, match="closed"):
+        rec.add_sample(9.0, sink_rate_ft_s=1.0)
+
+
+def test_scene_read_back(synthetic):
+    path, _, _ = synthetic
+    t = DURATION
+    sc = scene(t)
+    tn, pos = last_row(path, "/world/centerbody", "Transform3D:translation")
+    assert tn == round(t * 1e9)
+    np.testing.assert_allclose(pos, [sc["body_pos"]], rtol=0, atol=1e-6)       # float32
+    _, q = last_row(path, "/world/centerbody", "Transform3D:quaternion")
+    np.testing.assert_allclose(np.abs(np.dot(q[0], _quats_xyzw(sc["body_rot"])[0])), 1.0, atol=1e-6)
+    _, strips = last_row(path, "/world/cords", "LineStrips3D:strips")
+    np.testing.assert_allclose(np.array(strips), sc["cord_ends"], atol=1e-6)
+    _, colors = last_row(path, "/world/cords", "LineStrips3D:colors")
+    rgba = [((c >> 24) & 255, (c >> 16) & 255, (c >> 8) & 255) for c in colors]
+    assert rgba[2] == recording._SLACK_RGB                 # zero tension: slack, grey
+    assert rgba[3] == tuple(recording._HIGH_RGB.astype(int))  # the largest tension: red
+    assert rgba[0][2] > rgba[0][0]                          # a small tension: blue
+    _, verts = last_row(path, "/world/wing", "Mesh3D:vertex_positions")
+    np.testing.assert_allclose(np.array(verts), sc["wing_corners"], atol=1e-6)
+    _, ray = last_row(path, "/world/sensor_ray", "LineStrips3D:strips")
+    np.testing.assert_allclose(np.array(ray[0]), [sc["body_pos"], sc["scan_point"]], atol=1e-6)
+
+
+def test_trail_is_continuous_and_bounded():
+    line = _RingPolyline(max_points=250, segment=100)
+    assert line.n_slots == 4
+    pts = np.arange(1000 * 3, dtype=np.float32).reshape(1000, 3)
+    latest = {}
+    for i, p in enumerate(pts):
+        slot, strips = line.add(p)
+        latest[slot] = (i, strips)
+    visible = sorted(latest.values(), key=lambda v: v[0])
+    drawn = np.concatenate([s for _, strips in visible for s in strips])
+    # the visible line is the last ~n_slots segments, contiguous and ending at the last point
+    assert len(visible) == 4 and len(drawn) <= 4 * 101
+    np.testing.assert_array_equal(drawn[-1], pts[-1])
+    flat = [tuple(r) for r in drawn]
+    start = int(flat[0][0] // 3)
+    unique = list(dict.fromkeys(flat))
+    np.testing.assert_array_equal(np.array(unique), pts[start:])
+
+
+def test_scan_breaks_where_the_boresight_misses():
+    line = _RingPolyline(max_points=2000, segment=100)
+    for p in ([0, 0, 0], [1, 0, 0], None, None, [5, 0, 0], [6, 0, 0], [7, 0, 0]):
+        slot, strips = line.add(None if p is None else np.array(p, float))
+    assert [len(s) for s in strips] == [2, 3]
+
+
+def test_quaternions_match_rotations():
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(200, 3, 3))
+    Q, _ = np.linalg.qr(A)
+    Q *= np.sign(np.linalg.det(Q))[:, None, None]
+    Q = np.concatenate([Q, [np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]),
+                            np.diag([-1.0, -1.0, 1.0]), np.eye(3)]])
+    q = _quats_xyzw(Q)
+    x, y, z, w = q.T
+    R = np.empty_like(Q)
+    R[:, 0] = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], 1)
+    R[:, 1] = np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], 1)
+    R[:, 2] = np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], 1)
+    np.testing.assert_allclose(R, Q, atol=1e-12)
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt(), RuntimeError("the simulation blew up")],
+                         ids=["ctrl-c", "fault"])
+def test_interrupted_run_keeps_what_ran(tmp_path, exc):
+    path = tmp_path / "stopped.rrd"
+    with pytest.raises(type(exc)):
+        run(path, stop_at=1.5, exc=exc)
+    assert sorted(os.listdir(tmp_path)) == [path.name]   # no temporary file left
+    s = read_recording(path)
+    n = int(round(1.5 / DT))
+    assert s.n_times == n
+    assert s.last == values(n * DT)
+    assert all(len(s.series[k][0]) == n for k in SERIES)
+    assert s.n_frames == 1 + 90 and s.has_blueprint
+
+
+_CTRL_C = textwrap.dedent("""
+    import sys
+    sys.path.insert(0, sys.argv[2])
+    import test_recording as T
+    T.run(sys.argv[1], duration=3600.0)
+""")
+
+
+def test_real_ctrl_c(tmp_path):
+    """SIGINT to a recording process: the file is complete and readable, nothing else is left."""
+    import signal
+    import time
+    path = tmp_path / "sigint.rrd"
+    proc = subprocess.Popen([sys.executable, "-c", _CTRL_C, str(path), str(Path(__file__).parent)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not any(n.endswith(".part") for n in os.listdir(tmp_path)):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0 and "KeyboardInterrupt" in err
+    assert sorted(os.listdir(tmp_path)) == [path.name]
+    s = read_recording(path)
+    assert s.n_times > 0 and s.has_blueprint
+    lengths = {len(s.series[k][0]) for k in SERIES}
+    assert lengths == {s.n_times}                            # every series up to the same sample
+    i = round(s.series["sink_rate_ft_s"][0][-1] / DT)           # the last sample's index
+    assert s.n_times == i and s.last == values(i * DT)
+
+
+def test_abort_leaves_no_file(tmp_path):
+    rec = DropRecorder(tmp_path / "x.rrd", name="x")
+    rec.add_sample(0.001, sink_rate_ft_s=1.0)
+    assert len(os.listdir(tmp_path)) == 1                 # the temporary file, hidden
+    assert os.listdir(tmp_path)[0].startswith(".x.rrd.")
+    rec.abort()
+    rec.abort()
+    assert os.listdir(tmp_path) == []
+    with pytest.raises(OSError, match="not written"):
+        rec.close()
+
+
+def test_failure_while_finishing_leaves_no_file(tmp_path, monkeypatch):
+    """A write that fails at the end (e.g. a full disk) leaves no file, and says so."""
+    def broken(path, recording_id):
+        raise RuntimeError("Failed to write: No space left on device (os error 28)")
+    monkeypatch.setattr(recording, "_validate_rrd", broken)
+    path = tmp_path / "full.rrd"
+    with pytest.raises(OSError, match=r"full\.rrd.*No space left"):
+        run(path, duration=0.1)
+    assert os.listdir(tmp_path) == []
+
+
+def test_truncated_file_is_refused(synthetic, tmp_path):
+    path, _, _ = synthetic
+    data = path.read_bytes()
+    for n in (len(data) - 10, len(data) // 2):
+        cut = tmp_path / "cut.rrd"
+        cut.write_bytes(data[:n])
+        with pytest.raises(Exception):
+            recording._validate_rrd(cut, "synthetic-1")
+    recording._validate_rrd(path, "synthetic-1")
+
+
+def test_missing_directory_refused_before_writing(tmp_path):
+    path = tmp_path / "no" / "such" / "dir" / "drop.rrd"
+    with pytest.raises(FileNotFoundError) as e:
+        DropRecorder(path, name="x")
+    msg = str(e.value)
+    assert str(path) in msg and "does not exist" in msg and "\n" not in msg
+    assert os.listdir(tmp_path) == []
+
+
+_READ_ONLY = textwrap.dedent("""
+    import sys
+    from samara_mj.sim.recording import DropRecorder
+    try:
+        DropRecorder(sys.argv[1], name="x")
+    except PermissionError as e:
+        print("REFUSED", e)
+    else:
+        print("WROTE")
+""")
+
+
+def test_read_only_directory_refused_before_writing(tmp_path):
+    ro = Path(tempfile.mkdtemp(prefix="samara-ro-"))
+    try:
+        path = ro / "drop.rrd"
+        os.chmod(ro, 0o555)
+        if os.access(ro, os.W_OK):
+            # root ignores the mode: ask again as an unprivileged user, if there is one
+            if not hasattr(os, "geteuid") or os.geteuid() != 0:
+                pytest.skip("the directory stays writable")
+            try:
+                out = subprocess.run([sys.executable, "-c", _READ_ONLY, str(path)], user=65534,
+                                     group=65534, capture_output=True, text=True, timeout=120,
+                                     cwd="/", env={**os.environ, "HOME": str(ro)})
+            except (OSError, subprocess.SubprocessError) as e:
+                pytest.skip(f"cannot run as an unprivileged user: {e}")
+            if "REFUSED" not in out.stdout and "WROTE" not in out.stdout:
+                pytest.skip(f"the unprivileged check did not run: {out.stderr.strip()[-300:]}")
+            line = out.stdout.strip()
+        else:
+            with pytest.raises(PermissionError) as e:
+                DropRecorder(path, name="x")
+            line = f"REFUSED {e.value}"
+        assert line.startswith("REFUSED"), line
+        assert str(path) in line and "not writable" in line and "\n" not in line
+        assert os.listdir(ro) == []
+    finally:
+        os.chmod(ro, 0o755)
+        shutil.rmtree(ro, ignore_errors=True)
+
+
+def test_unwritable_directory_message(tmp_path, monkeypatch):
+    """The refusal itself (also where the real check above cannot run, e.g. as root)."""
+    real = os.access
+    monkeypatch.setattr(recording.os, "access",
+                        lambda p, mode: False if Path(p) == tmp_path else real(p, mode))
+    with pytest.raises(PermissionError, match=f"{tmp_path / 'drop.rrd'}.*not writable"):
+        DropRecorder(tmp_path / "drop.rrd", name="x")
+    assert os.listdir(tmp_path) == []
+
+
+def test_file_that_cannot_be_created(tmp_path):
+    """The SDK's own failure to create the file becomes one OSError naming the path."""
+    path = tmp_path / "drop.rrd"
+    (tmp_path / f".drop.rrd.{os.getpid()}.part").mkdir()     # the temporary name is taken
+    with pytest.raises(OSError) as e:
+        DropRecorder(path, name="x")
+    assert str(path) in str(e.value) and "\n" not in str(e.value)
+    assert not path.exists()
+
+
+def test_default_path_creates_recordings_dir(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert default_path("model-5lb") == Path("recordings") / "model-5lb.rrd"
+    assert default_path("a b/c") == Path("recordings") / "a_b_c.rrd"
+    with DropRecorder(None, name="model-5lb") as rec:
+        rec.add_sample(0.001, sink_rate_ft_s=1.0)
+    assert rec.path_written == Path("recordings") / "model-5lb.rrd"
+    assert (tmp_path / "recordings" / "model-5lb.rrd").is_file()
+    assert read_recording(rec.path_written).last == {"sink_rate_ft_s": 1.0}
+
+
+def test_bad_series_key_refused(tmp_path):
+    with DropRecorder(tmp_path / "k.rrd", name="k") as rec:
+        with pytest.raises(ValueError, match="series key"):
+            rec.add_sample(0.001, **{"sink rate": 1.0})
+        with pytest.raises(TypeError, match="not a number"):
+            rec.add_sample(0.001, sink_rate_ft_s="fast")
+
+
+def test_same_run_same_recording(tmp_path, synthetic):
+    """Same inputs and recording id: the same decoded recording (not the same bytes; see below)."""
+    path, _, _ = synthetic
+    again = tmp_path / "again.rrd"
+    run(again)
+    assert content_digest(again) == content_digest(path)
+    a, b = read_recording(path), read_recording(again)
+    assert a.entity_paths == b.entity_paths and a.last == b.last and a.n_times == b.n_times
+    # Byte identity does not hold with Rerun 0.41: row and chunk ids are TUIDs (wall-clock ns +
+    # random counter) and the embedded blueprint store has a random id and view UUIDs.
+    other = tmp_path / "other.rrd"
+    run(other, duration=1.0)
+    assert content_digest(other) != content_digest(path)
