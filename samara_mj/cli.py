@@ -23,7 +23,7 @@ class BadInput(Exception):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2 (argparse prints usage on two)
-        raise BadInput(message)
+        raise BadInput(" ".join(message.split()))
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -52,6 +52,110 @@ def cmd_steady(args) -> int:
     return EXIT_OK if result.converged else EXIT_FAILED
 
 
+def _number(*, strict: bool):
+    """argparse type: a finite number > 0 (strict) or >= 0; argparse names the flag."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not (v < float("inf") and (v > 0 if strict else v >= 0)):
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number {'> 0' if strict else '>= 0'}, got {text}")
+        return v
+    return parse
+
+
+def _drop_options(args):
+    from . import units
+    from .sim.drop import DropOptions
+
+    scenario = "hand-launch" if args.hand_launch else ("tunnel" if args.tunnel else "still-air")
+    kw = {"scenario": scenario}
+    if args.duration is not None:
+        kw["duration"] = args.duration
+    if args.dt is not None:
+        kw["dt"] = args.dt
+    if args.spin is not None:
+        kw["spin"] = units.hz_to_rad_s(args.spin)
+    if args.sink is not None:
+        kw["sink"] = units.ft_s_to_m_s(args.sink)
+    try:
+        return DropOptions(**kw)
+    except ValueError as err:
+        raise BadInput(str(err)) from None
+
+
+def _recorder(args, params, label: str):
+    """The recorder the flags ask for (or None); output problems are bad input (exit 2)."""
+    if args.no_rrd:
+        return None
+    from .sim.recording import DropRecorder, default_path
+
+    path = args.rrd if args.rrd else default_path(f"{params.name}-{label}")
+    try:
+        return DropRecorder(path, name=f"{params.name} {label}", recording_id=f"{params.name}-{label}")
+    except OSError as err:
+        raise BadInput(f"--rrd: {err}") from None
+
+
+def _drop(params, options, recorder):
+    from .sim.drop import run_drop
+
+    if recorder is None:
+        return run_drop(params, options)
+    with recorder:
+        return run_drop(params, options, recorder=recorder)
+
+
+def cmd_drop(args) -> int:
+    from .config import load_params
+    from .report import drop_dict, drop_table
+
+    params = load_params(args.config, args.overrides)
+    options = _drop_options(args)
+    recorder = _recorder(args, params, "drop")
+    result = _drop(params, options, recorder)
+    d = drop_dict(result)
+    d["rrd"] = str(recorder.path) if recorder is not None else None
+    _emit(args, d, drop_table(d))
+    return EXIT_OK if result.converged else EXIT_FAILED
+
+
+def cmd_mjcf(args) -> int:
+    from .config import load_params
+    from .model import mjcf_xml
+
+    params = load_params(args.config, args.overrides)
+    xml = mjcf_xml(params)
+    if args.output:
+        from .files import write_text_atomic
+
+        try:
+            write_text_atomic(args.output, xml)
+        except OSError as err:
+            raise BadInput(f"-o: cannot write {args.output}: {err.strerror or err}") from None
+        if args.json:
+            _emit(args, {"path": str(args.output), "bytes": len(xml.encode())}, "")
+    else:
+        sys.stdout.write(xml)
+    return EXIT_OK
+
+
+def _drop_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--duration", type=_number(strict=True), metavar="S",
+                   help="simulated seconds at most (default 60)")
+    p.add_argument("--dt", type=_number(strict=True), metavar="S", help="time step, s (default 2e-4)")
+    p.add_argument("--tunnel", action="store_true",
+                   help="in a vertical wind tunnel whose speed holds the model (the paper's tests)")
+    p.add_argument("--hand-launch", action="store_true", help="hand-launched into the tunnel at 2 Hz")
+    p.add_argument("--spin", type=_number(strict=False), metavar="HZ", help="spin at release, Hz")
+    p.add_argument("--sink", type=_number(strict=False), metavar="FT_S",
+                   help="descent speed at release, ft/s")
+    p.add_argument("--rrd", metavar="PATH", help="Rerun recording (default recordings/NAME-drop.rrd)")
+    p.add_argument("--no-rrd", action="store_true", help="write no recording")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="samara", description="Samara-wing decelerator: steady lunar rotation, "
                      "MuJoCo drops, design.")
@@ -62,6 +166,14 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--method", choices=("paper", "mujoco"), default="paper",
                     help="the paper's iteration on our equations, or Newton on MuJoCo's dynamics")
     st.set_defaults(func=cmd_steady)
+    dr = sub.add_parser("drop", help="a MuJoCo drop until lunar rotation, recorded for Rerun")
+    _common(dr)
+    _drop_flags(dr)
+    dr.set_defaults(func=cmd_drop)
+    mj = sub.add_parser("mjcf", help="the MuJoCo model (MJCF XML)")
+    _common(mj)
+    mj.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
+    mj.set_defaults(func=cmd_mjcf)
     for extra in _EXTRA_COMMANDS:
         extra(sub)
     return parser

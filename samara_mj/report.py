@@ -72,3 +72,39 @@ def steady_table(d: dict[str, Any]) -> str:
     lines.append(f"  {d['message']}; residual {d['residual_norm']:.1e}, {d['function_evaluations']} "
                  f"evaluations, {d['wall_s'] * 1e3:.1f} ms")
     return "\n".join(lines)
+
+
+def drop_dict(r) -> dict[str, Any]:
+    """JSON object of a :class:`~samara_mj.sim.drop.DropResult` (DESIGN section 4 keys, and more)."""
+    ok = r.converged
+    return {
+        "converged": ok,
+        "status": r.status,
+        "message": r.message,
+        "name": r.name,
+        "scenario": r.scenario,
+        "time_to_steady_s": _num(r.time_to_steady, ok) if ok else None,
+        "sink_rate_ft_s": _num(units.m_s_to_ft_s(r.sink_rate), ok) if ok else None,
+        "spin_rate_hz": _num(units.rad_s_to_hz(r.spin_rate), ok) if ok else None,
+        "cone_angle_deg": _num(units.rad_to_deg(r.cone_angle), ok) if ok else None,
+        "steps": int(r.steps),
+        "sim_time_s": float(r.sim_time),
+        "dt_s": float(r.dt),
+        "wall_s": float(r.wall_time),
+        "realtime_factor": float(r.realtime_factor) if math.isfinite(r.realtime_factor) else None,
+    }
+
+
+def drop_table(d: dict[str, Any]) -> str:
+    """Readable lines of a drop dict from :func:`drop_dict`."""
+    head = f"{d['name']}: {d['scenario']} drop, dt {d['dt_s']:g} s"
+    tail = (f"  {d['steps']} steps, {d['sim_time_s']:.2f} s simulated in {d['wall_s']:.1f} s "
+            f"({d['realtime_factor'] or 0:.1f}x real time)")
+    if d.get("rrd"):
+        tail += f"\n  recording: {d['rrd']}"
+    if not d["converged"]:
+        return f"{head}\n  NOT STEADY ({d['status']}): {d['message']}\n{tail}"
+    rows = [("sink rate", d["sink_rate_ft_s"], "ft/s"), ("spin rate", d["spin_rate_hz"], "Hz"),
+            ("cone angle", d["cone_angle_deg"], "deg"),
+            ("time to steady", d["time_to_steady_s"], "s")]
+    return "\n".join([head] + [f"  {k:<22}{v:>10.3f}  {u}" for k, v, u in rows] + [tail])

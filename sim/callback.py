@@ -28,8 +28,9 @@ from numba.extending import intrinsic
 from samara_mj import aero
 from samara_mj.params import Params
 
-from samara_mj.userdata import (MAGIC, N_TABLE, N_USERDATA, U_CALLS, U_INFLOW, U_MAGIC, U_OUT,  # noqa: F401
-                                 U_P, U_SCALE, U_TABLE, U_WIND)
+from samara_mj.userdata import (MAGIC, N_TABLE, N_USERDATA, U_CALLS, U_HOLD, U_HOLD_LOADS,  # noqa: F401
+                                 U_HOLD_TIME, U_INFLOW, U_MAGIC, U_OUT, U_P, U_SCALE, U_TABLE,
+                                 U_TIMESTEP, U_WIND)
 
 
 @intrinsic
@@ -69,9 +70,9 @@ _PROBES = (
 
 
 @functools.lru_cache(maxsize=None)
-def _offsets() -> tuple[int, int, int, int, int]:
-    """Byte offsets of (nuserdata in mjModel; qpos, qvel, qfrc_passive, userdata pointers in
-    mjData), found by matching known values in probe models of different sizes, so that only the
+def _offsets() -> tuple[int, int, int, int, int, int]:
+    """Byte offsets of (nuserdata in mjModel; qpos, qvel, qfrc_passive, userdata pointers and
+    the time in mjData), found by matching known values in probe models of different sizes, so that only the
     true field survives (arrays of zero size share addresses with their neighbours)."""
     sets = None
     for xml in _PROBES:
@@ -81,6 +82,8 @@ def _offsets() -> tuple[int, int, int, int, int]:
         found = [_candidates(m._address, m.nuserdata, 4096, np.int32)]
         found += [_candidates(d._address, arr.ctypes.data, 262144, np.int64)
                   for arr in (d.qpos, d.qvel, d.qfrc_passive, d.userdata)]
+        d.time = 8765.4321 + m.nuserdata  # a value no other field of a fresh mjData holds
+        found.append(_candidates(d._address, d.time, 262144, np.float64))
         sets = found if sets is None else [a & b for a, b in zip(sets, found)]
     if any(not s for s in sets):
         raise RuntimeError(f"cannot locate the mjData fields in this MuJoCo build ({mujoco.__version__})")
@@ -88,7 +91,7 @@ def _offsets() -> tuple[int, int, int, int, int]:
     return tuple(min(s) for s in sets)
 
 
-O_NUSER, O_QPOS, O_QVEL, O_QFRC, O_USER = _offsets()
+O_NUSER, O_QPOS, O_QVEL, O_QFRC, O_USER, O_TIME = _offsets()
 
 
 @numba.njit(cache=True)
@@ -102,31 +105,46 @@ def _quat_to_mat(q):
 
 
 @numba.njit(cache=True)
-def apply_aero(qpos, qvel, qfrc, user):
-    """Add the aerodynamic generalized forces of the two free bodies to qfrc (12,)."""
+def apply_aero(qpos, qvel, qfrc, user, time, timestep):
+    """Add the aerodynamic generalized forces of the two free bodies to qfrc (12,).
+
+    With the hold on (user[U_HOLD] = 1), the kernel runs once per time step, at the first call
+    of a step, and the later Runge-Kutta stages of that step reuse its loads expressed in each
+    body's own axes (exact in steady lunar rotation, where those are constant); with it off, every
+    call evaluates the kernel (mj_forward for the steady Newton).
+    """
     P = user[U_P:U_P + aero.P_SIZE]
     out = user[U_OUT:U_OUT + aero.O_SIZE]
     table = user[U_TABLE:U_TABLE + N_TABLE].reshape((3, 361))
     scale = user[U_SCALE]
     R1 = _quat_to_mat(qpos[3:7])
     R2 = _quat_to_mat(qpos[10:14])
-    x1 = qpos[0:3].copy()
-    x2 = qpos[7:10].copy()
-    v1 = qvel[0:3].copy()
-    v2 = qvel[6:9].copy()
-    w1 = R1 @ qvel[3:6]
-    w2 = R2 @ qvel[9:12]
-    wind = user[U_WIND:U_WIND + 3].copy()
-    aero.aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, user[U_INFLOW], out)
-    user[U_INFLOW] = out[aero.O_INFLOW]
-    user[U_CALLS] += 1.0
-    m1 = R1.T @ out[aero.O_M1:aero.O_M1 + 3]
-    m2 = R2.T @ out[aero.O_M2:aero.O_M2 + 3]
+    held = user[U_HOLD_LOADS:U_HOLD_LOADS + 12]
+    fresh = not (user[U_HOLD] > 0.5 and user[U_HOLD_TIME] <= time < user[U_HOLD_TIME] + 0.999 * timestep)
+    if fresh:
+        x1 = qpos[0:3].copy()
+        x2 = qpos[7:10].copy()
+        v1 = qvel[0:3].copy()
+        v2 = qvel[6:9].copy()
+        w1 = R1 @ qvel[3:6]
+        w2 = R2 @ qvel[9:12]
+        wind = user[U_WIND:U_WIND + 3].copy()
+        aero.aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, user[U_INFLOW], out)
+        user[U_INFLOW] = out[aero.O_INFLOW]
+        user[U_CALLS] += 1.0
+        user[U_HOLD_TIME] = time
+        # body axes: centerbody force and moment in R1, tip force and moment in R2
+        held[0:3] = R1.T @ out[aero.O_F1:aero.O_F1 + 3]
+        held[3:6] = R1.T @ out[aero.O_M1:aero.O_M1 + 3]
+        held[6:9] = R2.T @ out[aero.O_F2:aero.O_F2 + 3]
+        held[9:12] = R2.T @ out[aero.O_M2:aero.O_M2 + 3]
+    f1 = R1 @ held[0:3]
+    f2 = R2 @ held[6:9]
     for i in range(3):
-        qfrc[i] += scale * out[aero.O_F1 + i]
-        qfrc[3 + i] += scale * m1[i]
-        qfrc[6 + i] += scale * out[aero.O_F2 + i]
-        qfrc[9 + i] += scale * m2[i]
+        qfrc[i] += scale * f1[i]
+        qfrc[3 + i] += scale * held[3 + i]
+        qfrc[6 + i] += scale * f2[i]
+        qfrc[9 + i] += scale * held[9 + i]
 
 
 @intrinsic
@@ -152,7 +170,9 @@ def _passive(mp, dp):
     qpos = numba.carray(_f64_ptr(dp[O_QPOS // 8]), 14)
     qvel = numba.carray(_f64_ptr(dp[O_QVEL // 8]), 12)
     qfrc = numba.carray(_f64_ptr(dp[O_QFRC // 8]), 12)
-    apply_aero(qpos, qvel, qfrc, user)
+    time = numba.carray(_f64_ptr(_addr(dp) + O_TIME), 1)[0]
+    timestep = user[U_TIMESTEP]
+    apply_aero(qpos, qvel, qfrc, user, time, timestep)
 
 
 def callback_pointer():
@@ -161,9 +181,13 @@ def callback_pointer():
 
 
 def configure(model: mujoco.MjModel, data: mujoco.MjData, params: Params, *,
-              wind=(0.0, 0.0, 0.0), aero_scale: float = 1.0) -> None:
+              wind=(0.0, 0.0, 0.0), aero_scale: float = 1.0, hold: bool = False) -> None:
     """Load a configuration's aerodynamics into `data.userdata` (the model must come from
-    :func:`samara_mj.model.build_model`, which reserves the space and the joint order)."""
+    :func:`samara_mj.model.build_model`, which reserves the space and the joint order).
+
+    hold : evaluate the kernel once per time step and reuse it, in body axes, for the later
+    Runge-Kutta stages (for drops; see :func:`apply_aero`); off, every call evaluates it.
+    """
     if model.nuserdata < N_USERDATA:
         raise ValueError(f"model: nuserdata {model.nuserdata} < {N_USERDATA}; build it with "
                          "samara_mj.model.build_model")
@@ -177,6 +201,9 @@ def configure(model: mujoco.MjModel, data: mujoco.MjData, params: Params, *,
     u[U_WIND:U_WIND + 3] = wind
     u[U_SCALE] = aero_scale
     u[U_INFLOW] = math.nan
+    u[U_HOLD] = 1.0 if hold else 0.0
+    u[U_HOLD_TIME] = -math.inf
+    u[U_TIMESTEP] = model.opt.timestep
     u[U_MAGIC] = MAGIC
 
 

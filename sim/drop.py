@@ -55,12 +55,13 @@ class DropOptions:
     altitude: float = 600.0
     spin: float | None = None
     sink: float | None = None
-    sample_dt: float = 1e-3
+    sample_dt: float = 2e-3
     rel_tol: float = 1e-4
     cone_tol: float = math.radians(0.005)
     window_time: float = 1.0
     min_time: float = 1.0
     scan_cant: float = 0.0
+    aero_hold: bool = True
 
     def __post_init__(self):
         if self.scenario not in SCENARIOS:
@@ -214,7 +215,7 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
     """
     model = mjmodel.build_model(p, timestep=options.dt, integrator=options.integrator)
     data = mujoco.MjData(model)
-    callback.configure(model, data, p)
+    callback.configure(model, data, p, hold=options.aero_hold)
     q0, upflow = initial_state(p, options)
     if start_q is not None:
         q0 = np.asarray(start_q, dtype=float)

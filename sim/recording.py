@@ -190,11 +190,16 @@ def _strips_array(strips):
     import pyarrow as pa
     from rerun.components import LineStrip3DBatch
     dtype = LineStrip3DBatch._ARROW_DATATYPE
-    lens = np.fromiter((len(x) for x in strips), dtype=np.int32, count=len(strips))
-    offsets = np.zeros(len(strips) + 1, dtype=np.int32)
-    np.cumsum(lens, out=offsets[1:])
-    flat = (np.concatenate([np.asarray(x, dtype=np.float32).reshape(-1) for x in strips])
-            if len(strips) else np.zeros(0, dtype=np.float32))
+    if isinstance(strips, np.ndarray):                 # (m, k, 3): m strips of k points
+        m, k = strips.shape[0], strips.shape[1]
+        offsets = np.arange(0, (m + 1) * k, k, dtype=np.int32)
+        flat = np.ascontiguousarray(strips, dtype=np.float32).reshape(-1)
+    else:
+        lens = np.fromiter((len(x) for x in strips), dtype=np.int32, count=len(strips))
+        offsets = np.zeros(len(strips) + 1, dtype=np.int32)
+        np.cumsum(lens, out=offsets[1:])
+        flat = (np.concatenate([np.asarray(x, dtype=np.float32).reshape(-1) for x in strips])
+                if len(strips) else np.zeros(0, dtype=np.float32))
     inner = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), type=dtype.value_type)
     return pa.ListArray.from_arrays(pa.array(offsets), inner, type=dtype)
 
@@ -460,23 +465,35 @@ class DropRecorder:
         rows, rr, rec = self._rows, self._rr, self._rec
         if not rows:
             return
-        cols: dict[str, tuple[list, list]] = {}
-        for tn, vals in rows:
-            for k, v in vals.items():
-                c = cols.get(k)
-                if c is None:
-                    c = cols[k] = ([], [])
-                c[0].append(tn)
-                c[1].append(v)
-        for k in cols:
+        keys = tuple(rows[0][1])
+        kset = rows[0][1].keys()
+        n, m = len(rows), len(keys)
+        ts = np.fromiter((r[0] for r in rows), dtype=np.int64, count=n)
+        cols: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        if all(r[1].keys() == kset for r in rows):        # the usual case: the same keys throughout
+            arr = np.fromiter((r[1][k] for r in rows for k in keys), dtype=np.float64,
+                              count=n * m).reshape(n, m)
+            for j, k in enumerate(keys):
+                cols[k] = (ts, arr[:, j])
+        else:
+            per: dict[str, tuple[list, list]] = {}
+            for tn, vals in rows:
+                for k, v in vals.items():
+                    c = per.get(k)
+                    if c is None:
+                        c = per[k] = ([], [])
+                    c[0].append(tn)
+                    c[1].append(v)
+            for k, (t, v) in per.items():
+                cols[k] = (np.asarray(t, dtype=np.int64), np.asarray(v, dtype=np.float64))
+        for k, (t, v) in cols.items():
             if k not in self._keys_seen:
                 self._keys_seen[k] = len(self._keys_seen)
                 rec.log(series_entity(k), rr.SeriesLines(
                     names=series_label(k), colors=[_PALETTE[self._keys_seen[k] % len(_PALETTE)]]),
                     static=True)
-        for k, (ts, vs) in cols.items():
-            rec.send_columns(series_entity(k), indexes=self._time(ts),
-                             columns=rr.Scalars.columns(scalars=np.asarray(vs, dtype=np.float64)))
+            rec.send_columns(series_entity(k), indexes=self._time(t),
+                             columns=rr.Scalars.columns(scalars=np.ascontiguousarray(v)))
         self._rows = []
 
     def _send_frames(self) -> None:
@@ -490,7 +507,7 @@ class DropRecorder:
             pos = np.array([f[ip] for f in frames])
             quat = _quats_xyzw(np.array([f[ir] for f in frames]))
             rec.send_columns(ent, indexes=T, columns=rr.Transform3D.columns(translation=pos, quaternion=quat))
-        ends = list(np.concatenate([f[5] for f in frames]))
+        ends = np.concatenate([f[5] for f in frames])        # (4n, 2, 3)
         colors = _tension_colors(np.array([f[6] for f in frames]), np.array([f[7] for f in frames]))
         rec.send_columns("/world/cords", indexes=T, columns=rr.LineStrips3D.columns(
             strips=_strips_array(ends), colors=colors).partition([4] * n))
