@@ -33,6 +33,7 @@ from samara_mj.steady.solve import first_guess_rates, start_from
 from . import callback
 
 SCENARIOS = ("still-air", "tunnel", "hand-launch")
+_TUNNEL_KP, _TUNNEL_KI, _TUNNEL_KD = 6.0, 3.0, 4.0  # 1/s, 1/s^2, dimensionless
 
 
 @dataclass(frozen=True)
@@ -232,6 +233,7 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
     revs = _Revolutions()
     bar = _Progress(options.duration, sys.stderr.isatty() if progress is None else progress)
     z_ref = float(data.qpos[2])
+    integral = upflow
     status, message, steady = "not_steady", "", None
     steps = 0
     t_wall = time.perf_counter()
@@ -256,8 +258,13 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
                 v1 = data.qvel[0:3]
                 w1 = R1 @ data.qvel[3:6]
                 if in_tunnel:
-                    # the tunnel speed is steered to hold the model at its release height
-                    upflow += sample_dt * (-6.0 * v1[2] - 9.0 * (x1[2] - z_ref))
+                    # the tunnel speed holds the model near its release height (PID on the
+                    # height): U = U_i - kp e - kd v_z, U_i' = -ki e; with the drag slope
+                    # a = 2 g / V the loop s^3 + a (kd + 1) s^2 + a kp s + a ki is stable and
+                    # settles in a few seconds for a from 0.6 to 1.2 1/s (sinks 50-100 ft/s)
+                    err = x1[2] - z_ref
+                    integral -= sample_dt * _TUNNEL_KI * err
+                    upflow = integral - _TUNNEL_KP * err - _TUNNEL_KD * v1[2]
                     callback.set_wind(data, (0.0, 0.0, upflow))
                 sink = (upflow if in_tunnel else 0.0) - float(v1[2])
                 spin = float(w1[2])

@@ -49,6 +49,7 @@ import sys
 import threading
 import warnings
 from datetime import timedelta
+from glob import escape as glob_escape
 
 import numpy as np
 
@@ -278,6 +279,21 @@ def _check_output(path: pathlib.Path) -> None:
         raise PermissionError(f"cannot write recording {path}: directory {parent} is not writable")
 
 
+def _remove_stale_parts(path: pathlib.Path) -> None:
+    """Remove temporary files of this output left by processes that no longer exist (kill -9)."""
+    for part in path.parent.glob(f".{glob_escape(path.name)}.*.part"):
+        pid = part.name[len(path.name) + 2:-len(".part")]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            with contextlib.suppress(OSError):
+                part.unlink()
+        except (PermissionError, OverflowError, OSError):
+            pass
+
+
 def _validate_rrd(path: pathlib.Path, recording_id: str) -> None:
     """Raise unless the file is a finished .rrd (footer and manifest) holding our recording."""
     from rerun.chunk import RrdReader
@@ -293,7 +309,9 @@ def _validate_rrd(path: pathlib.Path, recording_id: str) -> None:
 class DropRecorder:
     """Records a drop into a Rerun ``.rrd`` file; see the module docstring.
 
-    path : the output file (None: :func:`default_path` of `name`, creating ``recordings/``).
+    path : the output file (None: :func:`default_path` of `name`). A missing ``recordings/``
+        directory (relative to the current directory, the default location) is created; any
+        other missing directory is refused.
     name : the recording's name (shown in the viewer) and, by default, its recording id.
     recording_id : the Rerun recording id (default: `name`; the same id gives the same recording).
     display_rate_hz : scene frames per simulated second (see :meth:`frame_due`).
@@ -318,11 +336,15 @@ class DropRecorder:
             raise ValueError(f"display_rate_hz must be a positive number, not {display_rate_hz!r}")
         if tension_scale_n is not None and not (math.isfinite(tension_scale_n) and tension_scale_n > 0):
             raise ValueError(f"tension_scale_n must be positive, not {tension_scale_n!r}")
-        if path is None:
-            path = default_path(name)
-            path.parent.mkdir(parents=True, exist_ok=True)
-        self.path = pathlib.Path(os.fspath(path))
+        self.path = default_path(name) if path is None else pathlib.Path(os.fspath(path))
+        if self.path.parent == pathlib.Path(RECORDINGS_DIR) and not self.path.parent.exists():
+            try:                            # the default location (however it was spelt) is made
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise type(e)(f"cannot write recording {self.path}: cannot create directory "
+                              f"{self.path.parent} ({e.strerror or e})") from None
         _check_output(self.path)
+        _remove_stale_parts(self.path)
         self.name = str(name)
         self.recording_id = str(recording_id) if recording_id is not None else self.name
         self._tmp = self.path.parent / f".{self.path.name}.{os.getpid()}.part"
@@ -470,15 +492,25 @@ class DropRecorder:
         n, m = len(rows), len(keys)
         ts = np.fromiter((r[0] for r in rows), dtype=np.int64, count=n)
         cols: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        arr = None
         if all(r[1].keys() == kset for r in rows):        # the usual case: the same keys throughout
-            arr = np.fromiter((r[1][k] for r in rows for k in keys), dtype=np.float64,
-                              count=n * m).reshape(n, m)
+            try:
+                arr = np.fromiter((r[1][k] for r in rows for k in keys), dtype=np.float64,
+                                  count=n * m).reshape(n, m)
+            except (TypeError, ValueError):
+                arr = None                                 # a bad value: found and named below
+        if arr is not None:
             for j, k in enumerate(keys):
                 cols[k] = (ts, arr[:, j])
         else:
             per: dict[str, tuple[list, list]] = {}
             for tn, vals in rows:
                 for k, v in vals.items():
+                    try:
+                        v = float(v)
+                    except (TypeError, ValueError):
+                        self._rows = []    # drop this batch; what was sent before stays good
+                        raise TypeError(f"series {k!r} at t = {tn / _NS:g} s: {v!r} is not a number") from None
                     c = per.get(k)
                     if c is None:
                         c = per[k] = ([], [])

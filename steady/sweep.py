@@ -66,7 +66,8 @@ class SweepResult:
     ``warm_from`` (flat index of the point it was warm-started from, None for a cold start).
     q : (N, 11) the paper's unknowns in SI, NaN rows where not converged (to warm-start from).
     title : a line saying what was swept; chunk_points : chunking used; backend : "serial",
-    "processes" or "dask"; workers : workers used; wall_s : wall time of the sweep.
+    "processes" or "dask"; workers : workers used; wall_s : wall time of the sweep;
+    start_value : the value of the last key where each row's chain started (None: the first).
     """
 
     name: str
@@ -83,6 +84,7 @@ class SweepResult:
     backend: str = "serial"
     workers: int = 1
     wall_s: float = 0.0
+    start_value: float | None = None
 
     @property
     def n_points(self) -> int:
@@ -116,7 +118,8 @@ class SweepResult:
             "method": self.method, "title": self.title, "keys": list(self.keys),
             "values": [list(v) for v in self.values], "shape": list(self.shape),
             "n_points": self.n_points, "n_failed": self.n_failed,
-            "chunk_points": self.chunk_points, "backend": self.backend, "workers": self.workers,
+            "chunk_points": self.chunk_points, "start_value": self.start_value,
+            "backend": self.backend, "workers": self.workers,
             "wall_s": self.wall_s, "points": list(self.points),
         }
 
@@ -137,6 +140,7 @@ class _Plan:
     chunks: tuple[tuple[tuple[int, int | None], ...], ...]  # ((flat index, parent flat index))
     title: str
     chunk_points: int
+    start_value: float | None = None
 
 
 def _value_text(v: float) -> str:
@@ -176,30 +180,47 @@ def grid_values(spec: Vary) -> tuple[str, tuple[float, ...]]:
     return key, tuple(float(v) for v in vals)
 
 
-def _chunks(shape: tuple[int, ...], chunk_points: int) -> tuple:
+def _row_order(a: int, b: int, s: int) -> list[tuple[int, int | None]]:
+    """(column, parent column) of one row piece [a, b) walked from column s: up to b-1, then from
+    s-1 down to a; the start has no parent here."""
+    out: list[tuple[int, int | None]] = [(s, None)]
+    out += [(j, j - 1) for j in range(s + 1, b)]
+    out += [(j, j + 1) for j in range(s - 1, a - 1, -1)]
+    return out
+
+
+def _chunks(shape: tuple[int, ...], chunk_points: int, anchor: int | None = None) -> tuple:
     """Chains of (flat index, parent flat index or None): rows of the last key, grouped whole
-    while they fit in `chunk_points`, split when longer; the first of a chunk has no parent."""
+    while they fit in `chunk_points`, split when longer; the first of a chunk has no parent.
+
+    anchor : column (index along the last key) where each row's chain starts, walking up then
+    down from it (default 0: the first value); a row's start is warm-started from the start of
+    the row before in the same chunk.
+    """
     length = shape[-1]
     rows = int(np.prod(shape[:-1], dtype=np.int64)) if len(shape) > 1 else 1
+    anchor = 0 if anchor is None else int(anchor)
     out = []
     if length >= chunk_points:
         pieces = math.ceil(length / chunk_points)
-        bounds = np.linspace(0, length, pieces + 1).round().astype(int)
+        bounds = [int(b) for b in np.linspace(0, length, pieces + 1).round()]
         for r in range(rows):
+            base = r * length
             for a, b in zip(bounds[:-1], bounds[1:]):
-                base = r * length
-                out.append(tuple((base + j, None if j == a else base + j - 1) for j in range(a, b)))
+                s = int(min(max(anchor, a), b - 1))
+                out.append(tuple((base + j, None if pj is None else base + pj)
+                                 for j, pj in _row_order(a, b, s)))
         return tuple(out)
     per = max(1, chunk_points // length)
     for r0 in range(0, rows, per):
         chain = []
         for r in range(r0, min(rows, r0 + per)):
             base = r * length
-            for j in range(length):
-                if j > 0:
-                    parent = base + j - 1
+            for j, pj in _row_order(0, length, anchor):
+                if pj is not None:
+                    parent = base + pj
                 elif r > r0:
-                    parent = base - length  # first point of the previous row
+                    parent = base - length + anchor  # the start of the previous row
                 else:
                     parent = None
                 chain.append((base + j, parent))
@@ -208,7 +229,8 @@ def _chunks(shape: tuple[int, ...], chunk_points: int) -> tuple:
 
 
 def _plan(source, overrides: Sequence[str], vary: Sequence[Vary], *, method: str = "paper",
-          chunk_points: int = CHUNK_POINTS, title: str = "") -> _Plan:
+          chunk_points: int = CHUNK_POINTS, title: str = "", start_value: float | None = None
+          ) -> _Plan:
     """Validate a sweep and build the Params of all its points (ConfigError on a bad key/value)."""
     from samara_mj.config import load_config, load_params
     from samara_mj.steady import METHODS
@@ -235,11 +257,16 @@ def _plan(source, overrides: Sequence[str], vary: Sequence[Vary], *, method: str
     for idx in np.ndindex(*shape):
         point = [texts[d][i] for d, i in enumerate(idx)]
         params.append(load_params(source, list(overrides) + point))
+    anchor = None
+    if start_value is not None:
+        last = np.asarray(values[-1])
+        anchor = int(np.argmin(np.abs(last - float(start_value))))
     if not title:
         title = f"{name}: " + " x ".join(
             f"{k} {v[0]:g} to {v[-1]:g} ({len(v)} points)" for k, v in zip(keys, values))
     return _Plan(name, str(source), overrides, method, keys, values, shape, tuple(params),
-                 _chunks(shape, chunk_points), title, chunk_points)
+                 _chunks(shape, chunk_points, anchor), title, chunk_points,
+                 None if anchor is None else values[-1][anchor])
 
 
 # --- running ----------------------------------------------------------------------------------
@@ -388,7 +415,7 @@ def _execute(plans: Sequence[_Plan], *, workers=None, dask_address=None, progres
         assert all(pt is not None for pt in points)
         out.append(SweepResult(plan.name, plan.source, plan.overrides, plan.method, plan.keys,
                                plan.values, plan.shape, tuple(points), q, plan.title,
-                               plan.chunk_points, backend, n_workers, wall))
+                               plan.chunk_points, backend, n_workers, wall, plan.start_value))
     return out
 
 
@@ -415,7 +442,8 @@ def _run_dask(tasks, address, done) -> int:
 def sweep(source, overrides: Sequence[str] = (), vary: Sequence[Vary] = (), *,
           method: str = "paper", workers: int | None = None, dask_address=None,
           progress: bool | Callable[[int, int], None] | None = None,
-          chunk_points: int = CHUNK_POINTS, title: str = "") -> SweepResult:
+          chunk_points: int = CHUNK_POINTS, title: str = "",
+          start_value: float | None = None) -> SweepResult:
     """Steady states over a grid of configuration values, by continuation.
 
     source : built-in name or TOML path; overrides : fixed ``table.key=value`` items.
@@ -426,10 +454,14 @@ def sweep(source, overrides: Sequence[str] = (), vary: Sequence[Vary] = (), *,
     on instead. progress : None (a bar on stderr when it is a terminal), True/False, or a
     callable(done, total). chunk_points : points per chunk (results depend on it, not on the
     workers). title : a line for the table and plot (default: what was swept).
+    start_value : value of the last varied key where each row's chain starts (the grid value
+    nearest to it; default the first value), continuing outward both ways: start a sweep at a
+    nominal design and follow its branch of solutions.
 
     Raises ConfigError for a bad configuration or key value, ValueError for a malformed vary.
     """
-    plan = _plan(source, overrides, vary, method=method, chunk_points=chunk_points, title=title)
+    plan = _plan(source, overrides, vary, method=method, chunk_points=chunk_points, title=title,
+                 start_value=start_value)
     return _execute([plan], workers=workers, dask_address=dask_address, progress=progress)[0]
 
 

@@ -274,6 +274,17 @@ def test_abort_leaves_no_file(tmp_path):
         rec.close()
 
 
+def test_stale_temporary_file_removed(tmp_path):
+    """A temporary file of a killed process (kill -9 leaves one) is removed by the next run."""
+    stale = tmp_path / ".x.rrd.999999999.part"              # no such process
+    stale.write_bytes(b"partial")
+    other = tmp_path / ".y.rrd.999999999.part"              # another output's: left alone
+    other.write_bytes(b"partial")
+    with DropRecorder(tmp_path / "x.rrd", name="x"):
+        pass
+    assert sorted(os.listdir(tmp_path)) == [".y.rrd.999999999.part", "x.rrd"]
+
+
 def test_failure_while_finishing_leaves_no_file(tmp_path, monkeypatch):
     """A write that fails at the end (e.g. a full disk) leaves no file, and says so."""
     def broken(path, recording_id):
@@ -376,6 +387,10 @@ def test_default_path_creates_recordings_dir(tmp_path, monkeypatch):
     assert rec.path_written == Path("recordings") / "model-5lb.rrd"
     assert (tmp_path / "recordings" / "model-5lb.rrd").is_file()
     assert read_recording(rec.path_written).last == {"sink_rate_ft_s": 1.0}
+    shutil.rmtree(tmp_path / "recordings")
+    with DropRecorder(default_path("b"), name="b"):          # as the command line does
+        pass
+    assert (tmp_path / "recordings" / "b.rrd").is_file()
 
 
 def test_bad_series_key_refused(tmp_path):
@@ -384,6 +399,19 @@ def test_bad_series_key_refused(tmp_path):
             rec.add_sample(0.001, **{"sink rate": 1.0})
         with pytest.raises(TypeError, match="not a number"):
             rec.add_sample(0.001, sink_rate_ft_s="fast")
+
+
+def test_bad_value_later_keeps_the_recording(tmp_path):
+    """A non-number under a known key fails its batch, naming it; what was sent before is kept."""
+    path = tmp_path / "v.rrd"
+    with pytest.raises(TypeError, match=r"'spin_rate_hz' at t = 0.003 s"):
+        with DropRecorder(path, name="v", sample_batch=2) as rec:
+            rec.add_sample(0.001, spin_rate_hz=1.0)
+            rec.add_sample(0.002, spin_rate_hz=2.0)          # a batch, sent
+            rec.add_sample(0.003, spin_rate_hz="fast")
+            rec.add_sample(0.004, spin_rate_hz=4.0)
+    s = read_recording(path)
+    assert s.n_times == 2 and s.last == {"spin_rate_hz": 2.0}
 
 
 def test_same_run_same_recording(tmp_path, synthetic):
