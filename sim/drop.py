@@ -131,28 +131,41 @@ class _Revolutions:
             return True
         return False
 
-    def steady(self, window_time, rel_tol, cone_tol):
-        """Mean (sink, spin, cone) over the last whole revolutions spanning `window_time` s if it
-        agrees with the mean over the window before it, else None. A slow exponential approach
-        with time constant tau leaves an error of about (change between windows) x tau /
-        window_time, which the tolerances keep well inside the 0.5 % the comparison needs."""
+    def _windows(self, window_time):
+        """Means (sink, spin, cone) over the last whole revolutions spanning `window_time` s and
+        over as many revolutions before them, or None while there are too few."""
         if not self.done:
             return None
         ends = np.array([r[0] for r in self.done])
-        t_last = ends[-1]
-        n = int(np.count_nonzero(ends > t_last - window_time))
-        if n < 2 or 2 * n + 1 > len(self.done):
+        n = int(np.count_nonzero(ends > ends[-1] - window_time))
+        if n < 1 or 2 * n + 1 > len(self.done):
             return None
         rows = np.array(self.done)
         span = np.diff(ends)  # durations of revolutions 1..; revolution 0 is dropped
-        last, prev = rows[-n:], rows[-2 * n:-n]
         w_last, w_prev = span[-n:], span[-2 * n:-n]
-        m_last = (w_last / w_last.sum()) @ last[:, 1:4]
-        m_prev = (w_prev / w_prev.sum()) @ prev[:, 1:4]
+        m_last = (w_last / w_last.sum()) @ rows[-n:, 1:4]
+        m_prev = (w_prev / w_prev.sum()) @ rows[-2 * n:-n, 1:4]
+        return m_last, m_prev
+
+    def window_mean(self, window_time):
+        """Mean (sink, spin, cone) over the last revolutions spanning `window_time` s, or None."""
+        w = self._windows(window_time)
+        return None if w is None else tuple(float(v) for v in w[0])
+
+    def steady(self, window_time, rel_tol, cone_tol):
+        """The window mean if it agrees with the mean over the window before it, else None.
+
+        A slow exponential approach with time constant tau leaves an error of about (change
+        between windows) x tau / window_time, which the tolerances keep well inside the 0.5 %
+        the comparison needs."""
+        w = self._windows(window_time)
+        if w is None:
+            return None
+        m_last, m_prev = w
         ok = (abs(m_last[0] - m_prev[0]) <= rel_tol * abs(m_last[0])
               and abs(m_last[1] - m_prev[1]) <= rel_tol * abs(m_last[1])
               and abs(m_last[2] - m_prev[2]) <= cone_tol)
-        return (float(m_last[0]), float(m_last[1]), float(m_last[2])) if ok else None
+        return tuple(float(v) for v in m_last) if ok else None
 
 
 class _Progress:
@@ -288,6 +301,12 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
                     recorder.add_sample(t, **samples)
                     if recorder.frame_due(t):
                         _log_frame(recorder, t, p, model, data, tensions, rod, options.scan_cant)
+                if done and recorder is not None:
+                    mean = revs.window_mean(options.window_time)
+                    if mean is not None:  # what the steadiness test and the report look at
+                        recorder.add_sample(t, mean_sink_rate_ft_s=units.m_s_to_ft_s(mean[0]),
+                                            mean_spin_rate_hz=units.rad_s_to_hz(mean[1]),
+                                            mean_cone_angle_deg=math.degrees(mean[2]))
                 if done and t >= options.min_time:
                     steady = revs.steady(options.window_time, options.rel_tol, options.cone_tol)
                     if steady is not None:

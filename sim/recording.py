@@ -1,9 +1,9 @@
 """Rerun recordings of drops: the scene on a sim-time timeline, the time series, a blueprint.
 
 A :class:`DropRecorder` writes one ``.rrd`` file (Rerun SDK 0.41). Everything logged while the
-simulation runs is buffered in Python and sent in columns (``RecordingStream.send_columns``), so a
-display frame costs a few numpy appends and a sample one list append; the SDK is called once per
-entity per batch. The file is written under a temporary name beside the target (``.NAME.PID.part``),
+simulation runs is buffered in Python and sent in columns (``RecordingStream.send_columns``, the
+strip components built directly as Arrow arrays), so the SDK is called once per entity per batch
+(every ``sample_batch`` samples / ``frame_batch`` frames, and at close), not once per value. The file is written under a temporary name beside the target (``.NAME.PID.part``),
 finished (footer and chunk manifest), checked by reading its manifest back, and only then renamed
 onto the target: an interrupted run leaves either the complete recording of what ran or nothing.
 
@@ -44,6 +44,7 @@ import math
 import os
 import pathlib
 import re
+import shutil
 import signal
 import sys
 import threading
@@ -65,6 +66,8 @@ _KEY = re.compile(r"^[A-Za-z0-9_]+$")
 _GROUP_OF = {
     "sink_rate_ft_s": "rates", "spin_rate_hz": "rates",
     "cone_angle_deg": "angles", "flap_angle_deg": "angles", "tip_twist_deg": "angles",
+    # means over the trailing window of whole revolutions (what a drop reports)
+    "mean_sink_rate_ft_s": "rates", "mean_spin_rate_hz": "rates", "mean_cone_angle_deg": "angles",
 }
 _GROUPS = ("rates", "angles", "tensions", "inflow", "other")
 _VIEW_NAMES = {
@@ -600,7 +603,11 @@ class DropRecorder:
                         os.close(fd)
             except Exception as e:
                 self._discard()
-                raise OSError(f"could not write recording {self.path}: {e}") from e
+                hint = ""
+                with contextlib.suppress(OSError):
+                    if shutil.disk_usage(self.path.parent).free < (1 << 20):
+                        hint = " (the disk is full)"
+                raise OSError(f"could not write recording {self.path}: {e}{hint}") from e
             except BaseException:
                 self._discard()
                 raise

@@ -190,12 +190,14 @@ def _row_order(a: int, b: int, s: int) -> list[tuple[int, int | None]]:
 
 
 def _chunks(shape: tuple[int, ...], chunk_points: int, anchor: int | None = None) -> tuple:
-    """Chains of (flat index, parent flat index or None): rows of the last key, grouped whole
-    while they fit in `chunk_points`, split when longer; the first of a chunk has no parent.
+    """Chains of (flat index, neighbours): rows of the last key, grouped whole while they fit in
+    `chunk_points`, split when longer. neighbours is a tuple of flat indices already solved in the
+    same chunk, the preferred warm start first: the previous point of the row (for a row's start,
+    the start of the row before), then the same column of the row before. The first point of a
+    chunk has none: it is a cold solve.
 
     anchor : column (index along the last key) where each row's chain starts, walking up then
-    down from it (default 0: the first value); a row's start is warm-started from the start of
-    the row before in the same chunk.
+    down from it (default 0: the first value).
     """
     length = shape[-1]
     rows = int(np.prod(shape[:-1], dtype=np.int64)) if len(shape) > 1 else 1
@@ -208,7 +210,7 @@ def _chunks(shape: tuple[int, ...], chunk_points: int, anchor: int | None = None
             base = r * length
             for a, b in zip(bounds[:-1], bounds[1:]):
                 s = int(min(max(anchor, a), b - 1))
-                out.append(tuple((base + j, None if pj is None else base + pj)
+                out.append(tuple((base + j, () if pj is None else (base + pj,))
                                  for j, pj in _row_order(a, b, s)))
         return tuple(out)
     per = max(1, chunk_points // length)
@@ -217,13 +219,11 @@ def _chunks(shape: tuple[int, ...], chunk_points: int, anchor: int | None = None
         for r in range(r0, min(rows, r0 + per)):
             base = r * length
             for j, pj in _row_order(0, length, anchor):
+                above = (base - length + j,) if r > r0 else ()  # same column, row before
                 if pj is not None:
-                    parent = base + pj
-                elif r > r0:
-                    parent = base - length + anchor  # the start of the previous row
+                    chain.append((base + j, (base + pj,) + above))
                 else:
-                    parent = None
-                chain.append((base + j, parent))
+                    chain.append((base + j, above))
         out.append(tuple(chain))
     return tuple(out)
 
@@ -271,30 +271,33 @@ def _plan(source, overrides: Sequence[str], vary: Sequence[Vary], *, method: str
 
 # --- running ----------------------------------------------------------------------------------
 def _run_chunk(task) -> list[tuple[int, dict, np.ndarray | None, int | None]]:
-    """Solve one chain: task = (method, ((flat index, parent, Params), ...)). Runs in a worker.
+    """Solve one chain: task = (method, ((flat index, neighbours, Params), ...)). Runs in a
+    worker; deterministic, so the same chain gives the same numbers in any process.
 
-    Returns (flat index, steady dict, q or None, warm_from) per point.
+    Each point is warm-started from its first converged neighbour; failing that, from the nearest
+    converged point up its chain of warm starts; failing that, cold.
+    Returns (flat index, steady dict, q or None, warm_from flat index or None) per point.
     """
     from samara_mj.report import steady_dict
     from samara_mj.steady import steady_state
 
     method, items = task
     solved: dict[int, Any] = {}  # flat index -> SteadyResult (converged ones)
-    came_from: dict[int, int | None] = {}  # flat index -> the point it was started from
+    came_from: dict[int, int | None] = {}  # flat index -> the neighbour it was started from
     out = []
-    for index, parent, params in items:
-        start_index = parent
-        while start_index is not None and start_index not in solved:
-            start_index = came_from.get(start_index)
+    for index, neighbours, params in items:
+        start_index = next((n for n in neighbours if n in solved), None)
+        if start_index is None and neighbours:
+            start_index = came_from.get(neighbours[0])
+            while start_index is not None and start_index not in solved:
+                start_index = came_from.get(start_index)
         start = solved.get(start_index) if start_index is not None else None
+        came_from[index] = neighbours[0] if neighbours else None
         try:
             r = steady_state(params, method=method, start=start)
         except Exception as err:  # a solver crash is a failed point, never a lost one
-            d = _crashed(params, method, err)
-            out.append((index, d, None, start_index))
-            came_from[index] = start_index
+            out.append((index, _crashed(params, method, err), None, start_index))
             continue
-        came_from[index] = start_index
         if r.converged:
             solved[index] = r
         out.append((index, steady_dict(r), r.q.copy() if r.converged else None, start_index))

@@ -296,6 +296,34 @@ def test_failure_while_finishing_leaves_no_file(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == []
 
 
+_FILE_LIMIT = textwrap.dedent("""
+    import resource, signal, sys
+    sys.path.insert(0, sys.argv[2])
+    import test_recording as T
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)     # writes past the limit fail with EFBIG
+    resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+    try:
+        T.run(sys.argv[1], duration=3.0)
+    except OSError as e:
+        print("REFUSED", e)
+    else:
+        print("WROTE")
+""")
+
+
+def test_write_error_leaves_no_file(tmp_path):
+    """A real write failure (a file-size limit, as a full disk): an OSError and no file at all."""
+    resource = pytest.importorskip("resource")
+    if not hasattr(resource, "RLIMIT_FSIZE"):
+        pytest.skip("no file-size limit on this platform")
+    path = tmp_path / "big.rrd"
+    out = subprocess.run([sys.executable, "-c", _FILE_LIMIT, str(path), str(Path(__file__).parent)],
+                         capture_output=True, text=True, timeout=120)
+    line = out.stdout.strip()
+    assert line.startswith("REFUSED") and str(path) in line, (out.stdout, out.stderr[-2000:])
+    assert os.listdir(tmp_path) == []
+
+
 def test_truncated_file_is_refused(synthetic, tmp_path):
     path, _, _ = synthetic
     data = path.read_bytes()
