@@ -39,25 +39,30 @@ def main(argv=None) -> int:
     print(f"sweep benchmark: python {platform.python_version()}, {platform.machine()}, "
           f"{os.cpu_count()} CPUs, {args.workers} workers, method {args.method}; warm-up (numba "
           f"cache, not counted) {time.perf_counter() - t0:.1f} s, {first.n_points} points")
-    times, result = [], None
+    times, result, load = [], None, float("nan")
     for _ in range(max(1, args.repeats)):
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
         t = time.perf_counter()
         result = sweep("model-5lb", [], VARY, workers=args.workers, method=args.method,
                        progress=None)
         times.append(time.perf_counter() - t)
     wall = statistics.median(times)
     solves = [pt["wall_s"] for pt in result.points]
+    cpu = sum(pt["cpu_s"] for pt in result.points)
     cold = [pt["wall_s"] for pt in result.points if pt["warm_from"] is None]
     warm = [pt["wall_s"] for pt in result.points if pt["warm_from"] is not None]
     branches = {b: sum(1 for pt in result.points if pt["branch"] == b)
                 for b in ("low-alpha", "stalled")}
     print(f"{result.title}")
-    print(f"  points {result.n_points}, not converged {result.n_failed}, chunks "
-          f"{len(set(pt['index'] for pt in result.points if pt['warm_from'] is None))} cold "
-          f"starts; branches {branches}; backend {result.backend} x {result.workers}")
-    print(f"  solve time summed over points {sum(solves):.2f} s (cold starts "
-          f"{sum(cold):.2f} s over {len(cold)}, warm {sum(warm):.2f} s over {len(warm)}, median "
-          f"warm {statistics.median(warm) * 1e3:.1f} ms)")
+    print(f"  points {result.n_points}, not converged {result.n_failed}, cold starts {len(cold)} "
+          f"(chunk starts and points with no converged neighbour); branches {branches}; "
+          f"backend {result.backend} x {result.workers}")
+    print(f"  solve wall time summed over points {sum(solves):.2f} s (cold {sum(cold):.2f} s, "
+          f"warm {sum(warm):.2f} s, median warm {statistics.median(warm) * 1e3:.1f} ms); CPU "
+          f"time of the solves {cpu:.2f} s, / {result.workers} workers = {cpu / result.workers:.2f}"
+          f" s (what an idle machine would take, less start-up)")
+    print(f"  load average before the last run {load:.2f} (other processes on this machine slow "
+          f"the wall time)")
     print(f"  wall time of the 1,000-point sweep: {wall:.2f} s (median of {len(times)}: "
           f"{', '.join(f'{t:.2f}' for t in times)}); target <= {TARGET_S:.0f} s: "
           f"{'met' if wall <= TARGET_S else 'NOT met'}")

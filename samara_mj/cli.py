@@ -122,6 +122,74 @@ def cmd_drop(args) -> int:
     return EXIT_OK if result.converged else EXIT_FAILED
 
 
+def cmd_compare(args) -> int:
+    from . import units
+    from .compare import (relative_differences, scan_dict, scan_pattern, stability_dict,
+                          validate_steady)
+    from .config import load_params
+    from .report import drop_dict, steady_dict
+    from .steady import steady_state
+    from .steady.stability import stability
+
+    params = load_params(args.config, args.overrides)
+    options = _drop_options(args)
+    recorder = _recorder(args, params, "compare")
+    paper = steady_state(params, method="paper")
+    mujoco_ = steady_state(params, method="mujoco")
+    transient = _drop(params, options, recorder)
+    results = {"paper": paper, "mujoco": mujoco_, "transient": transient}
+    diffs = relative_differences(results)
+    out = {"name": params.name, "paper": steady_dict(paper), "mujoco": steady_dict(mujoco_),
+           "transient": drop_dict(transient), "rel_diff": diffs,
+           "max_rel_diff": max((v for d in diffs.values() for v in d.values()), default=None)}
+    out["transient"]["rrd"] = str(recorder.path) if recorder is not None else None
+    ok = paper.converged and mujoco_.converged and transient.converged
+    if mujoco_.converged:
+        st = stability(params, mujoco_)
+        out["stability"] = stability_dict(st)
+        out["validation"] = validate_steady(params, mujoco_)
+        out["scan"] = scan_dict(scan_pattern(params, mujoco_, cant=units.deg_to_rad(args.cant)))
+    else:
+        out["stability"] = out["validation"] = out["scan"] = None
+    _emit(args, out, _compare_table(out))
+    return EXIT_OK if ok else EXIT_FAILED
+
+
+def _compare_table(d: dict) -> str:
+    lines = [f"{d['name']}: three ways to the steady descent"]
+    lines.append(f"  {'':<12}{'sink ft/s':>12}{'spin Hz':>12}{'cone deg':>12}   status")
+    for key in ("paper", "mujoco", "transient"):
+        r = d[key]
+        if r["converged"]:
+            lines.append(f"  {key:<12}{r['sink_rate_ft_s']:>12.4f}{r['spin_rate_hz']:>12.4f}"
+                         f"{r['cone_angle_deg']:>12.4f}   {r['message']}")
+        else:
+            lines.append(f"  {key:<12}{'-':>12}{'-':>12}{'-':>12}   NOT CONVERGED: {r['message']}")
+    for key, diff in d["rel_diff"].items():
+        lines.append(f"  {key} vs paper: sink {diff['sink_rate']:.1e}, spin {diff['spin_rate']:.1e}, "
+                     f"cone {diff['cone_angle']:.1e} (relative)")
+    if d.get("validation"):
+        v = d["validation"]
+        drift = max(v["max_rel_drift"].values())
+        lines.append(f"  started at the MuJoCo Newton state: {v['revolutions']} revolutions, "
+                     f"largest drift {drift:.1e} (relative)")
+    if d.get("stability"):
+        st = d["stability"]
+        lines.append(f"  stability: {st['message']}")
+        for m in st["modes"][:5]:
+            per = f", period {m['period_s']:.3g} s" if m["period_s"] else ""
+            dec = f"decay time {m['decay_time_s']:.3g} s" if m["decay_time_s"] else "neutral"
+            lines.append(f"    |mu| {m['multiplier_abs']:.5f}  {m['label']:<13} {dec}{per}")
+    if d.get("scan"):
+        sc = d["scan"]
+        radii = ", ".join(f"{r:.1f} ft at {h} ft" for h, r in sc["radius_ft_at_altitude_ft"].items())
+        lines.append(f"  scan: {sc['scan_rate_hz']:.2f} Hz, {sc['advance_per_revolution_ft']:.2f} ft per "
+                     f"revolution, half-angle {sc['half_angle_deg']:.2f} deg; radius {radii}")
+    if d["transient"].get("rrd"):
+        lines.append(f"  recording: {d['transient']['rrd']}")
+    return "\n".join(lines)
+
+
 def cmd_mjcf(args) -> int:
     from .config import load_params
     from .model import mjcf_xml
@@ -152,7 +220,7 @@ def _drop_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--spin", type=_number(strict=False), metavar="HZ", help="spin at release, Hz")
     p.add_argument("--sink", type=_number(strict=False), metavar="FT_S",
                    help="descent speed at release, ft/s")
-    p.add_argument("--rrd", metavar="PATH", help="Rerun recording (default recordings/NAME-drop.rrd)")
+    p.add_argument("--rrd", metavar="PATH", help="Rerun recording (default recordings/NAME-COMMAND.rrd)")
     p.add_argument("--no-rrd", action="store_true", help="write no recording")
 
 
@@ -170,6 +238,13 @@ def build_parser() -> argparse.ArgumentParser:
     _common(dr)
     _drop_flags(dr)
     dr.set_defaults(func=cmd_drop)
+    cp = sub.add_parser("compare", help="paper iteration, MuJoCo Newton and a drop side by side, "
+                        "with stability and scan pattern")
+    _common(cp)
+    _drop_flags(cp)
+    cp.add_argument("--cant", type=float, default=0.0, metavar="DEG",
+                    help="sensor boresight cant from the centerbody axis, deg (default 0)")
+    cp.set_defaults(func=cmd_compare)
     mj = sub.add_parser("mjcf", help="the MuJoCo model (MJCF XML)")
     _common(mj)
     mj.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")

@@ -39,7 +39,7 @@ import numpy as np
 #: depend on the number of workers
 CHUNK_POINTS = 100
 #: keys of a point that differ from run to run (wall times), left out when comparing runs
-TIMING_KEYS = ("wall_s",)
+TIMING_KEYS = ("wall_s", "cpu_s")
 #: the descent characteristics plotted, with their axis labels (paper units)
 PLOTTED = (("sink_rate_ft_s", "sink rate, ft/s"), ("spin_rate_hz", "spin rate, Hz"),
            ("cone_angle_deg", "cone angle, deg"))
@@ -62,8 +62,9 @@ class SweepResult:
     keys : the varied keys (dotted, config units); values : the grid values of each key;
     shape : points along each key (the last key runs fastest in `points`).
     points : one dict per grid point in C order: ``index``, the varied keys with their values,
-    everything of :func:`samara_mj.report.steady_dict` (paper units, None where not converged) and
-    ``warm_from`` (flat index of the point it was warm-started from, None for a cold start).
+    everything of :func:`samara_mj.report.steady_dict` (paper units, None where not converged),
+    ``cpu_s`` (CPU time of the solve) and ``warm_from`` (flat index of the point it was
+    warm-started from, None for a cold start).
     q : (N, 11) the paper's unknowns in SI, NaN rows where not converged (to warm-start from).
     title : a line saying what was swept; chunk_points : chunking used; backend : "serial",
     "processes" or "dask"; workers : workers used; wall_s : wall time of the sweep;
@@ -293,14 +294,19 @@ def _run_chunk(task) -> list[tuple[int, dict, np.ndarray | None, int | None]]:
                 start_index = came_from.get(start_index)
         start = solved.get(start_index) if start_index is not None else None
         came_from[index] = neighbours[0] if neighbours else None
+        cpu = time.process_time()
         try:
             r = steady_state(params, method=method, start=start)
         except Exception as err:  # a solver crash is a failed point, never a lost one
-            out.append((index, _crashed(params, method, err), None, start_index))
+            d = _crashed(params, method, err)
+            d["cpu_s"] = time.process_time() - cpu
+            out.append((index, d, None, start_index))
             continue
+        d = steady_dict(r)
+        d["cpu_s"] = time.process_time() - cpu
         if r.converged:
             solved[index] = r
-        out.append((index, steady_dict(r), r.q.copy() if r.converged else None, start_index))
+        out.append((index, d, r.q.copy() if r.converged else None, start_index))
     return out
 
 
