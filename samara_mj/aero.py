@@ -38,6 +38,7 @@ OUTPUT_NAMES = ("inflow", "thrust", "flap", "twist", "alpha_tip", "alpha_root", 
 
 _DEG = math.pi / 180.0
 _INFLOW_TOL = 1e-13  # relative tolerance of the in-flow root, m/s per (m/s of speed scale)
+_NEWTON_ACCEPT = 3e-7  # a Newton step this small (relative) leaves an error ~ its square
 
 
 def pack(p: Params) -> tuple[np.ndarray, np.ndarray]:
@@ -163,7 +164,8 @@ def solve_inflow(vd, vt, vn0, wcoef, alpha0, normal_z, table, P, w_guess):
                 break
             step = g / dg
             w -= step
-            if abs(step) <= tol:
+            # Newton converges quadratically: after a step this small the error is below tol
+            if abs(step) <= _NEWTON_ACCEPT * scale:
                 return w, iters
     wlo = 0.0
     glo, _ = _inflow_residual(wlo, vd, vt, vn0, wcoef, alpha0, normal_z, table, P)

@@ -46,10 +46,33 @@ def cmd_steady(args) -> int:
     from .steady import steady_state
 
     params = load_params(args.config, args.overrides)
+    if args.branches:
+        return _branches(args, params)
     result = steady_state(params, method=args.method)
     d = steady_dict(result)
     _emit(args, d, steady_table(d))
     return EXIT_OK if result.converged else EXIT_FAILED
+
+
+def _branches(args, params) -> int:
+    from .compare import stability_dict
+    from .report import steady_dict
+    from .steady import steady_branches
+    from .steady.stability import stability
+
+    found = steady_branches(params, method=args.method)
+    rows = []
+    for r in found:
+        d = steady_dict(r)
+        d["stability"] = stability_dict(stability(params, r))
+        rows.append(d)
+    lines = [f"{params.name}: {len(rows)} steady branch(es) ({args.method} method)"]
+    for d in rows:
+        lines.append(f"  {d['sink_rate_ft_s']:8.2f} ft/s {d['spin_rate_hz']:7.2f} Hz {d['cone_angle_deg']:6.2f} deg"
+                     f"  tip alpha {d['tip_alpha_deg']:6.2f} deg ({d['branch']}): {d['stability']['message']}")
+    _emit(args, {"name": params.name, "method": args.method, "count": len(rows), "branches": rows},
+          "\n".join(lines))
+    return EXIT_OK if rows else EXIT_FAILED
 
 
 def _number(*, strict: bool):
@@ -233,6 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     _common(st)
     st.add_argument("--method", choices=("paper", "mujoco"), default="paper",
                     help="the paper's iteration on our equations, or Newton on MuJoCo's dynamics")
+    st.add_argument("--branches", action="store_true",
+                    help="search the whole spin range for every steady branch, with its stability")
     st.set_defaults(func=cmd_steady)
     dr = sub.add_parser("drop", help="a MuJoCo drop until lunar rotation, recorded for Rerun")
     _common(dr)

@@ -33,6 +33,8 @@ from samara_mj.steady.solve import first_guess_rates, start_from
 from . import callback
 
 SCENARIOS = ("still-air", "tunnel", "hand-launch")
+_SPREAD_SPIN = 1e-3  # largest spin variation within a revolution of lunar rotation, relative
+_SPREAD_CONE = math.radians(0.05)  # largest cone variation within a revolution, rad
 _TUNNEL_KP, _TUNNEL_KI, _TUNNEL_KD = 6.0, 3.0, 4.0  # 1/s, 1/s^2, dimensionless
 
 
@@ -103,6 +105,8 @@ class DropResult:
     realtime_factor: float
     dt: float
     revolutions: tuple = field(default=(), repr=False)
+    final_qpos: np.ndarray | None = field(default=None, repr=False)
+    final_qvel: np.ndarray | None = field(default=None, repr=False)
 
 
 class _Revolutions:
@@ -113,6 +117,9 @@ class _Revolutions:
         self.turns = 0.0
         self.acc = np.zeros(4)  # time, sink*dt, spin*dt, cone*dt
         self.done: list[tuple[float, float, float, float]] = []
+        self.spread: list[tuple[float, float]] = []  # (spin, cone) max - min within each revolution
+        self._lo = np.full(2, np.inf)
+        self._hi = np.full(2, -np.inf)
 
     def add(self, t, dt, azimuth, sink, spin, cone) -> bool:
         """Accumulate one sample; True when a revolution completed."""
@@ -123,11 +130,16 @@ class _Revolutions:
         self.last_azimuth = azimuth
         self.turns += d / (2 * math.pi)
         self.acc += (dt, sink * dt, spin * dt, cone * dt)
+        self._lo = np.minimum(self._lo, (spin, cone))
+        self._hi = np.maximum(self._hi, (spin, cone))
         if abs(self.turns) >= 1.0:
             self.turns -= math.copysign(1.0, self.turns)
             span = self.acc[0]
             self.done.append((t, self.acc[1] / span, self.acc[2] / span, self.acc[3] / span))
+            self.spread.append(tuple(self._hi - self._lo))
             self.acc[:] = 0.0
+            self._lo[:] = np.inf
+            self._hi[:] = -np.inf
             return True
         return False
 
@@ -162,6 +174,10 @@ class _Revolutions:
         if w is None:
             return None
         m_last, m_prev = w
+        n = int(np.count_nonzero(np.array([r[0] for r in self.done]) > self.done[-1][0] - window_time))
+        spread = np.array(self.spread[-n:])
+        if np.any(spread[:, 0] > _SPREAD_SPIN * abs(m_last[1])) or np.any(spread[:, 1] > _SPREAD_CONE):
+            return None  # steady means, but not a lunar rotation: the motion varies within a turn
         ok = (abs(m_last[0] - m_prev[0]) <= rel_tol * abs(m_last[0])
               and abs(m_last[1] - m_prev[1]) <= rel_tol * abs(m_last[1])
               and abs(m_last[2] - m_prev[2]) <= cone_tol)
@@ -323,6 +339,13 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
     if status == "not_steady":
         message = (f"lunar rotation not reached in {options.duration:g} s ({len(revs.done)} "
                    "revolutions); try a longer --duration")
+        if revs.spread:
+            spin_spread, cone_spread = np.max(np.array(revs.spread[-20:]), axis=0)
+            if cone_spread > _SPREAD_CONE or spin_spread > _SPREAD_SPIN * abs(revs.done[-1][2]):
+                message = (f"no lunar rotation in {options.duration:g} s: the motion still varies "
+                           f"within each revolution (cone by {math.degrees(cone_spread):.2f} deg, "
+                           f"spin by {units.rad_s_to_hz(spin_spread):.2f} Hz): a wobble or a "
+                           "tumble, not a steady state")
     t_end = float(data.time)
     ok = status == "converged"
     return DropResult(
@@ -330,7 +353,8 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
         time_to_steady=t_end if ok else None, sink_rate=steady[0] if ok else None,
         spin_rate=steady[1] if ok else None, cone_angle=steady[2] if ok else None, steps=steps,
         sim_time=t_end, wall_time=wall, realtime_factor=t_end / wall if wall > 0 else math.inf,
-        dt=options.dt, revolutions=tuple(revs.done))
+        dt=options.dt, revolutions=tuple(revs.done), final_qpos=data.qpos.copy(),
+        final_qvel=data.qvel.copy())
 
 
 def _log_frame(recorder, t, p, model, data, tensions, rod, cant):

@@ -26,4 +26,21 @@ def steady_state(p: Params, *, method: str = "paper", start=None, **kw) -> Stead
     raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
 
 
-__all__ = ["METHODS", "Q_NAMES", "Q_UNITS", "SteadyResult", "steady_state"]
+def steady_branches(p: Params, *, method: str = "paper") -> list[SteadyResult]:
+    """Every steady branch of `p` that the spin search finds, lowest spin first."""
+    from .solve import branches
+
+    if method == "paper":
+        from .equations import build
+
+        system = build(p)
+    elif method == "mujoco":
+        from .mujoco_newton import MujocoSystem
+
+        system = MujocoSystem(p)
+    else:
+        raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
+    return branches(p, system.residual, system.raw_residual, method=method)
+
+
+__all__ = ["steady_branches", "METHODS", "Q_NAMES", "Q_UNITS", "SteadyResult", "steady_state"]

@@ -53,9 +53,9 @@ CONE_SCALE_MIN_DEG = 5.0
 FAILED_MISS = 1e3
 #: the coarse matrix behind the Newton's initial guesses: points along span, tip mass, c.g.
 COARSE = (4, 3, 4)
-#: the matrices of design_by_matrix: first level, and each finer level around the root
+#: the matrices of design_by_matrix: first level, and each finer level around the estimate
 MATRIX = (6, 5, 6)
-MATRIX_FINE = (5, 5, 5)
+MATRIX_FINE = (4, 4, 4)
 #: tip mass of the matrices, as fractions of the centerbody mass (Table 1: 1-5 %)
 MASS_FRACTIONS = (0.008, 0.06)
 #: tip-mass c.g. of the matrices, % chord
@@ -287,14 +287,15 @@ def _axis(key, lo, hi, n) -> np.ndarray:
     return np.geomspace(lo, hi, n)
 
 
-def _matrix(source, overrides, axes, method, *, workers, progress):
-    """SweepResult over the three wing keys (c.g. the fast key, chains from the middle c.g.)."""
+def _matrix(source, overrides, axes, method, *, workers, progress, start=None):
+    """SweepResult over the three wing keys (c.g. the fast key, chains from the middle c.g.);
+    start : a state to start every chain from (default cold)."""
     from .sweep import sweep
 
     vary = [(k, tuple(float(x) for x in a)) for k, a in zip(VARIABLES, axes)]
     mid = float(axes[2][len(axes[2]) // 2])
     return sweep(source, overrides, vary, method=method, workers=workers, progress=progress,
-                 start_value=mid, title="design matrix")
+                 start_value=mid, title="design matrix", start=start)
 
 
 def _miss_rows(res, t) -> np.ndarray:
@@ -404,10 +405,7 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
         res = _matrix(source, overrides, axes, method, workers=workers, progress=progress)
         extra_solves = res.n_points
         miss = _miss_rows(res, t)
-        order = np.argsort(np.sum(miss**2, axis=1), kind="stable")
-        for i in order[: max(1, max_starts)]:
-            if not res.points[i]["converged"]:
-                continue
+        for i in _candidates(res, miss, max(1, max_starts)):
             x = [res.points[i][k] for k in VARIABLES]
             starts.append((_to_z(x), res.q[i]))
         if not starts:
@@ -416,31 +414,45 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
                                 extra_solves, time.perf_counter() - t0, name=base.name,
                                 method=method, targets=t)
 
-    best = None  # (cost, z, dict, iterations, active)
+    best = None  # the run with the smallest miss
+    other = None  # a run that met the targets by continuation but not in the cold check
     iterations = 0
+    name = base.name
     for z0, q0 in starts:
         z0 = np.clip(z0, lo + 1e-12 * np.abs(lo), hi - 1e-12 * np.abs(hi))
+        ev.solved = []  # warm starts from this run's own solutions only (one branch)
         run = _newton(ev, z0, q0, t, lo, hi)
         iterations += run["iterations"]
+        if np.max(np.abs(run["miss"])) <= MISS_TOL:
+            found = _finish(ev, _to_x(run["z"]), t, name=name, method=method, approach="newton",
+                            iterations=iterations, t0=t0, reference=run["dict"])
+            if found.converged:
+                found = replace(found, steady_solves=found.steady_solves + extra_solves,
+                                wall_s=time.perf_counter() - t0)
+                return found
+            other = other or found
+            continue
         if best is None or run["cost"] < best["cost"]:
             best = run
-        if np.max(np.abs(run["miss"])) <= MISS_TOL:
-            break
     ev.solves += extra_solves
+    if other is not None:
+        return replace(other, steady_solves=ev.solves, iterations=iterations,
+                       wall_s=time.perf_counter() - t0)
     x = _to_x(best["z"])
-    name = base.name
-    if np.max(np.abs(best["miss"])) <= MISS_TOL or meets(best["dict"], t):
-        return _finish(ev, x, t, name=name, method=method, approach="newton",
-                       iterations=iterations, t0=t0, reference=best["dict"])
     if not best["dict"].get("converged"):
         return _finish(ev, x, t, name=name, method=method, approach="newton",
                        iterations=iterations, t0=t0, status="failed",
                        message="no lunar rotation found along the way to the targets")
     active = _active(best["z"], lo, hi, best["active_mask"])
     d = best["dict"]
-    stopped = ("stopped by " + "; ".join(active)) if active else (
-        "no bound active: the nearest descent the steady solver reaches inside the bounds "
-        "(a local minimum of the miss, or the edge of the region with a lunar rotation)")
+    if active:
+        stopped = "stopped by " + "; ".join(active)
+    elif best["failed_near"] is not None:
+        f = best["failed_near"]
+        stopped = ("no bound active: stopped by the edge of the region with a lunar rotation (none "
+                   f"found at span {f[0]:.4g} in, tip mass {f[1]:.4g} lbm, c.g. {f[2]:.4g} %)")
+    else:
+        stopped = "no bound active: a local minimum of the miss inside the bounds"
     msg = (f"targets unreachable; nearest achievable descent: sink {_fmt(d['sink_rate_ft_s'])} "
            f"ft/s, spin {_fmt(d['spin_rate_hz'])} Hz, cone {_fmt(d['cone_angle_deg'])} deg at "
            f"span {x[0]:.4g} in, tip mass {x[1]:.4g} lbm, c.g. {x[2]:.4g} % chord; {stopped}")
@@ -449,7 +461,21 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
                    active=active, reference=d)
 
 
-def _newton(ev: _Evaluator, z0, q0, t, lo, hi, *, h: float = 1e-4, max_nfev: int = 60) -> dict:
+def _candidates(res, miss, n: int) -> list[int]:
+    """Up to n converged matrix points to start from, best (smallest miss) first, the best of
+    each branch of solutions before the second best of any (the targets may be met on either)."""
+    order = [int(i) for i in np.argsort(np.sum(miss**2, axis=1), kind="stable")
+             if res.points[i]["converged"]]
+    firsts, seen = [], set()
+    for i in order:
+        if res.points[i]["branch"] not in seen:
+            seen.add(res.points[i]["branch"])
+            firsts.append(i)
+    rest = [i for i in order if i not in firsts]
+    return (firsts + rest)[:n]
+
+
+def _newton(ev: _Evaluator, z0, q0, t, lo, hi, *, h: float = 1e-4, max_nfev: int = 40) -> dict:
     """Bounded trust-region Newton (least_squares 'trf') on the scaled misses from z0."""
     cache: dict[tuple, tuple[np.ndarray, dict]] = {}
     first = {"q": q0}
@@ -491,27 +517,37 @@ def _newton(ev: _Evaluator, z0, q0, t, lo, hi, *, h: float = 1e-4, max_nfev: int
 
     sol = optimize.least_squares(fun, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0,
                                  ftol=1e-14, xtol=1e-12, gtol=1e-14, max_nfev=max_nfev)
-    # the best evaluated point (least_squares returns its last accepted one)
     z = sol.x
     m, d = evaluate(z)
+    # the failed evaluation nearest the end point: the edge of the region with a lunar rotation
+    failed = [np.array(k) for k, (mm, dd) in cache.items() if not dd.get("converged")]
+    near = None
+    if failed:
+        dist = [float(np.max(np.abs(f - z))) for f in failed]
+        if min(dist) <= 0.1:
+            near = _to_x(failed[int(np.argmin(dist))])
     return {"z": z, "miss": m, "dict": d, "cost": float(np.sum(m**2)),
-            "iterations": int(sol.njev or 0), "active_mask": sol.active_mask}
+            "iterations": int(sol.njev or 0), "active_mask": sol.active_mask, "failed_near": near}
 
 
 # --- the paper's way --------------------------------------------------------------------------
 def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: float,
-                     cone_deg: float, method: str = "paper", bounds=None, levels: int = 3,
+                     cone_deg: float, method: str = "paper", bounds=None, levels: int = 8,
                      shape: Sequence[int] = MATRIX, fine_shape: Sequence[int] = MATRIX_FINE,
                      workers: int | None = None, progress=False) -> DesignResult:
     """The wing that gives the targets the paper's way: matrices of solutions and interpolation.
 
     Level 1: a matrix of steady solutions over span (geometric), tip mass (geometric) and c.g.
-    (:func:`_matrix_ranges`), `shape` points; the three descent characteristics interpolated
-    (linear) over (span, ln tip mass, c.g.), and the interpolant's root found (bounded least
-    squares from the best matrix point). Points on the other branch of solutions than the best
-    one's are left out of the interpolation (as failed points are). Levels 2..`levels`: a matrix
-    `fine_shape` one cell of the previous one either side of the root, cubic interpolation, root
-    again. The final wing is solved (warm, then checked cold) and reported with what it achieves.
+    (linear) (:func:`_matrix_ranges`), `shape` points. Its best point (smallest scaled miss) gives
+    the branch of solutions the targets lie on; points on the other branch, like failed points,
+    are left out of every interpolation. The descent characteristics are interpolated over
+    (span, ln tip mass, c.g.) (linear) and the interpolant's root is found (bounded least
+    squares); the root, solved, or the best point when that is nearer, is the estimate.
+    Levels 2..`levels`: a matrix `fine_shape` around the estimate (one level-1 cell either side,
+    then a third of the width at each level where the root fell inside the matrix), every chain of
+    it started from the estimate's solution, interpolated (cubic where the matrix is complete,
+    else linear), its root solved; until that wing meets the targets (within SINK_SPIN_RTOL and
+    CONE_ATOL_DEG). The final wing is checked with a cold steady solve.
     workers : for the matrices (default: the sweep default, local processes).
     """
     t0 = time.perf_counter()
@@ -521,44 +557,117 @@ def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float,
     ev = _Evaluator(source, overrides, t, method)
     ranges = _matrix_ranges(base, t, b)
     axes = [_axis(k, *ranges[k], n) for k, n in zip(VARIABLES, shape)]
-    branch = None
-    root = None
-    level = 0
-    for level in range(1, max(1, int(levels)) + 1):
-        res = _matrix(source, overrides, axes, method, workers=workers, progress=progress)
+    res = _matrix(source, overrides, axes, method, workers=workers, progress=progress)
+    ev.solves += res.n_points
+    miss = _miss_rows(res, t)
+    ok = np.flatnonzero(res.converged)
+    if ok.size == 0:
+        return DesignResult(False, "failed", "no point of the matrix of solutions converged", None,
+                            None, None, None, None, None, 1, ev.solves, time.perf_counter() - t0,
+                            name=base.name, method=method, approach="matrix", targets=t)
+    level1 = res
+    # half-widths of the first local matrix: one level-1 cell (ratios for span and tip mass)
+    half0 = np.array([(axes[0][-1] / axes[0][0]) ** (1 / max(1, len(axes[0]) - 1)),
+                      (axes[1][-1] / axes[1][0]) ** (1 / max(1, len(axes[1]) - 1)),
+                      (axes[2][-1] - axes[2][0]) / max(1, len(axes[2]) - 1)])
+    iterations, fallback = 0, None
+    # the best point of each branch of solutions in turn (the targets may be met on either)
+    order = [int(i) for i in np.argsort(np.sum(miss**2, axis=1), kind="stable")
+             if level1.points[i]["converged"]]
+    firsts = []
+    for i in order:
+        if all(level1.points[j]["branch"] != level1.points[i]["branch"] for j in firsts):
+            firsts.append(i)
+    for i_best in firsts:
+        ev.solved = []
+        x, q, m, branch, level = _refine(ev, source, overrides, method, t, b, level1, axes,
+                                         i_best, half0, levels, fine_shape, workers, progress)
+        iterations += level
+        found = _finish(ev, x, t, name=base.name, method=method, approach="matrix",
+                        iterations=iterations, t0=t0, reference=_as_dict(m, t, branch))
+        if found.converged:
+            return found
+        fallback = fallback or found
+    return replace(fallback, iterations=iterations, steady_solves=ev.solves,
+                   wall_s=time.perf_counter() - t0)
+
+
+def _refine(ev, source, overrides, method, t, b, res, axes, i_best, half, levels, fine_shape,
+            workers, progress):
+    """Matrix levels 1..levels on one branch from level-1 point i_best; returns the estimate
+    (x, q, scaled miss, branch, levels used)."""
+    branch = res.points[i_best]["branch"]
+    est = {"x": np.array([res.points[i_best][k] for k in VARIABLES]), "q": res.q[i_best],
+           "m": _scaled_miss(res.points[i_best], t)}
+
+    def consider(x, d, q):
+        m = _scaled_miss(d, t)
+        if d.get("converged") and d.get("branch") == branch and np.sum(m**2) < np.sum(est["m"]**2):
+            est.update(x=np.array(x, dtype=float), q=q, m=m)
+
+    level = 1
+    keep = np.array([pt["converged"] and pt["branch"] == branch for pt in res.points])
+    root = _interpolated_root(res, axes, t, keep, cubic=False)
+    if root is not None:
+        d, r = ev.solve(root, start=est["q"])
+        consider(root, d, r.q)
+    while not meets(_as_dict(est["m"], t), t) and level < levels:
+        level += 1
+        axes = _local_axes(est["x"], half, b, fine_shape)
+        res = _matrix(source, overrides, axes, method, workers=workers, progress=progress,
+                      start=est["q"])
         ev.solves += res.n_points
         for i, pt in enumerate(res.points):
             if pt["converged"]:
                 ev.add_q(_to_z([pt[k] for k in VARIABLES]), res.q[i])
-        miss = _miss_rows(res, t)
-        if branch is None:
-            ok = np.flatnonzero(res.converged)
-            if ok.size == 0:
-                return DesignResult(False, "failed", "no point of the matrix of solutions "
-                                    "converged", None, None, None, None, None, None, level,
-                                    ev.solves, time.perf_counter() - t0, name=base.name,
-                                    method=method, approach="matrix", targets=t)
-            branch = res.points[ok[np.argmin(np.sum(miss[ok] ** 2, axis=1))]]["branch"]
+                consider([pt[k] for k in VARIABLES], pt, res.q[i])
         keep = np.array([pt["converged"] and pt["branch"] == branch for pt in res.points])
-        root = _interpolated_root(res, axes, t, keep, cubic=level > 1)
-        if root is None:
-            break
-        if level == levels:
-            break
-        axes = _refined_axes(axes, root, b, fine_shape)
-    if root is None:
-        return DesignResult(False, "failed", "the interpolated matrix has no usable root "
-                            "(too few converged points on the branch of the targets)", None, None,
-                            None, None, None, None, level, ev.solves, time.perf_counter() - t0,
-                            name=base.name, method=method, approach="matrix", targets=t,
-                            branch=branch)
-    d, _ = ev.solve(root)  # warm from the nearest matrix point: the matrix's branch
-    return _finish(ev, root, t, name=base.name, method=method, approach="matrix",
-                   iterations=level, t0=t0, reference=d)
+        root = _interpolated_root(res, axes, t, keep, cubic=bool(keep.all()))
+        inside = False
+        if root is not None:
+            d, r = ev.solve(root, start=est["q"])
+            consider(root, d, r.q)
+            lo = np.array([a[0] for a in axes])
+            hi = np.array([a[-1] for a in axes])
+            inside = bool(np.all((root > lo + 1e-9 * np.abs(lo)) & (root < hi - 1e-9 * np.abs(hi))))
+        if inside:
+            half = np.array([half[0] ** (1 / 3), half[1] ** (1 / 3), half[2] / 3])
+        elif root is None:
+            half = np.array([half[0] ** 0.5, half[1] ** 0.5, half[2] / 2])
+    return est["x"], est["q"], est["m"], branch, level
+
+
+def _as_dict(m, t, branch=None) -> dict:
+    """A steady-like dict of the descent with scaled misses m (for meets and reports)."""
+    if np.max(np.abs(m)) >= FAILED_MISS:
+        return {"converged": False}
+    return {"converged": True, "branch": branch,
+            "sink_rate_ft_s": float(t["sink_rate_ft_s"] * (1 + m[0])),
+            "spin_rate_hz": float(t["spin_rate_hz"] * (1 + m[1])),
+            "cone_angle_deg": float(t["cone_angle_deg"] + m[2] * max(abs(t["cone_angle_deg"]),
+                                                                     CONE_SCALE_MIN_DEG))}
+
+
+def _local_axes(x, half, b, shape):
+    """Axes of a matrix centred on wing x with half-widths (ratio, ratio, % chord), in bounds."""
+    out = []
+    for i, (k, n) in enumerate(zip(VARIABLES, shape)):
+        lo_b, hi_b = b[k]
+        if k == "wing.tip_cg_pct_chord":
+            lo, hi = max(lo_b, x[i] - half[i]), min(hi_b, x[i] + half[i])
+            out.append(np.linspace(lo, hi, n))
+        else:
+            lo, hi = max(lo_b, x[i] / half[i]), min(hi_b, x[i] * half[i])
+            out.append(np.geomspace(lo, hi, n))
+    return out
 
 
 def _interpolated_root(res, axes, t, keep, *, cubic: bool):
-    """Root of the interpolated scaled miss over the matrix (None if nothing usable)."""
+    """Root of the interpolated scaled miss over the matrix (None if nothing usable).
+
+    Searched inside the matrix first; where the best is on its edge without being a root, again
+    with the (linear) interpolant extrapolated up to half the matrix's width beyond it.
+    """
     coords = (np.asarray(axes[0]), np.log(np.asarray(axes[1])), np.asarray(axes[2]))
     grids = []
     for col in ("sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg"):
@@ -566,59 +675,54 @@ def _interpolated_root(res, axes, t, keep, *, cubic: bool):
         v[~keep] = np.nan
         grids.append(v.reshape(res.shape))
     method = "cubic" if cubic and min(res.shape) >= 4 else "linear"
-    interps = [RegularGridInterpolator(coords, g, method=method, bounds_error=False,
-                                       fill_value=np.nan) for g in grids]
+    inside = [RegularGridInterpolator(coords, g, method=method, bounds_error=False,
+                                      fill_value=np.nan) for g in grids]
+    beyond = [RegularGridInterpolator(coords, g, method="linear", bounds_error=False,
+                                      fill_value=None) for g in grids]
     lo = np.array([c[0] for c in coords])
     hi = np.array([c[-1] for c in coords])
-    span_ = hi - lo
-    span_[span_ == 0] = 1.0
+    width = hi - lo
+    width[width == 0] = 1.0
 
-    def f(u):
-        y = lo + u * span_
-        vals = [float(ip(y[None, :])[0]) for ip in interps]
-        if not all(math.isfinite(v) for v in vals):
-            return np.full(3, FAILED_MISS)
-        d = {"converged": True, "sink_rate_ft_s": vals[0], "spin_rate_hz": vals[1],
-             "cone_angle_deg": vals[2]}
-        return _scaled_miss(d, t)
+    def make(interps, box_lo, box_hi):
+        def f(u):
+            y = lo + u * width
+            if np.any(u < box_lo - 1e-12) or np.any(u > box_hi + 1e-12):
+                return np.full(3, FAILED_MISS)
+            vals = [float(ip(y[None, :])[0]) for ip in interps]
+            if not all(math.isfinite(v) for v in vals):
+                return np.full(3, FAILED_MISS)
+            d = {"converged": True, "sink_rate_ft_s": vals[0], "spin_rate_hz": vals[1],
+                 "cone_angle_deg": vals[2]}
+            return _scaled_miss(d, t)
+        return f
 
     miss = np.array([_scaled_miss(pt, t) if k else np.full(3, FAILED_MISS)
                      for pt, k in zip(res.points, keep)])
-    order = np.argsort(np.sum(miss**2, axis=1), kind="stable")
-    best = None
-    for i in order[:3]:
-        if not keep[i]:
-            continue
-        idx = np.unravel_index(i, res.shape)
-        y0 = np.array([coords[d][idx[d]] for d in range(3)])
-        u0 = np.clip((y0 - lo) / span_, 1e-9, 1 - 1e-9)
-        sol = optimize.least_squares(f, u0, bounds=(0.0, 1.0), method="trf", diff_step=1e-6,
-                                     ftol=1e-14, xtol=1e-12, gtol=1e-14, max_nfev=400)
-        if best is None or sol.cost < best.cost:
-            best = sol
-        if np.max(np.abs(sol.fun)) < 1e-8:
-            break
-    if best is None or np.max(np.abs(best.fun)) >= FAILED_MISS:
+    order = [i for i in np.argsort(np.sum(miss**2, axis=1), kind="stable") if keep[i]][:3]
+    if not order:
         return None
-    y = lo + best.x * span_
+    best = None
+    for box_lo, box_hi, interps in ((0.0, 1.0, inside), (-0.5, 1.5, beyond)):
+        f = make(interps, box_lo, box_hi)
+        starts = [np.clip((np.array([coords[d][idx[d]] for d in range(3)]) - lo) / width,
+                          1e-9, 1 - 1e-9) for idx in (np.unravel_index(i, res.shape) for i in order)]
+        if best is not None:
+            starts.insert(0, best.x)
+        for u0 in starts:
+            sol = optimize.least_squares(f, u0, bounds=(box_lo, box_hi), method="trf",
+                                         diff_step=1e-6, ftol=1e-14, xtol=1e-12, gtol=1e-14,
+                                         max_nfev=400)
+            if np.max(np.abs(sol.fun)) < FAILED_MISS and (best is None or sol.cost < best.cost):
+                best = sol
+            if np.max(np.abs(sol.fun)) < 1e-8:
+                break
+        if best is not None and np.max(np.abs(best.fun)) < 1e-8:
+            break
+    if best is None:
+        return None
+    y = lo + best.x * width
     return np.array([y[0], math.exp(y[1]), y[2]])
-
-
-def _refined_axes(axes, root, b, fine_shape):
-    """Axes of a finer matrix: one cell of the previous one either side of the root."""
-    out = []
-    for k, a, r, n in zip(VARIABLES, axes, root, fine_shape):
-        a = np.asarray(a)
-        lo_b, hi_b = b[k]
-        if k == "wing.tip_cg_pct_chord":
-            cell = (a[-1] - a[0]) / max(1, len(a) - 1)
-            lo, hi = max(lo_b, r - cell), min(hi_b, r + cell)
-            out.append(np.linspace(lo, hi, n))
-        else:
-            ratio = (a[-1] / a[0]) ** (1.0 / max(1, len(a) - 1))
-            lo, hi = max(lo_b, r / ratio), min(hi_b, r * ratio)
-            out.append(np.geomspace(lo, hi, n))
-    return out
 
 
 __all__ = ["CONE_ATOL_DEG", "DEFAULT_BOUNDS", "DesignResult", "SINK_SPIN_RTOL", "VARIABLES",

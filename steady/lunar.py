@@ -69,3 +69,36 @@ def lunar_state(q, m1, m2):
     a1 = np.array([-spin * spin * r1[0], -spin * spin * r1[1], 0.0])
     a2 = np.array([-spin * spin * r2[0], -spin * spin * r2[1], 0.0])
     return x1, R1, v1, w.copy(), x2, R2, v2, w.copy(), a1, a2, spin
+
+
+def q_from_state(m1: float, m2: float, qpos, qvel) -> np.ndarray:
+    """The 11 unknowns of lunar rotation nearest to a MuJoCo state of the two free bodies.
+
+    qpos (14,), qvel (12,) in MuJoCo's free-joint convention (world linear velocity, body
+    angular velocity). The heading and the absolute position, on which nothing depends, are
+    dropped; the centre of rotation is taken from the centerbody's horizontal velocity.
+    """
+    from samara_mj.geometry import zxz_of_axis
+
+    def mat(q):
+        w, x, y, z = q
+        return np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ])
+
+    R1, R2 = mat(qpos[3:7]), mat(qpos[10:14])
+    wb = np.array(qvel[3:6], dtype=float)
+    rt = R1.T @ (np.asarray(qpos[7:10]) - np.asarray(qpos[0:3]))
+    psi2, theta2 = zxz_of_axis(R1.T @ R2[:, 2])
+    _, _, spin = body_euler(wb)
+    psi = math.atan2(R1[0, 2], -R1[1, 2])
+    c, s = math.cos(psi), math.sin(psi)
+    unturn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world -> psi_1 = 0 axes
+    v1 = unturn @ np.asarray(qvel[0:3], dtype=float)
+    x2 = unturn @ (np.asarray(qpos[7:10]) - np.asarray(qpos[0:3]))
+    # v1 = spin Z x (x1 - CR) = spin (CR_y, -CR_x) with x1 at the origin
+    cr = np.array([-v1[1] / spin, v1[0] / spin]) if spin != 0 else np.zeros(2)
+    cg = (m2 / (m1 + m2)) * x2[0:2]
+    return np.array([*wb, v1[2], *rt, psi2, theta2, cr[0] - cg[0], cr[1] - cg[1]])

@@ -97,6 +97,7 @@ class ColdStart:
     nfev: int
     spin_bracket: tuple[float, float] | None = None
     scanned: tuple[tuple[float, float], ...] = field(default=())  # (spin rad/s, scaled G3)
+    roots: tuple = field(default=())  # with all_roots: a start near each sign change of G3
 
 
 def _newton(fun, q, p, **kw) -> NewtonResult:
@@ -136,7 +137,7 @@ def _powell(fun, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray) 
 def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
                sink: float | None = None, spin_factor: float = 1.15,
                spin_range: tuple[float, float] = (2.0 * math.pi * 2.0, 2.0 * math.pi * 200.0),
-               restoring_only: bool = True) -> ColdStart:
+               restoring_only: bool = True, all_roots: bool = False) -> ColdStart:
     """Find a start close to a steady state (steps 1-3 of the module docstring).
 
     residual : (q, aero_scale) -> scaled residual (11,).
@@ -144,6 +145,8 @@ def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
     spin_factor : ratio of successive spins in the search. spin_range : rad/s searched.
     restoring_only : accept only a root where the spin torque restores the spin (positive below,
     negative above), the kind a release can settle into; others are passed over.
+    all_roots : walk the whole spin range both ways and return a start near every sign change
+    of the spin torque (``roots``), for the branch search.
     """
     guess_spin, guess_sink = first_guess_rates(p)
     sink = guess_sink if sink is None else sink
@@ -202,9 +205,39 @@ def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
                     return found
             prev = here
 
+    def refine(bracket):
+        """Secant (Illinois) on a bracket of G3: the settled q nearest G3 = 0."""
+        nonlocal nfev
+        (qa, a, fa), (qb, b, fb) = bracket
+        side = 0
+        for _ in range(30):
+            m = (a * fb - b * fa) / (fb - fa)
+            rm, fm = settle(with_spin(qa if abs(m - a) < abs(m - b) else qb, m))
+            nfev += rm.nfev
+            if not rm.converged:
+                break
+            if abs(fm) < 1e-6 or abs(b - a) < 1e-9 * abs(m):
+                return rm.x
+            if (fm > 0.0) == (fb > 0.0):
+                b, fb, qb = m, fm, rm.x
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+            else:
+                a, fa, qa = m, fm, rm.x
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+        return qa if abs(fa) < abs(fb) else qb
+
+    ends: list = []
+    if all_roots:
+        found = walk(-1.0, stop_at_first=False)[::-1] + walk(1.0, stop_at_first=False)
+        roots = tuple(refine(b) for b in found)
+        return ColdStart(roots[0] if roots else None, f"{len(roots)} sign changes of the spin torque",
+                         nfev, None, tuple(scanned), roots)
     # A release spins up from low spin and stops at the first root where the spin torque turns
     # from positive to negative: look below the start first, then above it.
-    ends: list = []
     below = walk(-1.0, stop_at_first=False)
     restoring_below = [b for b in below if b[0][2] > 0.0 or not restoring_only]
     if restoring_below:
@@ -229,29 +262,8 @@ def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
                          f"{spin_range[0] / (2 * math.pi):.0f} and {spin_range[1] / (2 * math.pi):.0f} Hz "
                          "where the wing holds together (no lunar rotation found)", nfev, None,
                          tuple(scanned))
-    (qa, a, fa), (qb, b, fb) = bracket
-    # secant (Illinois) on the bracket [prev_spin, trial_spin]
-    side = 0
-    for _ in range(30):
-        m = (a * fb - b * fa) / (fb - fa)
-        rm, fm = settle(with_spin(qa if abs(m - a) < abs(m - b) else qb, m))
-        nfev += rm.nfev
-        if not rm.converged:
-            break
-        if abs(fm) < 1e-6 or abs(b - a) < 1e-9 * abs(m):
-            return ColdStart(rm.x, "bracketed", nfev, (min(a, b), max(a, b)), tuple(scanned))
-        if (fm > 0.0) == (fb > 0.0):
-            b, fb, qb = m, fm, rm.x
-            if side == -1:
-                fa *= 0.5
-            side = -1
-        else:
-            a, fa, qa = m, fm, rm.x
-            if side == 1:
-                fb *= 0.5
-            side = 1
-    best = qa if abs(fa) < abs(fb) else qb
-    return ColdStart(best, "bracketed (secant stopped early)", nfev, (min(a, b), max(a, b)), tuple(scanned))
+    lo, hi = bracket[0][1], bracket[1][1]
+    return ColdStart(refine(bracket), "bracketed", nfev, (lo, hi), tuple(scanned))
 
 
 STALL_ALPHA = math.radians(15.0)  # tip angle of attack above which a branch is called "stalled"
@@ -396,3 +408,27 @@ def _report(p, method, evaluate, q, converged, status, message, iterations, nfev
         branch="stalled" if abs(alpha_tip) > STALL_ALPHA else "low-alpha",
         iterations=int(iterations), nfev=int(nfev), residual_norm=float(residual_norm),
         wall_time=float(wall), log=tuple(log), params=p)
+
+
+def branches(p: Params, residual: ResidualFn, evaluate: Evaluate, *, method: str,
+             tol: float = TOLERANCE, max_iter: int = 40) -> list[SteadyResult]:
+    """Every steady branch the spin search finds (DESIGN section 2), lowest spin first.
+
+    The spin is walked over its whole range from several starts; each sign change of the spin
+    torque is polished by the final Newton; duplicates and non-solutions are dropped.
+    """
+    t0 = time.perf_counter()
+    full = lambda z: residual(z, 1.0)  # noqa: E731
+    found: list[SteadyResult] = []
+    guess_spin, guess_sink = first_guess_rates(p)
+    for spin in (1.6 * guess_spin, 0.8 * guess_spin, 3.2 * guess_spin):
+        cs = cold_start(p, residual, spin=spin, all_roots=True)
+        for q in cs.roots:
+            r = damped_newton(full, q, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
+            if not r.converged or _valid(p, evaluate, r.x) is not None:
+                continue
+            res = _report(p, method, evaluate, r.x, True, "converged", r.message, r.iterations,
+                          cs.nfev + r.nfev, r.residual_norm, time.perf_counter() - t0, r.log)
+            if all(abs(res.spin_rate - f.spin_rate) > 1e-6 * res.spin_rate for f in found):
+                found.append(res)
+    return sorted(found, key=lambda r: r.spin_rate)

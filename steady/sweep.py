@@ -142,6 +142,7 @@ class _Plan:
     title: str
     chunk_points: int
     start_value: float | None = None
+    start_q: np.ndarray | None = None
 
 
 def _value_text(v: float) -> str:
@@ -230,8 +231,8 @@ def _chunks(shape: tuple[int, ...], chunk_points: int, anchor: int | None = None
 
 
 def _plan(source, overrides: Sequence[str], vary: Sequence[Vary], *, method: str = "paper",
-          chunk_points: int = CHUNK_POINTS, title: str = "", start_value: float | None = None
-          ) -> _Plan:
+          chunk_points: int = CHUNK_POINTS, title: str = "", start_value: float | None = None,
+          start=None) -> _Plan:
     """Validate a sweep and build the Params of all its points (ConfigError on a bad key/value)."""
     from samara_mj.config import load_config, load_params
     from samara_mj.steady import METHODS
@@ -258,6 +259,11 @@ def _plan(source, overrides: Sequence[str], vary: Sequence[Vary], *, method: str
     for idx in np.ndindex(*shape):
         point = [texts[d][i] for d, i in enumerate(idx)]
         params.append(load_params(source, list(overrides) + point))
+    start_q = None
+    if start is not None:
+        start_q = np.array(getattr(start, "q", start), dtype=float)
+        if start_q.shape != (11,) or not np.all(np.isfinite(start_q)):
+            raise ValueError("start: expected a steady result or the 11 unknowns q")
     anchor = None
     if start_value is not None:
         last = np.asarray(values[-1])
@@ -267,22 +273,23 @@ def _plan(source, overrides: Sequence[str], vary: Sequence[Vary], *, method: str
             f"{k} {v[0]:g} to {v[-1]:g} ({len(v)} points)" for k, v in zip(keys, values))
     return _Plan(name, str(source), overrides, method, keys, values, shape, tuple(params),
                  _chunks(shape, chunk_points, anchor), title, chunk_points,
-                 None if anchor is None else values[-1][anchor])
+                 None if anchor is None else values[-1][anchor], start_q)
 
 
 # --- running ----------------------------------------------------------------------------------
 def _run_chunk(task) -> list[tuple[int, dict, np.ndarray | None, int | None]]:
-    """Solve one chain: task = (method, ((flat index, neighbours, Params), ...)). Runs in a
-    worker; deterministic, so the same chain gives the same numbers in any process.
+    """Solve one chain: task = (method, ((flat index, neighbours, Params), ...), start q or None).
+    Runs in a worker; deterministic, so the same chain gives the same numbers in any process.
 
     Each point is warm-started from its first converged neighbour; failing that, from the nearest
-    converged point up its chain of warm starts; failing that, cold.
+    converged point up its chain of warm starts; failing that, from the task's start (the first
+    point of the chain too), or cold.
     Returns (flat index, steady dict, q or None, warm_from flat index or None) per point.
     """
     from samara_mj.report import steady_dict
     from samara_mj.steady import steady_state
 
-    method, items = task
+    method, items, chain_start = task
     solved: dict[int, Any] = {}  # flat index -> SteadyResult (converged ones)
     came_from: dict[int, int | None] = {}  # flat index -> the neighbour it was started from
     out = []
@@ -292,7 +299,7 @@ def _run_chunk(task) -> list[tuple[int, dict, np.ndarray | None, int | None]]:
             start_index = came_from.get(neighbours[0])
             while start_index is not None and start_index not in solved:
                 start_index = came_from.get(start_index)
-        start = solved.get(start_index) if start_index is not None else None
+        start = solved.get(start_index) if start_index is not None else chain_start
         came_from[index] = neighbours[0] if neighbours else None
         cpu = time.process_time()
         try:
@@ -372,7 +379,8 @@ def _execute(plans: Sequence[_Plan], *, workers=None, dask_address=None, progres
     tasks, owners = [], []
     for pi, plan in enumerate(plans):
         for chain in plan.chunks:
-            tasks.append((plan.method, tuple((i, parent, plan.params[i]) for i, parent in chain)))
+            tasks.append((plan.method, tuple((i, nb, plan.params[i]) for i, nb in chain),
+                          plan.start_q))
             owners.append(pi)
     total = sum(len(t[1]) for t in tasks)
     bar = _Progress(total, progress, label)
@@ -452,7 +460,7 @@ def sweep(source, overrides: Sequence[str] = (), vary: Sequence[Vary] = (), *,
           method: str = "paper", workers: int | None = None, dask_address=None,
           progress: bool | Callable[[int, int], None] | None = None,
           chunk_points: int = CHUNK_POINTS, title: str = "",
-          start_value: float | None = None) -> SweepResult:
+          start_value: float | None = None, start=None) -> SweepResult:
     """Steady states over a grid of configuration values, by continuation.
 
     source : built-in name or TOML path; overrides : fixed ``table.key=value`` items.
@@ -465,12 +473,14 @@ def sweep(source, overrides: Sequence[str] = (), vary: Sequence[Vary] = (), *,
     workers). title : a line for the table and plot (default: what was swept).
     start_value : value of the last varied key where each row's chain starts (the grid value
     nearest to it; default the first value), continuing outward both ways: start a sweep at a
-    nominal design and follow its branch of solutions.
+    nominal design and follow its branch of solutions. start : a steady result (or its q) to
+    warm-start the first point of every chunk from instead of a cold solve (steady_state still
+    falls back to its cold start where that fails); default cold.
 
     Raises ConfigError for a bad configuration or key value, ValueError for a malformed vary.
     """
     plan = _plan(source, overrides, vary, method=method, chunk_points=chunk_points, title=title,
-                 start_value=start_value)
+                 start_value=start_value, start=start)
     return _execute([plan], workers=workers, dask_address=dask_address, progress=progress)[0]
 
 

@@ -68,3 +68,30 @@ def test_compare_prints_one_json_object_with_the_three_methods(tmp_path, capsys)
     assert out["stability"]["stable"] is True
     assert max(out["validation"]["max_rel_drift"].values()) < 1e-3  # 20 revolutions: < 0.1 %
     assert out["validation"]["revolutions"] >= 20
+
+
+def test_branch_search_finds_the_stalled_and_the_fast_branch_and_their_stability():
+    from samara_mj.steady import steady_branches
+
+    p = params("model-1.5lb")
+    found = steady_branches(p)
+    assert len(found) >= 2
+    spins = [r.spin_rate for r in found]
+    assert spins == sorted(spins)
+    assert found[0].branch == "stalled" and found[-1].branch == "low-alpha"
+    # the default solve lands on the lowest-spin branch a release spins up into
+    assert found[0].spin_rate == pytest.approx(steady("model-1.5lb").spin_rate, rel=1e-9)
+    # between two branches the spin torque turns the other way: that middle one is a saddle
+    if len(found) >= 3:
+        assert not stability(p, found[1]).stable
+
+
+def test_drop_that_ends_in_a_wobble_is_not_called_lunar_rotation():
+    # a wing whose release settles into a motion that varies within each revolution: the
+    # revolution means alone would look steady
+    from samara_mj.sim.drop import DropOptions, run_drop
+
+    p = params("design-b", "wing.span_in=10", "wing.tip_mass_lbm=0.1", "wing.tip_cg_pct_chord=25")
+    r = run_drop(p, DropOptions(duration=12.0), progress=False)
+    assert not r.converged
+    assert "varies within each revolution" in r.message
