@@ -261,7 +261,7 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
     sample_dt = substeps * options.dt
     revs = _Revolutions()
     bar = _Progress(options.duration, sys.stderr.isatty() if progress is None else progress)
-    z_ref = float(data.qpos[2])
+    z_ref = float((p.body_mass * data.qpos[2] + p.tip_mass * data.qpos[9]) / p.total_mass)
     integral = upflow
     status, message, steady = "not_steady", "", None
     steps = 0
@@ -291,9 +291,12 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
                     # height): U = U_i - kp e - kd v_z, U_i' = -ki e; with the drag slope
                     # a = 2 g / V the loop s^3 + a (kd + 1) s^2 + a kp s + a ki is stable and
                     # settles in a few seconds for a from 0.6 to 1.2 1/s (sinks 50-100 ft/s)
-                    err = x1[2] - z_ref
+                    # on the system c.g., which the cords' vibration does not move
+                    zc = (p.body_mass * x1[2] + p.tip_mass * x2[2]) / p.total_mass
+                    vc = (p.body_mass * v1[2] + p.tip_mass * data.qvel[8]) / p.total_mass
+                    err = zc - z_ref
                     integral -= sample_dt * _TUNNEL_KI * err
-                    upflow = integral - _TUNNEL_KP * err - _TUNNEL_KD * v1[2]
+                    upflow = integral - _TUNNEL_KP * err - _TUNNEL_KD * vc
                     callback.set_wind(data, (0.0, 0.0, upflow))
                 sink = (upflow if in_tunnel else 0.0) - float(v1[2])
                 spin = float(w1[2])

@@ -59,7 +59,7 @@ MATRIX_FINE = (4, 4, 4)
 #: tip mass of the matrices, as fractions of the centerbody mass (Table 1: 1-5 %)
 MASS_FRACTIONS = (0.008, 0.06)
 #: tip-mass c.g. of the matrices, % chord
-CG_RANGE = (12.0, 45.0)
+CG_RANGE = (10.0, 40.0)
 #: thrust coefficients T / (rho/2 V^2 pi R^2) bounding the matrix spans (Table-1 solutions 0.1-0.4)
 THRUST_COEFFICIENTS = (0.6, 0.08)
 SPAN_UNIT, CG_UNIT = 2.0, 10.0  # scaling of the unknowns
