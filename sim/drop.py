@@ -345,10 +345,10 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
         if revs.spread:
             spin_spread, cone_spread = np.max(np.array(revs.spread[-20:]), axis=0)
             if cone_spread > _SPREAD_CONE or spin_spread > _SPREAD_SPIN * abs(revs.done[-1][2]):
-                message = (f"no lunar rotation in {options.duration:g} s: the motion still varies "
-                           f"within each revolution (cone by {math.degrees(cone_spread):.2f} deg, "
-                           f"spin by {units.rad_s_to_hz(spin_spread):.2f} Hz): a wobble or a "
-                           "tumble, not a steady state")
+                message += (f"; the motion still varies within each revolution (cone by "
+                            f"{math.degrees(cone_spread):.2f} deg, spin by "
+                            f"{units.rad_s_to_hz(spin_spread):.2f} Hz): a wobble or a tumble, "
+                            "not a steady state")
     t_end = float(data.time)
     ok = status == "converged"
     return DropResult(

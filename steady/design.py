@@ -63,6 +63,8 @@ CG_RANGE = (10.0, 40.0)
 #: thrust coefficients T / (rho/2 V^2 pi R^2) bounding the matrix spans (Table-1 solutions 0.1-0.4)
 THRUST_COEFFICIENTS = (0.6, 0.08)
 SPAN_UNIT, CG_UNIT = 2.0, 10.0  # scaling of the unknowns
+#: chunk size of the local (warm-started) matrices of design_by_matrix
+LOCAL_CHUNK_POINTS = 32
 
 
 @dataclass(frozen=True)
@@ -77,8 +79,10 @@ class DesignResult:
     sink_rate_ft_s, spin_rate_hz, cone_angle_deg : what that wing achieves (cold steady solve).
     iterations : Newton iterations (Jacobians) or matrix levels; steady_solves : steady solves in
     all; wall_s : wall time. targets : the three targets; miss : the scaled misses; active_bounds :
-    the bounds that stopped an unreachable design ("wing.span_in upper 40"); branch : of the
-    steady state; approach : "newton" or "matrix"; steady : steady_dict of the check solve.
+    the bounds that stopped an unreachable design ("wing.span_in upper bound 40"); branch : of
+    the steady state; approach : "newton" or "matrix"; steady : steady_dict of the check solve;
+    alternatives : other wings found that also give the targets (the steady state has two
+    branches, and each may have a design); the one returned has the smallest span.
     """
 
     converged: bool
@@ -101,6 +105,7 @@ class DesignResult:
     active_bounds: tuple[str, ...] = ()
     branch: str | None = None
     steady: dict | None = field(default=None, repr=False)
+    alternatives: tuple[dict, ...] = ()
 
     @property
     def wing(self) -> dict[str, float]:
@@ -122,7 +127,7 @@ class DesignResult:
             "targets": dict(self.targets), "miss": list(self.miss),
             "active_bounds": list(self.active_bounds), "branch": self.branch,
             "iterations": self.iterations, "steady_solves": self.steady_solves,
-            "wall_s": self.wall_s,
+            "wall_s": self.wall_s, "alternatives": [dict(a) for a in self.alternatives],
         }
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                 for k, v in d.items()}
@@ -288,14 +293,18 @@ def _axis(key, lo, hi, n) -> np.ndarray:
 
 
 def _matrix(source, overrides, axes, method, *, workers, progress, start=None):
-    """SweepResult over the three wing keys (c.g. the fast key, chains from the middle c.g.);
-    start : a state to start every chain from (default cold)."""
-    from .sweep import sweep
+    """SweepResult over the three wing keys (c.g. the fast key, chains from the middle c.g.).
+
+    start : a state to start every chain from (default cold); with one, the chunks are smaller
+    (their starts are warm, so cheap), which spreads a small matrix over the workers.
+    """
+    from .sweep import CHUNK_POINTS, sweep
 
     vary = [(k, tuple(float(x) for x in a)) for k, a in zip(VARIABLES, axes)]
     mid = float(axes[2][len(axes[2]) // 2])
     return sweep(source, overrides, vary, method=method, workers=workers, progress=progress,
-                 start_value=mid, title="design matrix", start=start)
+                 start_value=mid, title="design matrix", start=start,
+                 chunk_points=CHUNK_POINTS if start is None else LOCAL_CHUNK_POINTS)
 
 
 def _miss_rows(res, t) -> np.ndarray:
@@ -370,7 +379,7 @@ def _fmt(v) -> str:
 # --- direct design ----------------------------------------------------------------------------
 def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: float,
            cone_deg: float, method: str = "paper", start=None, bounds=None, workers: int = 1,
-           progress=False, max_starts: int = 3) -> DesignResult:
+           progress=False, max_starts: int = 4) -> DesignResult:
     """The wing (span, tip mass, tip c.g.) whose steady descent has the targets (direct Newton).
 
     source, overrides : the configuration (its wing keys, if any, are ignored: the design finds
@@ -378,7 +387,9 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
     start : an initial guess (span_in, tip_mass_lbm, tip_cg_pct_chord) or a mapping of those
     keys; default: the best points of a coarse matrix of solutions (:data:`COARSE`).
     bounds : {key: (lo, hi)} or three pairs (default :data:`DEFAULT_BOUNDS`). workers : for the
-    coarse matrix (1: this process). max_starts : matrix points tried in turn.
+    coarse matrix (1: this process). max_starts : matrix points tried (the best point of each
+    branch of solutions first). Where more than one wing gives the targets, the one with the
+    smallest span is returned and the others are listed in ``alternatives``.
 
     Returns a DesignResult; unreachable targets give converged False, status "unreachable", the
     nearest achievable descent and the bounds that stopped it. Raises ConfigError / ValueError
@@ -416,6 +427,7 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
 
     best = None  # the run with the smallest miss
     other = None  # a run that met the targets by continuation but not in the cold check
+    found: list[DesignResult] = []
     iterations = 0
     name = base.name
     for z0, q0 in starts:
@@ -424,17 +436,18 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
         run = _newton(ev, z0, q0, t, lo, hi)
         iterations += run["iterations"]
         if np.max(np.abs(run["miss"])) <= MISS_TOL:
-            found = _finish(ev, _to_x(run["z"]), t, name=name, method=method, approach="newton",
-                            iterations=iterations, t0=t0, reference=run["dict"])
-            if found.converged:
-                found = replace(found, steady_solves=found.steady_solves + extra_solves,
-                                wall_s=time.perf_counter() - t0)
-                return found
-            other = other or found
+            res_ = _finish(ev, _to_x(run["z"]), t, name=name, method=method, approach="newton",
+                           iterations=iterations, t0=t0, reference=run["dict"])
+            if res_.converged:
+                found.append(res_)
+            else:
+                other = other or res_
             continue
         if best is None or run["cost"] < best["cost"]:
             best = run
     ev.solves += extra_solves
+    if found:
+        return _pick(found, iterations=iterations, solves=ev.solves, t0=t0)
     if other is not None:
         return replace(other, steady_solves=ev.solves, iterations=iterations,
                        wall_s=time.perf_counter() - t0)
@@ -459,6 +472,24 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
     return _finish(ev, x, t, name=name, method=method, approach="newton",
                    iterations=iterations, t0=t0, status="unreachable", message=msg,
                    active=active, reference=d)
+
+
+def _pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: float) -> DesignResult:
+    """The design with the smallest span; the other distinct ones become its alternatives."""
+    order = sorted(found, key=lambda r: r.span_in)
+    distinct: list[DesignResult] = []
+    for r in order:
+        if all(max(abs(r.span_in / o.span_in - 1), abs(r.tip_mass_lbm / o.tip_mass_lbm - 1),
+                   abs(r.tip_cg_pct_chord - o.tip_cg_pct_chord) / 100) > 1e-4 for o in distinct):
+            distinct.append(r)
+    alts = tuple({k: getattr(r, k) for k in ("span_in", "tip_mass_lbm", "tip_cg_pct_chord",
+                                             "sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg",
+                                             "branch")} for r in distinct[1:])
+    msg = distinct[0].message + (
+        f"; {len(alts)} other wing(s) also give the targets (see alternatives): the smallest span "
+        "is returned" if alts else "")
+    return replace(distinct[0], alternatives=alts, message=msg, iterations=iterations,
+                   steady_solves=solves, wall_s=time.perf_counter() - t0)
 
 
 def _candidates(res, miss, n: int) -> list[int]:
@@ -570,7 +601,7 @@ def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float,
     half0 = np.array([(axes[0][-1] / axes[0][0]) ** (1 / max(1, len(axes[0]) - 1)),
                       (axes[1][-1] / axes[1][0]) ** (1 / max(1, len(axes[1]) - 1)),
                       (axes[2][-1] - axes[2][0]) / max(1, len(axes[2]) - 1)])
-    iterations, fallback = 0, None
+    iterations, fallback, found = 0, None, []
     # the best point of each branch of solutions in turn (the targets may be met on either)
     order = [int(i) for i in np.argsort(np.sum(miss**2, axis=1), kind="stable")
              if level1.points[i]["converged"]]
@@ -583,11 +614,14 @@ def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float,
         x, q, m, branch, level = _refine(ev, source, overrides, method, t, b, level1, axes,
                                          i_best, half0, levels, fine_shape, workers, progress)
         iterations += level
-        found = _finish(ev, x, t, name=base.name, method=method, approach="matrix",
-                        iterations=iterations, t0=t0, reference=_as_dict(m, t, branch))
-        if found.converged:
-            return found
-        fallback = fallback or found
+        res_ = _finish(ev, x, t, name=base.name, method=method, approach="matrix",
+                       iterations=iterations, t0=t0, reference=_as_dict(m, t, branch))
+        if res_.converged:
+            found.append(res_)
+        else:
+            fallback = fallback or res_
+    if found:
+        return _pick(found, iterations=iterations, solves=ev.solves, t0=t0)
     return replace(fallback, iterations=iterations, steady_solves=ev.solves,
                    wall_s=time.perf_counter() - t0)
 
