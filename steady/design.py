@@ -507,20 +507,35 @@ def _candidates(res, miss, n: int) -> list[int]:
 
 
 def _newton(ev: _Evaluator, z0, q0, t, lo, hi, *, h: float = 1e-4, max_nfev: int = 40) -> dict:
-    """Bounded trust-region Newton (least_squares 'trf') on the scaled misses from z0."""
+    """Bounded trust-region Newton (least_squares 'trf') on the scaled misses from z0.
+
+    Every steady solve is warm-started from the nearest solution of this run, and the run stays
+    on the branch of solutions of its start: a solve that lands on the other branch (past a
+    fold of this one) counts as a failed one, so that the iteration goes around the fold.
+    """
     cache: dict[tuple, tuple[np.ndarray, dict]] = {}
-    first = {"q": q0}
+    mine: list[tuple[np.ndarray, Any]] = []  # (z, SteadyResult) on this run's branch
+    state = {"q": q0, "branch": None}
 
     def evaluate(z):
         key = tuple(np.round(z, 15))
         if key in cache:
             return cache[key]
         x = _to_x(z)
-        if first.get("q") is not None:
-            start, first["q"] = first["q"], None
-            d, _ = ev.solve(x, start=start)
+        if state["q"] is not None:
+            start, state["q"] = state["q"], None
+        elif mine:
+            start = mine[int(np.argmin([float(np.sum((zz - z) ** 2)) for zz, _ in mine]))][1]
         else:
-            d, _ = ev.solve(x)
+            start = None
+        d, r = ev.solve(x, start=start)
+        if d.get("converged"):
+            if state["branch"] is None:
+                state["branch"] = d["branch"]
+            if d["branch"] == state["branch"]:
+                mine.append((np.array(z, dtype=float), r))
+            else:
+                d = dict(d, converged=False, status="other_branch")
         m = _scaled_miss(d, t)
         cache[key] = (m, d)
         return m, d
