@@ -36,7 +36,7 @@ def cases(name: str) -> list[tuple[str, str, list[str]]]:
     return [
         ("baseline (defaults)", "-", []),
         ("model.section_table", "sheldahl", ["model.section_table=sheldahl"]),
-        ("model.kinematics", "exact", ["model.kinematics=exact"]),
+        ("model.kinematics", "paper", ["model.kinematics=paper"]),
         ("model.centre_of_pressure", "quarter-chord", ["model.centre_of_pressure=quarter-chord"]),
         ("model.root_y_in", f"{_g(0.8 * ry)} (80 %)", [f"model.root_y_in={0.8 * ry!r}"]),
         ("model.root_z_in", f"{_g(0.8 * rz)} (80 %)", [f"model.root_z_in={0.8 * rz!r}"]),

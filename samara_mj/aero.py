@@ -68,17 +68,8 @@ def pack(p: Params) -> tuple[np.ndarray, np.ndarray]:
 @numba.njit(cache=True)
 def section_coefficients(alpha: float, table: np.ndarray) -> tuple[float, float, float]:
     """(cl, cd, cm) of the samara section at alpha (rad), linear in the 1 deg table."""
-    a = (alpha + math.pi) % (2.0 * math.pi)  # 0 .. 2 pi  <->  -180 .. 180 deg
-    u = a / _DEG
-    i = int(u)
-    if i >= 360:
-        i = 359
-    f = u - i
-    return (
-        table[0, i] + f * (table[0, i + 1] - table[0, i]),
-        table[1, i] + f * (table[1, i + 1] - table[1, i]),
-        table[2, i] + f * (table[2, i + 1] - table[2, i]),
-    )
+    cl, cd, cm, _, _ = _coefficients_and_slopes(alpha, table)
+    return cl, cd, cm
 
 
 @numba.njit(cache=True)

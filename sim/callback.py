@@ -33,26 +33,22 @@ from samara_mj.userdata import (MAGIC, N_TABLE, N_USERDATA, U_CALLS, U_HOLD, U_H
                                  U_TIMESTEP, U_WIND)
 
 
-@intrinsic
-def _f64_ptr(typingctx, addr):
-    """An int64 address as a float64 pointer."""
-    sig = types.CPointer(types.float64)(types.int64)
+def _pointer_cast(target):
+    """An intrinsic turning an int64 address into a pointer to `target` (a numba type)."""
+    @intrinsic
+    def cast(typingctx, addr):
+        sig = types.CPointer(target)(types.int64)
 
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(target)))
 
-    return sig, codegen
+        return sig, codegen
+
+    return cast
 
 
-@intrinsic
-def _i32_ptr(typingctx, addr):
-    """An int64 address as an int32 pointer."""
-    sig = types.CPointer(types.int32)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
-
-    return sig, codegen
+_f64_ptr = _pointer_cast(types.float64)
+_i32_ptr = _pointer_cast(types.int32)
 
 
 def _candidates(base: int, target: int, size: int, dtype) -> set[int]:
