@@ -95,3 +95,27 @@ def test_drop_that_ends_in_a_wobble_is_not_called_lunar_rotation():
     r = run_drop(p, DropOptions(duration=12.0), progress=False)
     assert not r.converged
     assert "varies within each revolution" in r.message
+
+
+THREE_WAY = [
+    ("model-1.5lb",), ("model-5lb",), ("model-8lb",), ("model-17lb",),
+    # design-a/-b carry no wing (Table 2 is withheld); these wings are our own choices
+    ("design-a", "wing.span_in=10", "wing.tip_mass_lbm=0.1", "wing.tip_cg_pct_chord=25"),
+    ("design-b", "wing.span_in=11", "wing.tip_mass_lbm=0.2", "wing.tip_cg_pct_chord=30"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", THREE_WAY, ids=lambda c: c[0])
+def test_three_methods_agree(case):
+    from samara_mj.sim.drop import DropOptions, run_drop
+
+    name, *ov = case
+    paper = steady(name, *ov)
+    mj = steady(name, *ov, method="mujoco")
+    drop = run_drop(params(name, *ov), DropOptions(), progress=False)
+    assert drop.converged, drop.message
+    for q in ("sink_rate", "spin_rate", "cone_angle"):
+        ref = getattr(paper, q)
+        assert abs(getattr(mj, q) - ref) <= 1e-6 * abs(ref)  # DESIGN section 5
+        assert abs(getattr(drop, q) - getattr(mj, q)) <= 5e-3 * abs(ref)  # DESIGN section 5
