@@ -179,7 +179,7 @@ def test_steady_json_model_5lb(capsys):
     _check_steady_json(d)
     assert d["converged"] is True
     assert 10.0 < d["sink_rate_ft_s"] < 300.0
-    assert 1.0 < d["spin_rate_hz"] < 200.0
+    assert d["spin_rate_hz"] > 1.0 and d["spin_rate_hz"] < 200.0
     assert 0.0 < d["cone_angle_deg"] < 90.0
 
 
