@@ -112,7 +112,8 @@ class _Sub:
     message: str
 
 
-def _powell(fun, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray) -> _Sub:
+def _powell(fun, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray, *,
+            maxfev: int = 3000) -> _Sub:
     """Square subsystem fun(q)[rows] = 0 over q[cols] by MINPACK's hybrid Powell method.
 
     Used only to get near a solution: the trust region keeps it out of the stalls that the
@@ -127,7 +128,7 @@ def _powell(fun, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray) 
         r = fun(q)[rows]
         return r if np.all(np.isfinite(r)) else np.full(rows.size, 1e6)
 
-    sol = optimize.root(f, q0[cols] / scale, method="hybr", options={"xtol": 1e-12, "maxfev": 3000})
+    sol = optimize.root(f, q0[cols] / scale, method="hybr", options={"xtol": 1e-12, "maxfev": maxfev})
     q = q0.copy()
     q[cols] = sol.x * scale
     ok = bool(np.all(np.isfinite(sol.fun)) and np.max(np.abs(sol.fun)) < 1e-8)
@@ -156,8 +157,8 @@ def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
     full = lambda z: residual(z, 1.0)  # noqa: E731
     nfev = 0
 
-    def settle(qs):
-        res = _powell(full, qs, p, NO_SPIN, NO_SPIN)
+    def settle(qs, maxfev=3000):
+        res = _powell(full, qs, p, NO_SPIN, NO_SPIN, maxfev=maxfev)
         return res, float(full(res.x)[2]) if res.converged else math.nan
 
     q = None
@@ -189,10 +190,12 @@ def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
             trial_spin = prev[1] * factor**direction
             if not spin_range[0] <= trial_spin <= spin_range[1]:
                 return found
-            r, g = settle(with_spin(prev[0], trial_spin))
+            # a warm step settles in well under a hundred evaluations; one that does not is
+            # better retried with a smaller step than pursued
+            r, g = settle(with_spin(prev[0], trial_spin), maxfev=300)
             nfev += r.nfev
             if not r.converged:
-                if factor < spin_factor ** 0.125:
+                if factor < spin_factor ** 0.25:
                     ends[-1] = prev
                     return found  # the wing no longer holds together this way
                 factor = math.sqrt(factor)  # smaller steps through a difficult region
