@@ -9,11 +9,17 @@ from pathlib import Path
 __version__ = "0.1.0"
 
 
+#: the modules holding numba kernels or what they read at compile time
+_KERNEL_MODULES = {"aero.py", "inflow.py", "cords.py", "tables.py", "userdata.py", "params.py",
+                   "lunar.py", "equations.py", "callback.py", "stability.py"}
+
+
 def _numba_cache_dir() -> None:
     """Point numba's on-disk cache at a folder keyed by the package's source.
 
     numba invalidates a cached function when its own file changes, not when a function it calls
-    in another module does; the kernels here call across modules, so the whole source is the key.
+    in another module does; the kernels here call across modules, so their modules' source
+    together is the key (editing any other file leaves the cache alone).
     """
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
@@ -25,8 +31,9 @@ def _numba_cache_dir() -> None:
             folders.extend(Path(p) for p in spec.submodule_search_locations)
     for folder in folders:
         for f in sorted(folder.glob("*.py")):
-            digest.update(f.name.encode())
-            digest.update(f.read_bytes())
+            if f.name in _KERNEL_MODULES:
+                digest.update(f.name.encode())
+                digest.update(f.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     path = base / "samara_mj" / f"numba-{digest.hexdigest()[:16]}"
     os.environ["NUMBA_CACHE_DIR"] = str(path)

@@ -283,6 +283,15 @@ def build_parser() -> argparse.ArgumentParser:
 _EXTRA_COMMANDS: list[Callable] = []
 
 
+def _steady_design_commands(sub):
+    from .steady.commands import add_parsers  # lazy: steady.commands imports this module
+
+    add_parsers(sub)
+
+
+_EXTRA_COMMANDS.append(_steady_design_commands)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     try:

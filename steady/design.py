@@ -55,7 +55,7 @@ FAILED_MISS = 1e3
 COARSE = (4, 3, 4)
 #: the matrices of design_by_matrix: first level, and each finer level around the estimate
 MATRIX = (6, 5, 6)
-MATRIX_FINE = (4, 4, 4)
+MATRIX_FINE = (3, 3, 3)
 #: tip mass of the matrices, as fractions of the centerbody mass (Table 1: 1-5 %)
 MASS_FRACTIONS = (0.008, 0.06)
 #: tip-mass c.g. of the matrices, % chord
@@ -359,8 +359,15 @@ def _finish(ev: _Evaluator, x, t, *, name, method, approach, iterations, t0, sta
                                     f"{d.get('message')})"))
     else:
         st, msg = status, message
-        if not d.get("converged") and reference is not None:
-            used = reference
+        if reference is not None and reference.get("converged"):
+            used = reference  # the state the iteration reached (by continuation)
+            same = d.get("converged") and all(
+                abs(d[k] - reference[k]) <= 1e-6 * max(1.0, abs(reference[k])) for k in
+                ("sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg"))
+            msg += ("; a cold steady solve of this wing finds the same state" if same else
+                    "; reached by continuation: a cold steady solve of this wing finds "
+                    + (f"another state (sink {_fmt(d.get('sink_rate_ft_s'))} ft/s)"
+                       if d.get("converged") else "no steady state"))
     miss = tuple(float(m) for m in _scaled_miss(used, t))
     return DesignResult(
         converged=st == "converged", status=st, message=msg,
@@ -458,6 +465,12 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
                        message="no lunar rotation found along the way to the targets")
     active = _active(best["z"], lo, hi, best["active_mask"])
     d = best["dict"]
+    z = best["z"].copy()
+    for i in range(3):  # a bound that stopped it, exactly
+        for bound in (lo[i], hi[i]):
+            if abs(z[i] - bound) <= 1e-7 * max(1.0, abs(bound)):
+                z[i] = bound
+    x = _to_x(z)
     if active:
         stopped = "stopped by " + "; ".join(active)
     elif best["failed_near"] is not None:
@@ -506,7 +519,7 @@ def _candidates(res, miss, n: int) -> list[int]:
     return (firsts + rest)[:n]
 
 
-def _newton(ev: _Evaluator, z0, q0, t, lo, hi, *, h: float = 1e-4, max_nfev: int = 40) -> dict:
+def _newton(ev: _Evaluator, z0, q0, t, lo, hi, *, h: float = 1e-4, max_nfev: int = 30) -> dict:
     """Bounded trust-region Newton (least_squares 'trf') on the scaled misses from z0.
 
     Every steady solve is warm-started from the nearest solution of this run, and the run stays
@@ -561,9 +574,12 @@ def _newton(ev: _Evaluator, z0, q0, t, lo, hi, *, h: float = 1e-4, max_nfev: int
                 break
         return J
 
-    sol = optimize.least_squares(fun, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0,
+    # in coordinates relative to the start, so that the first trust region is one unit of the
+    # scaled unknowns (2 in of span, a factor e of tip mass, 10 % chord), not |z0|
+    sol = optimize.least_squares(lambda w: fun(z0 + w), np.zeros(3), jac=lambda w: jac(z0 + w),
+                                 bounds=(lo - z0, hi - z0), method="trf", x_scale=1.0,
                                  ftol=1e-14, xtol=1e-12, gtol=1e-14, max_nfev=max_nfev)
-    z = sol.x
+    z = z0 + sol.x
     m, d = evaluate(z)
     # the failed evaluation nearest the end point: the edge of the region with a lunar rotation
     failed = [np.array(k) for k, (mm, dd) in cache.items() if not dd.get("converged")]
@@ -644,15 +660,28 @@ def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float,
 def _refine(ev, source, overrides, method, t, b, res, axes, i_best, half, levels, fine_shape,
             workers, progress):
     """Matrix levels 1..levels on one branch from level-1 point i_best; returns the estimate
-    (x, q, scaled miss, branch, levels used)."""
+    (x, q, scaled miss, branch, levels used).
+
+    Each local level is a matrix of fine_shape points centred on the estimate, all chains started
+    from the estimate's solution; a quadratic (or, with few points, linear) surface fitted
+    through its points on the branch interpolates the descent, and the root of that surface,
+    solved, becomes the estimate when nearer the targets (so does a matrix point). The next
+    matrix is centred on the estimate, as wide as twice the step just taken in each parameter,
+    but no wider than the last and no narrower than a quarter of it.
+    """
     branch = res.points[i_best]["branch"]
     est = {"x": np.array([res.points[i_best][k] for k in VARIABLES]), "q": res.q[i_best],
            "m": _scaled_miss(res.points[i_best], t)}
 
-    def consider(x, d, q):
+    def consider(x, d, q) -> bool:
         m = _scaled_miss(d, t)
         if d.get("converged") and d.get("branch") == branch and np.sum(m**2) < np.sum(est["m"]**2):
             est.update(x=np.array(x, dtype=float), q=q, m=m)
+            return True
+        return False
+
+    def close_enough():
+        return meets(_as_dict(est["m"], t), t, rtol=SINK_SPIN_RTOL / 10, cone_atol=CONE_ATOL_DEG / 10)
 
     level = 1
     keep = np.array([pt["converged"] and pt["branch"] == branch for pt in res.points])
@@ -660,9 +689,14 @@ def _refine(ev, source, overrides, method, t, b, res, axes, i_best, half, levels
     if root is not None:
         d, r = ev.solve(root, start=est["q"])
         consider(root, d, r.q)
-    while not meets(_as_dict(est["m"], t), t) and level < levels:
+    width = np.array(half, dtype=float)  # (span ratio, tip-mass ratio, c.g. % chord)
+    history = [float(np.sum(est["m"] ** 2))]
+    while not close_enough() and level < levels:
+        if len(history) >= 3 and history[-1] > 0.25 * history[-3]:
+            break  # two levels without real progress: this branch does not lead to the targets
         level += 1
-        axes = _local_axes(est["x"], half, b, fine_shape)
+        before = est["x"].copy()
+        axes = _local_axes(est["x"], width, b, fine_shape)
         res = _matrix(source, overrides, axes, method, workers=workers, progress=progress,
                       start=est["q"])
         ev.solves += res.n_points
@@ -671,18 +705,16 @@ def _refine(ev, source, overrides, method, t, b, res, axes, i_best, half, levels
                 ev.add_q(_to_z([pt[k] for k in VARIABLES]), res.q[i])
                 consider([pt[k] for k in VARIABLES], pt, res.q[i])
         keep = np.array([pt["converged"] and pt["branch"] == branch for pt in res.points])
-        root = _interpolated_root(res, axes, t, keep, cubic=bool(keep.all()))
-        inside = False
+        root = _fitted_root(res, t, keep, before, width)
         if root is not None:
             d, r = ev.solve(root, start=est["q"])
             consider(root, d, r.q)
-            lo = np.array([a[0] for a in axes])
-            hi = np.array([a[-1] for a in axes])
-            inside = bool(np.all((root > lo + 1e-9 * np.abs(lo)) & (root < hi - 1e-9 * np.abs(hi))))
-        if inside:
-            half = np.array([half[0] ** (1 / 3), half[1] ** (1 / 3), half[2] / 3])
-        elif root is None:
-            half = np.array([half[0] ** 0.5, half[1] ** 0.5, half[2] / 2])
+        step = np.array([abs(math.log(est["x"][0] / before[0])), abs(math.log(est["x"][1] / before[1])),
+                         abs(est["x"][2] - before[2])])
+        old = np.array([math.log(width[0]), math.log(width[1]), width[2]])
+        new = np.clip(2.0 * step, old / 4.0, old)
+        width = np.array([math.exp(new[0]), math.exp(new[1]), new[2]])
+        history.append(float(np.sum(est["m"] ** 2)))
     return est["x"], est["q"], est["m"], branch, level
 
 
@@ -709,6 +741,46 @@ def _local_axes(x, half, b, shape):
             lo, hi = max(lo_b, x[i] / half[i]), min(hi_b, x[i] * half[i])
             out.append(np.geomspace(lo, hi, n))
     return out
+
+
+def _fitted_root(res, t, keep, centre, width):
+    """Root of a quadratic (>= 13 points) or linear (>= 5 points) surface fitted through the
+    matrix points kept, in (ln span, ln tip mass, c.g.) around centre, searched up to three
+    matrix half-widths from it; None if too few points."""
+    pts = [pt for pt, k in zip(res.points, keep) if k]
+    if len(pts) < 5:
+        return None
+    yc = np.array([math.log(centre[0]), math.log(centre[1]), centre[2]])
+    w = np.array([math.log(width[0]), math.log(width[1]), width[2]])
+    w[w <= 0] = 1.0
+    u = np.array([[(math.log(p[VARIABLES[0]]) - yc[0]) / w[0],
+                   (math.log(p[VARIABLES[1]]) - yc[1]) / w[1],
+                   (p[VARIABLES[2]] - yc[2]) / w[2]] for p in pts])
+    quadratic = len(pts) >= 13
+
+    def basis(uu):
+        uu = np.atleast_2d(uu)
+        cols = [np.ones(len(uu)), uu[:, 0], uu[:, 1], uu[:, 2]]
+        if quadratic:
+            cols += [uu[:, i] * uu[:, j] for i in range(3) for j in range(i, 3)]
+        return np.column_stack(cols)
+
+    A = basis(u)
+    ys = np.array([[p["sink_rate_ft_s"], p["spin_rate_hz"], p["cone_angle_deg"]] for p in pts])
+    coef, *_ = np.linalg.lstsq(A, ys, rcond=None)
+
+    def f(v):
+        vals = basis(v) @ coef
+        d = {"converged": True, "sink_rate_ft_s": vals[0, 0], "spin_rate_hz": vals[0, 1],
+             "cone_angle_deg": vals[0, 2]}
+        return _scaled_miss(d, t)
+
+    miss = np.array([_scaled_miss(p, t) for p in pts])
+    u0 = u[int(np.argmin(np.sum(miss**2, axis=1)))]
+    sol = optimize.least_squares(f, np.clip(u0, -2.999, 2.999), bounds=(-3.0, 3.0), method="trf",
+                                 ftol=1e-14, xtol=1e-12, gtol=1e-14, max_nfev=400)
+    y = yc + sol.x * w
+    return np.array([math.exp(y[0]), math.exp(y[1]), y[2]])
 
 
 def _interpolated_root(res, axes, t, keep, *, cubic: bool):

@@ -11,10 +11,17 @@ back to its own cold start when a warm Newton fails.
 
 Chunks and reproducibility. The rows are cut into chunks of about :data:`CHUNK_POINTS` points
 (whole rows grouped together while they fit, long rows split), and every chunk starts with a cold
-solve of its first point. The chunks depend only on the grid's shape and `chunk_points`, never on
-the number of workers or the backend, and the solver is deterministic, so a sweep gives the same
-numbers, bit for bit, run serially, on 2 local processes or on a Dask cluster (the wall times of
-the solves differ, nothing else: :data:`TIMING_KEYS`).
+solve of its first point (or from a given ``start`` state). The chunks depend only on the grid's
+shape and `chunk_points`, never on the number of workers or the backend, and the solver is
+deterministic, so a sweep gives the same numbers, bit for bit, run serially, on 2 local processes
+or on a Dask cluster (the wall and CPU times of the solves differ, nothing else:
+:data:`TIMING_KEYS`). A chain may start elsewhere than at its row's first value
+(``start_value``): it then walks up from there, and down.
+
+Branches. The steady state has more than one branch (DESIGN section 2); a chain follows the
+branch its start is on while that branch lasts, and every point says which branch it is on
+(``branch``: "stalled" or "low-alpha"). A cold solve of a single point (``samara steady``) may find
+the other one; the plot shows the branch by its markers.
 
 Failed points (no lunar rotation found, slack cords, ...) stay in the table with
 ``converged = False``, their ``status`` and ``message``, and no numbers: never dropped, never filled.
@@ -31,7 +38,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -372,6 +379,18 @@ def _mp_context():
     return multiprocessing.get_context("spawn")
 
 
+def _warm_up(params) -> None:
+    """Compile (or load from numba's cache) the kernels in this process before forking workers,
+    so that they inherit them instead of each compiling its own (10-20 s after a source change)."""
+    try:
+        from . import equations
+        from .solve import start_q
+
+        equations.build(params).residual(start_q(params), 1.0)
+    except Exception:  # an optimisation only: the workers compile what they need
+        pass
+
+
 def _execute(plans: Sequence[_Plan], *, workers=None, dask_address=None, progress=None,
              label: str = "sweep") -> list[SweepResult]:
     """Run the chunks of all plans (serially, on local processes or on Dask); one result each."""
@@ -404,7 +423,10 @@ def _execute(plans: Sequence[_Plan], *, workers=None, dask_address=None, progres
                     done(k, _run_chunk(task))
             else:
                 backend, n_workers = "processes", n
-                with cf.ProcessPoolExecutor(max_workers=n, mp_context=_mp_context()) as pool:
+                ctx = _mp_context()
+                if ctx.get_start_method() == "fork":
+                    _warm_up(plans[0].params[0])
+                with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
                     futs = {pool.submit(_run_chunk, task): k for k, task in enumerate(tasks)}
                     for fut in cf.as_completed(futs):
                         done(futs[fut], fut.result())
@@ -583,12 +605,23 @@ def plot(result: SweepResult, path, *, title: str | None = None) -> Path:
         ax.grid(True, alpha=0.3)
     if 1 < curves <= 8:
         axes[0].legend(fontsize=7)
+    elif curves > 8:
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+
+        outer_key = result.keys[-2]
+        vals = result.values[-2]
+        sm = ScalarMappable(norm=Normalize(vmin=min(vals), vmax=max(vals)), cmap=cmap)
+        label = outer_key + (" (and " + ", ".join(result.keys[:-2]) + ")" if len(result.keys) > 2
+                             else "")
+        fig.colorbar(sm, ax=list(axes), label=label, fraction=0.04, pad=0.02)
     axes[-1].set_xlabel(result.keys[-1])
     note = ("filled: low-alpha branch, open: stalled branch"
             + (f"; red x: not converged ({result.n_failed} of {result.n_points})"
                if result.n_failed else ""))
     fig.suptitle((title or result.title) + f"\n({result.method} method; {note})", fontsize=9)
-    fig.tight_layout()
+    if curves <= 8:
+        fig.tight_layout()
 
     def save(p):
         fig.savefig(p, format="png", dpi=110)
