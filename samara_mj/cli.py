@@ -89,6 +89,17 @@ def _number(*, strict: bool):
     return parse
 
 
+def _angle(text: str) -> float:
+    """argparse type: a finite angle in degrees within [-90, 90]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not -90.0 <= v <= 90.0:
+        raise argparse.ArgumentTypeError(f"must be a finite angle within [-90, 90] deg, got {text}")
+    return v
+
+
 def _drop_options(args):
     from . import units
     from .sim.drop import DropOptions
@@ -205,7 +216,8 @@ def _compare_table(d: dict) -> str:
             lines.append(f"    |mu| {m['multiplier_abs']:.5f}  {m['label']:<13} {dec}{per}")
     if d.get("scan"):
         sc = d["scan"]
-        radii = ", ".join(f"{r:.1f} ft at {h} ft" for h, r in sc["radius_ft_at_altitude_ft"].items())
+        radii = ", ".join(("never" if r is None else f"{r:.1f} ft") + f" at {h} ft"
+                          for h, r in sc["radius_ft_at_altitude_ft"].items())
         lines.append(f"  scan: {sc['scan_rate_hz']:.2f} Hz, {sc['advance_per_revolution_ft']:.2f} ft per "
                      f"revolution, half-angle {sc['half_angle_deg']:.2f} deg; radius {radii}")
     if d["transient"].get("rrd"):
@@ -267,7 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "with stability and scan pattern")
     _common(cp)
     _drop_flags(cp)
-    cp.add_argument("--cant", type=float, default=0.0, metavar="DEG",
+    cp.add_argument("--cant", type=_angle, default=0.0, metavar="DEG",
                     help="sensor boresight cant from the centerbody axis, deg (default 0)")
     cp.set_defaults(func=cmd_compare)
     mj = sub.add_parser("mjcf", help="the MuJoCo model (MJCF XML)")
@@ -300,8 +312,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, BadInput) as err:
         sys.stderr.write(f"samara: error: {err}\n")
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        sys.stderr.write("samara: interrupted\n")
+    except KeyboardInterrupt as err:  # the drop says when; its recording keeps what ran
+        detail = " ".join(str(err).split())
+        sys.stderr.write(f"samara: {detail or 'interrupted'}\n")
         return 130
     except Exception as err:  # one line, never a traceback, unless asked for
         if os.environ.get("SAMARA_DEBUG"):

@@ -56,14 +56,20 @@ def scan_pattern(p: Params, steady, *, cant: float = 0.0,
     return ScanPattern(steady.sink_rate / hz, hz, half, cant, tuple(radii), tuple(speeds))
 
 
+def _finite(x: float) -> float | None:
+    """x, or None where it is not finite (a boresight that never meets the ground)."""
+    return float(x) if math.isfinite(x) else None
+
+
 def scan_dict(s: ScanPattern) -> dict:
     return {
-        "advance_per_revolution_ft": units.m_to_ft(s.advance_per_revolution),
-        "scan_rate_hz": s.scan_rate,
-        "half_angle_deg": units.rad_to_deg(s.half_angle),
-        "cant_deg": units.rad_to_deg(s.cant),
-        "radius_ft_at_altitude_ft": {f"{units.m_to_ft(h):.0f}": units.m_to_ft(r) for h, r in s.radius_at},
-        "spot_speed_ft_s_at_altitude_ft": {f"{units.m_to_ft(h):.0f}": units.m_to_ft(v)
+        "advance_per_revolution_ft": _finite(units.m_to_ft(s.advance_per_revolution)),
+        "scan_rate_hz": _finite(s.scan_rate),
+        "half_angle_deg": _finite(units.rad_to_deg(s.half_angle)),
+        "cant_deg": _finite(units.rad_to_deg(s.cant)),
+        "radius_ft_at_altitude_ft": {f"{units.m_to_ft(h):.0f}": _finite(units.m_to_ft(r))
+                                     for h, r in s.radius_at},
+        "spot_speed_ft_s_at_altitude_ft": {f"{units.m_to_ft(h):.0f}": _finite(units.m_to_ft(v))
                                            for h, v in s.spot_speed_at},
     }
 

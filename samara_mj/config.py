@@ -40,6 +40,18 @@ WING_SOLUTION_KEYS = ("wing.span_in", "wing.tip_mass_lbm", "wing.tip_cg_pct_chor
 
 MAX_STRIPS = 400
 
+#: A positive (or non-negative, non-zero) number key must lie within these magnitudes in its
+#: unit: beyond them the arithmetic overflows (no samara is near either bound).
+MAGNITUDE = (1e-30, 1e30)
+#: the keys each derived default is computed from (named when a derived value is out of range)
+_DERIVED_FROM = {
+    "model.root_y_in": ("centerbody.diameter_in",),
+    "model.root_z_in": ("centerbody.height_in",),
+    "model.tip_rod_inertia_lb_in2": ("wing.tip_mass_lbm", "wing.chord_in", "model.fabric_mass_lbm"),
+    "model.tip_rod_axial_inertia_lb_in2": ("wing.tip_mass_lbm", "wing.chord_in",
+                                           "model.fabric_mass_lbm"),
+}
+
 
 class ConfigError(ValueError):
     """A configuration that cannot be used. ``str(err)`` is one line naming the key or file.
@@ -332,6 +344,10 @@ def _typed(spec: _Key, v: Any, source: str | None) -> Any:
             raise ConfigError(f"{p}: must be > 0, got {_show(v)}", key=p, source=source)
         if c == "nonneg" and not v >= 0:
             raise ConfigError(f"{p}: must be >= 0, got {_show(v)}", key=p, source=source)
+        if c in ("positive", "nonneg") and v != 0 and not MAGNITUDE[0] <= v <= MAGNITUDE[1]:
+            raise ConfigError(f"{p}: must be within [{MAGNITUDE[0]:g}, {MAGNITUDE[1]:g}] "
+                              f"{spec.unit} (beyond, the arithmetic overflows), got {_show(v)}",
+                              key=p, source=source)
         if c == "pct" and not 0.0 <= v <= 100.0:
             raise ConfigError(f"{p}: must be within [0, 100] % chord from the leading edge, "
                               f"got {_show(v)}", key=p, source=source)
@@ -448,6 +464,14 @@ def validate_config(data: Mapping, *, name: str = "config", require_wing: bool =
             source=source)
 
     derived = _derived(cfg)
+    for spec in pending:  # a default computed from other keys: name those keys
+        v = derived.get(spec.path)
+        if v is not None and not MAGNITUDE[0] <= v <= MAGNITUDE[1]:
+            src = _DERIVED_FROM.get(spec.path, ())
+            raise ConfigError(f"{', '.join(src)}: give {spec.path} = {spec.derived} = {_show(v)} "
+                              f"{spec.unit}, outside [{MAGNITUDE[0]:g}, {MAGNITUDE[1]:g}] (beyond, "
+                              "the arithmetic overflows)", key=src[0] if src else spec.path,
+                              source=source)
     full = dict(derived)
     full.update({f"model.{k}": v for k, v in model.items()})
     for key, half, what in (("model.root_y_in", "centerbody.diameter_in", "D/2"),

@@ -214,9 +214,24 @@ def build_spec(
     return spec
 
 
+def _compile(spec, params: Params) -> mujoco.MjModel:
+    """``spec.compile()``; a model MuJoCo refuses (a mass, inertia or length too small for it)
+    is a configuration that cannot be used: ConfigError, one line."""
+    from .config import ConfigError
+
+    try:
+        return spec.compile()
+    except ValueError as err:
+        why = " ".join(str(err).split()).removeprefix("Error: ")
+        raise ConfigError(f"{params.name}: MuJoCo cannot build this model: {why} (a mass, "
+                          "inertia or length too small or too large for MuJoCo)") from None
+
+
 def build_model(params: Params, **kw) -> mujoco.MjModel:
-    """The compiled ``mujoco.MjModel`` of `params`; keywords as :func:`build_spec`."""
-    return build_spec(params, **kw).compile()
+    """The compiled ``mujoco.MjModel`` of `params`; keywords as :func:`build_spec`.
+
+    Raises ConfigError when MuJoCo refuses the model."""
+    return _compile(build_spec(params, **kw), params)
 
 
 def mjcf_xml(params: Params, **kw) -> str:
@@ -225,7 +240,7 @@ def mjcf_xml(params: Params, **kw) -> str:
     Numbers carry MuJoCo's XML-writer precision (6 significant digits).
     """
     spec = build_spec(params, **kw)
-    spec.compile()  # raise on an invalid model here rather than in the viewer
+    _compile(spec, params)  # raise on an invalid model here rather than in the viewer
     return spec.to_xml()
 
 

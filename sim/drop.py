@@ -16,7 +16,9 @@ revolutions; the steady values are the means over those revolutions.
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import re
 import sys
 import time
 from dataclasses import dataclass, field
@@ -36,6 +38,21 @@ SCENARIOS = ("still-air", "tunnel", "hand-launch")
 _SPREAD_SPIN = 1e-3  # largest spin variation within a revolution of lunar rotation, relative
 _SPREAD_CONE = math.radians(0.05)  # largest cone variation within a revolution, rad
 _TUNNEL_KP, _TUNNEL_KI, _TUNNEL_KD = 6.0, 3.0, 4.0  # 1/s, 1/s^2, dimensionless
+#: MuJoCo's warnings of a state gone bad; on each it resets the data (time back to 0)
+_BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+              mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+@contextlib.contextmanager
+def _mujoco_warnings(sink: list):
+    """Collect MuJoCo's warnings, one line each, instead of letting MuJoCo print them on stderr
+    and append them to MUJOCO_LOG.TXT in the current directory."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda msg: sink.append(" ".join(str(msg).split())))
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 @dataclass(frozen=True)
@@ -267,19 +284,28 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
     steps = 0
     t_wall = time.perf_counter()
     rod = p.chord
+    # the step count bounds the loop even if MuJoCo resets the time (it does on a bad state)
+    max_steps = int(math.ceil(options.duration / options.dt - 1e-9)) + substeps
+    warnings_seen: list[str] = []
+    t = 0.0
+    t_end = None
     try:
-        with callback.installed():
-            t = 0.0
-            while data.time < options.duration - 1e-12:
+        with callback.installed(), _mujoco_warnings(warnings_seen):
+            while data.time < options.duration - 1e-12 and steps < max_steps:
                 t_before = t
                 mujoco.mj_step(model, data, nstep=substeps)
                 steps += substeps
                 t = float(data.time)
                 if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))) or \
-                        data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-                    status = "diverged"  # MuJoCo resets the data on a bad acceleration
-                    message = (f"the simulation blew up after t = {t_before:.4f} s (non-finite state or MuJoCo "
-                               f"bad-acceleration warning); try a smaller --dt than {options.dt:g} s")
+                        any(data.warning[w].number > 0 for w in _BAD_STATE):
+                    status = "diverged"  # MuJoCo resets the data (and the time) on a bad state
+                    found = [w for w in warnings_seen if "Time =" in w]
+                    when = re.search(r"Time = (-?[0-9]+(?:\.[0-9]+)?)", found[-1]) if found else None
+                    t_end = float(when.group(1)) if when else t_before
+                    what = (f"MuJoCo: {found[-1].partition(' Time =')[0].rstrip('.')}" if found
+                            else "non-finite state")
+                    message = (f"the simulation blew up at t = {t_end:.4f} s ({what}); try a "
+                               f"smaller --dt than {options.dt:g} s")
                     break
                 x1 = data.qpos[0:3]
                 R1 = mjmodel.matrix_from_quat(data.qpos[3:7])
@@ -334,8 +360,8 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
                         break
                 bar.update(t, f"{units.rad_s_to_hz(spin):5.1f} Hz {units.m_s_to_ft_s(sink):6.1f} ft/s")
     except KeyboardInterrupt:
-        status, message = "interrupted", f"interrupted at t = {data.time:.3f} s"
-        raise
+        status, message = "interrupted", f"interrupted at t = {t:.3f} s of simulated time"
+        raise KeyboardInterrupt(message) from None
     finally:
         bar.close()
         wall = time.perf_counter() - t_wall
@@ -349,15 +375,17 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
                             f"{math.degrees(cone_spread):.2f} deg, spin by "
                             f"{units.rad_s_to_hz(spin_spread):.2f} Hz): a wobble or a tumble, "
                             "not a steady state")
-    t_end = float(data.time)
+    if t_end is None:
+        t_end = float(data.time)
     ok = status == "converged"
+    bad = status == "diverged"  # MuJoCo reset the state: there is no final state to give
     return DropResult(
         name=p.name, scenario=options.scenario, converged=ok, status=status, message=message,
         time_to_steady=t_end if ok else None, sink_rate=steady[0] if ok else None,
         spin_rate=steady[1] if ok else None, cone_angle=steady[2] if ok else None, steps=steps,
         sim_time=t_end, wall_time=wall, realtime_factor=t_end / wall if wall > 0 else math.inf,
-        dt=options.dt, revolutions=tuple(revs.done), final_qpos=data.qpos.copy(),
-        final_qvel=data.qvel.copy())
+        dt=options.dt, revolutions=tuple(revs.done), final_qpos=None if bad else data.qpos.copy(),
+        final_qvel=None if bad else data.qvel.copy())
 
 
 def _log_frame(recorder, t, p, model, data, tensions, rod, cant):

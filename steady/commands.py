@@ -69,6 +69,8 @@ def cmd_sweep(args) -> int:
 
     cli = _cli()
     vary = [parse_vary(v) for v in args.vary]
+    out = Path(args.out)
+    _check_out_dir(out)  # before the work, not after it
     try:
         result = _run_sweep(args, vary)
     except ValueError as err:
@@ -78,7 +80,10 @@ def cmd_sweep(args) -> int:
             raise
         raise cli.BadInput(str(err)) from None
     stem = args.stem or result.name
-    files = write_all(result, Path(args.out), stem)
+    try:
+        files = write_all(result, out, stem)
+    except OSError as err:
+        raise cli.BadInput(f"--out: cannot write in {out}: {err.strerror or err}") from None
     payload = result.to_dict()
     payload = {"converged": result.n_failed < result.n_points, "n_points": result.n_points,
                "n_failed": result.n_failed, "files": {k: str(v) for k, v in files.items()},
@@ -95,6 +100,16 @@ def cmd_sweep(args) -> int:
     lines.append("  wrote " + ", ".join(str(v) for v in files.values()))
     cli._emit(args, payload, "\n".join(lines))
     return cli.EXIT_OK if result.n_failed < result.n_points else cli.EXIT_FAILED
+
+
+def _check_out_dir(out: Path) -> None:
+    """BadInput unless `out` is a folder or can be made one (its nearest existing parent is a
+    folder)."""
+    p = out
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    if p.exists() and not p.is_dir():
+        raise _cli().BadInput(f"--out: {p} is not a directory")
 
 
 def _run_sweep(args, vary):
