@@ -348,7 +348,8 @@ def solve(p: Params, residual: ResidualFn, evaluate: Evaluate, *, method: str,
         cs = cold_start(p, residual)
         nfev += cs.nfev
         if cs.q is None:
-            return _report(p, method, evaluate, start_q(p), False, "no_start", cs.message, 0, nfev,
+            return _report(p, method, evaluate, start_q(p), False, "no_start",
+                           cs.message + "; " + ADVICE["no_start"], 0, nfev,
                            math.inf, time.perf_counter() - t0, ())
         result = damped_newton(full, cs.q, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
         nfev += result.nfev
@@ -357,8 +358,41 @@ def solve(p: Params, residual: ResidualFn, evaluate: Evaluate, *, method: str,
         problem = _valid(p, evaluate, result.x)
         if problem is not None:
             status, message = problem
-    return _report(p, method, evaluate, result.x, status == "converged", status, message,
-                   result.iterations, nfev, result.residual_norm, time.perf_counter() - t0, result.log)
+    if status != "converged":
+        message = f"{message}; {ADVICE.get(status, ADVICE['no_start'])}"
+    report = _report(p, method, evaluate, result.x, status == "converged", status, message,
+                     result.iterations, nfev, result.residual_norm, time.perf_counter() - t0, result.log)
+    if report.converged:
+        vd = _descent_speed(p, report.q)
+        if vd > 0 and report.inflow / vd > 0.5:
+            # past a = 1/2 the paper's momentum formula has no root: the sink rests on the
+            # empirical extension of samara_mj.inflow (the vortex-ring / turbulent-wake region)
+            object.__setattr__(report, "message", report.message + (
+                f"; the in-flow is {report.inflow / vd:.2f} of the descent speed, on the empirical"
+                " extension of the momentum formula (vortex-ring region): treat the sink with care"))
+    return report
+
+
+#: what to try, by status of a solve that did not finish
+ADVICE = {
+    "no_start": "try a neighbouring configuration first and continue from it (samara sweep), or "
+                "check that the tip mass holds the wing out",
+    "max_iterations": "start from a neighbouring solution (samara sweep) or look for other "
+                      "branches (samara steady --branches)",
+    "stalled": "the residual stopped falling: start from a neighbouring solution, or look for "
+               "other branches (samara steady --branches)",
+    "singular": "the Jacobian is singular (a fold of the branch): move the configuration a little",
+    "slack_cord": "a wing with slack cords is no lunar rotation: more tip mass or a shorter span",
+    "no_spin": "no spin: look for other branches (samara steady --branches)",
+}
+
+
+def _descent_speed(p: Params, q: np.ndarray) -> float:
+    """V_d = -W0, the axial descent speed of the centerbody relative to the air, m/s."""
+    from .lunar import lunar_state
+
+    _, R1, v1, *_ = lunar_state(np.ascontiguousarray(q, dtype=float), p.body_mass, p.tip_mass)
+    return float(-(R1.T @ v1)[2])
 
 
 def adapt_start(q: np.ndarray, old: Params, new: Params) -> np.ndarray:

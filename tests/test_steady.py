@@ -152,3 +152,16 @@ def test_cord_forces_are_tension_only_and_linear(p5):
             assert ten[0] == pytest.approx(p5.cord_stiffness * 0.001 * p5.span, rel=1e-9)
             # equal and opposite forces on the two bodies
             np.testing.assert_allclose(out[0:3], -out[6:9], rtol=1e-12)
+
+
+def test_a_state_on_the_inflow_extension_says_so():
+    # the Sheldahl table's low-alpha state has w_i / V_d > 0.5: past the paper's formula
+    r = steady("model-5lb", "model.section_table=sheldahl")
+    assert "empirical extension" in r.message
+    assert "empirical extension" not in steady("model-5lb").message
+
+
+def test_a_failed_solve_says_what_to_try():
+    r = steady_state(params("model-5lb", "wing.tip_mass_lbm=0.001"))
+    assert not r.converged and r.status == "no_start"
+    assert "try" in r.message
