@@ -19,6 +19,7 @@ the tolerance; anything else is reported as not converged with the reason.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -367,7 +368,7 @@ def solve(p: Params, residual: ResidualFn, evaluate: Evaluate, *, method: str,
         if vd > 0 and report.inflow / vd > 0.5:
             # past a = 1/2 the paper's momentum formula has no root: the sink rests on the
             # empirical extension of samara_mj.inflow (the vortex-ring / turbulent-wake region)
-            object.__setattr__(report, "message", report.message + (
+            report = dataclasses.replace(report, message=report.message + (
                 f"; the in-flow is {report.inflow / vd:.2f} of the descent speed, on the empirical"
                 " extension of the momentum formula (vortex-ring region): treat the sink with care"))
     return report
