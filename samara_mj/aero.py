@@ -34,7 +34,6 @@ O_INFLOW, O_THRUST, O_FLAP, O_TWIST = 12, 13, 14, 15
 O_ALPHA_TIP, O_ALPHA_ROOT, O_VT_TIP, O_VN_TIP, O_INFLOW_ITER = 16, 17, 18, 19, 20
 O_BODY_F = 21  # centerbody's own aerodynamic force (world), (3,)
 O_SIZE = 24
-OUTPUT_NAMES = ("inflow", "thrust", "flap", "twist", "alpha_tip", "alpha_root", "vt_tip", "vn_tip")
 
 _DEG = math.pi / 180.0
 _INFLOW_TOL = 1e-13  # relative tolerance of the in-flow root, m/s per (m/s of speed scale)

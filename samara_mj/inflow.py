@@ -39,9 +39,3 @@ def induced_velocity(descent_speed: float, thrust: float, density: float, disc_a
     if disc >= 0.0:
         return 0.5 * descent_speed - math.sqrt(disc)
     return 0.5 * descent_speed + math.sqrt(-disc)
-
-
-@numba.njit(cache=True)
-def has_momentum_root(descent_speed: float, thrust: float, density: float, disc_area: float) -> bool:
-    """True where the paper's formula has a real root (windmill-brake state)."""
-    return 0.25 * descent_speed * descent_speed >= thrust / (2.0 * density * disc_area)

@@ -22,8 +22,8 @@ from samara_mj.params import Params
 from .lunar import lunar_state
 
 # Layout of the packed mass vector.
-S_M1, S_M2, S_I1, S_I2, S_G, S_K, S_FSCALE, S_MSCALE = 0, 1, 2, 5, 8, 9, 10, 11
-S_SIZE = 12
+S_M1, S_M2, S_I1, S_I2, S_G, S_K = 0, 1, 2, 5, 8, 9
+S_SIZE = 10
 G_NAMES = ("G1_Mx1", "G2_My1", "G3_Mz1", "G4_FZ1", "G5_Mx2", "G6_My2", "G7_FX2", "G8_FY2",
            "G9_FZ2", "G10_FX1", "G11_FY1")
 MOMENT_ROWS = np.array([0, 1, 2, 4, 5])
@@ -109,8 +109,6 @@ def build(p: Params) -> PaperSystem:
     S[S_I2:S_I2 + 3] = geometry.tip_mass_inertia(p)
     S[S_G] = p.gravity
     S[S_K] = p.cord_stiffness
-    S[S_FSCALE] = p.weight
-    S[S_MSCALE] = p.weight * p.rotor_radius
     scale = np.full(11, p.weight)
     scale[MOMENT_ROWS] = p.weight * p.rotor_radius
     return PaperSystem(p, P, table, S, roots, tips, rest, scale)
