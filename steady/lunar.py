@@ -79,16 +79,9 @@ def q_from_state(m1: float, m2: float, qpos, qvel) -> np.ndarray:
     dropped; the centre of rotation is taken from the centerbody's horizontal velocity.
     """
     from samara_mj.geometry import zxz_of_axis
+    from samara_mj.model import matrix_from_quat
 
-    def mat(q):
-        w, x, y, z = q
-        return np.array([
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ])
-
-    R1, R2 = mat(qpos[3:7]), mat(qpos[10:14])
+    R1, R2 = matrix_from_quat(qpos[3:7]), matrix_from_quat(qpos[10:14])
     wb = np.array(qvel[3:6], dtype=float)
     rt = R1.T @ (np.asarray(qpos[7:10]) - np.asarray(qpos[0:3]))
     psi2, theta2 = zxz_of_axis(R1.T @ R2[:, 2])
