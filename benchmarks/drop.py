@@ -16,7 +16,8 @@ import mujoco
 from samara_mj.config import load_params
 from samara_mj import model as mjmodel
 from samara_mj.sim import callback
-from samara_mj.sim.drop import DropOptions, _set_lunar, run_drop
+from samara_mj.sim.drop import DropOptions, run_drop
+from samara_mj.steady.mujoco_newton import set_lunar_state
 from samara_mj.sim.recording import DropRecorder
 from samara_mj.steady import steady_state
 
@@ -25,7 +26,7 @@ def steps_per_second(p, q, *, aero: bool, hold: bool, steps: int = 20000, dt: fl
     m = mjmodel.build_model(p, timestep=dt)
     d = mujoco.MjData(m)
     callback.configure(m, d, p, hold=hold)
-    _set_lunar(m, d, p, q, 0.0)
+    set_lunar_state(m, d, p, q)
     if aero:
         with callback.installed():
             mujoco.mj_step(m, d, nstep=100)

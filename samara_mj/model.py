@@ -103,6 +103,19 @@ def _select_cords(cords: Iterable[str] | None) -> tuple[int, ...]:
     return tuple(i for i, n in enumerate(geometry.CORD_NAMES) if n in wanted)
 
 
+def _free_body(spec, name, joint, pos, quat, mass, inertia):
+    """A free body with its frame at its c.m. and the given mass (kg) and principal inertia
+    (3,) kg m^2, set explicitly (the geoms carry none)."""
+    body = spec.worldbody.add_body(name=name, pos=[float(v) for v in pos], quat=[float(v) for v in quat])
+    body.add_freejoint(name=joint)
+    body.explicitinertial = True
+    body.mass = float(mass)
+    body.ipos = [0.0, 0.0, 0.0]
+    body.iquat = [1.0, 0.0, 0.0, 0.0]
+    body.inertia = [float(v) for v in inertia]
+    return body
+
+
 def build_spec(
     params: Params,
     *,
@@ -149,13 +162,8 @@ def build_spec(
     spec.stat.center = [0.0, 0.5 * (params.root_y + params.span), 0.0]
 
     # --- centerbody: frame at its c.m., axes = geometry's centerbody frame.
-    cb = spec.worldbody.add_body(name=BODY_NAMES[0], pos=[0.0, 0.0, 0.0], quat=[1.0, 0.0, 0.0, 0.0])
-    cb.add_freejoint(name="centerbody_free")
-    cb.explicitinertial = True
-    cb.mass = float(params.body_mass)
-    cb.ipos = [0.0, 0.0, 0.0]
-    cb.iquat = [1.0, 0.0, 0.0, 0.0]
-    cb.inertia = [float(v) for v in geometry.body_inertia(params)]
+    cb = _free_body(spec, BODY_NAMES[0], "centerbody_free", [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
+                    params.body_mass, geometry.body_inertia(params))
     cb.add_geom(
         name="centerbody_cylinder",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
@@ -172,15 +180,8 @@ def build_spec(
 
     # --- tip rod: frame at its c.m., z2 along the rod LE -> TE; placed at the unloaded pose.
     tip_pos, tip_rot = geometry.unloaded_tip_pose(params)
-    tip = spec.worldbody.add_body(
-        name=BODY_NAMES[1], pos=[float(v) for v in tip_pos], quat=list(quat_from_matrix(tip_rot))
-    )
-    tip.add_freejoint(name="tip_free")
-    tip.explicitinertial = True
-    tip.mass = float(params.tip_mass)
-    tip.ipos = [0.0, 0.0, 0.0]
-    tip.iquat = [1.0, 0.0, 0.0, 0.0]
-    tip.inertia = [float(v) for v in geometry.tip_mass_inertia(params)]
+    tip = _free_body(spec, BODY_NAMES[1], "tip_free", tip_pos, quat_from_matrix(tip_rot),
+                     params.tip_mass, geometry.tip_mass_inertia(params))
     ends = geometry.tip_sites(params)
     tip.add_geom(
         name="tip_rod",

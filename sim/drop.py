@@ -29,7 +29,7 @@ import numpy as np
 from samara_mj import aero, geometry, units
 from samara_mj import model as mjmodel
 from samara_mj.params import Params
-from samara_mj.steady.lunar import lunar_state
+from samara_mj.steady.mujoco_newton import set_lunar_state
 from samara_mj.steady.solve import first_guess_rates, start_from
 
 from . import callback
@@ -233,16 +233,6 @@ def initial_state(p: Params, options: DropOptions):
     return q, upflow
 
 
-def _set_lunar(model, data, p, q, altitude):
-    x1, R1, v1, w1, x2, R2, v2, w2, *_ = lunar_state(np.ascontiguousarray(q, dtype=float),
-                                                     p.body_mass, p.tip_mass)
-    lift = np.array([0.0, 0.0, altitude])
-    mjmodel.set_state(model, data, body_pos=x1 + lift, body_quat=mjmodel.quat_from_matrix(R1),
-                      body_linvel_world=v1, body_angvel_body=R1.T @ w1, tip_pos=x2 + lift,
-                      tip_quat=mjmodel.quat_from_matrix(R2), tip_linvel_world=v2,
-                      tip_angvel_body=R2.T @ w2)
-
-
 def _scan_point(x1, R1, cant):
     """Where the sensor boresight (down the centerbody axis, -z1, canted about x1) meets z = 0."""
     axis = -(math.cos(cant) * R1[:, 2] + math.sin(cant) * R1[:, 1])
@@ -266,7 +256,7 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
     q0, upflow = initial_state(p, options)
     if start_q is not None:
         q0 = np.asarray(start_q, dtype=float)
-    _set_lunar(model, data, p, q0, options.altitude)
+    set_lunar_state(model, data, p, q0, altitude=options.altitude)
     in_tunnel = options.scenario in ("tunnel", "hand-launch")
     if in_tunnel:
         if start_q is not None:

@@ -22,6 +22,20 @@ from .lunar import lunar_state
 from .solve import SteadyResult, solve
 
 
+def set_lunar_state(model, data, p: Params, q: np.ndarray, *, altitude: float = 0.0):
+    """Write the lunar-rotation state of unknowns q (11,) into the two free joints, the
+    centerbody's c.m. `altitude` m above the origin; returns the required accelerations
+    (a1, a2) of both c.m. (world, m/s^2)."""
+    x1, R1, v1, w1, x2, R2, v2, w2, a1, a2, _ = lunar_state(
+        np.ascontiguousarray(q, dtype=float), p.body_mass, p.tip_mass)
+    lift = np.array([0.0, 0.0, altitude])
+    mjmodel.set_state(model, data, body_pos=x1 + lift, body_quat=mjmodel.quat_from_matrix(R1),
+                      body_linvel_world=v1, body_angvel_body=R1.T @ w1, tip_pos=x2 + lift,
+                      tip_quat=mjmodel.quat_from_matrix(R2), tip_linvel_world=v2,
+                      tip_angvel_body=R2.T @ w2)
+    return a1, a2
+
+
 class MujocoSystem:
     """A MuJoCo model and data of one configuration, evaluated at lunar-rotation states."""
 
@@ -41,13 +55,7 @@ class MujocoSystem:
 
     def forward(self, q: np.ndarray, *, aero_scale: float = 1.0, gravity_on: bool = True):
         """Run mj_forward at the lunar-rotation state of q; returns the required accelerations."""
-        p = self.params
-        x1, R1, v1, w1, x2, R2, v2, w2, a1, a2, _ = lunar_state(
-            np.ascontiguousarray(q, dtype=float), p.body_mass, p.tip_mass)
-        mjmodel.set_state(self.model, self.data, body_pos=x1, body_quat=mjmodel.quat_from_matrix(R1),
-                          body_linvel_world=v1, body_angvel_body=R1.T @ w1, tip_pos=x2,
-                          tip_quat=mjmodel.quat_from_matrix(R2), tip_linvel_world=v2,
-                          tip_angvel_body=R2.T @ w2)
+        a1, a2 = set_lunar_state(self.model, self.data, self.params, q)
         callback.set_aero_scale(self.data, aero_scale)
         self.data.userdata[callback.U_INFLOW] = np.nan  # each state on its own, as method 1
         self.model.opt.gravity[:] = self._gravity if gravity_on else 0.0

@@ -116,7 +116,7 @@ def stability(p: Params, steady: SteadyResult, *, dt: float = 2e-4, eps: float =
     dt : the drop's time step (s), adjusted so a revolution is a whole number of steps.
     eps : size of the tangent-space perturbations (rad, m, rad/s, m/s).
     """
-    from samara_mj.sim.drop import _set_lunar
+    from .mujoco_newton import set_lunar_state
 
     if not steady.converged:
         raise ValueError("steady: the stability of a state that did not converge means nothing")
@@ -125,7 +125,7 @@ def stability(p: Params, steady: SteadyResult, *, dt: float = 2e-4, eps: float =
     model = mjmodel.build_model(p, timestep=period / n)
     data = mujoco.MjData(model)
     callback.configure(model, data, p, hold=True)
-    _set_lunar(model, data, p, steady.q, 0.0)
+    set_lunar_state(model, data, p, steady.q)
     q0, v0 = data.qpos.copy(), data.qvel.copy()
     nv = model.nv
 
@@ -185,14 +185,14 @@ def simulate_mode(p: Params, steady: SteadyResult, result: StabilityResult, mode
     """Excite `mode` with a small perturbation, simulate whole revolutions in MuJoCo (the
     nonlinear dynamics), and measure its (decay rate 1/s, frequency Hz) from the revolution-by-
     revolution amplitude of the mode's left eigenvector: a check on the linear analysis."""
-    from samara_mj.sim.drop import _set_lunar
+    from .mujoco_newton import set_lunar_state
 
     period = result.revolution_period
     n = result.steps_per_revolution
     model = mjmodel.build_model(p, timestep=period / n)
     data = mujoco.MjData(model)
     callback.configure(model, data, p, hold=True)
-    _set_lunar(model, data, p, steady.q, 0.0)
+    set_lunar_state(model, data, p, steady.q)
     mu, right = np.linalg.eig(result.monodromy)
     k = int(np.argmin(np.abs(mu - mode.multiplier)))
     left = np.linalg.inv(right)[k]

@@ -98,14 +98,14 @@ def test_held_aerodynamics_equal_the_staged_ones_in_steady_rotation(p5, s5):
     # 50 RK4 steps from the steady state with the kernel held over the stages, and with it
     # evaluated at every stage: the body-axes loads change only with the wing's small vibration,
     # so the states agree to 1e-5 relative (4e-6 measured), far below the drop's 0.5 % target
-    from samara_mj.sim.drop import _set_lunar
+    from samara_mj.steady.mujoco_newton import set_lunar_state
 
     results = []
     for hold in (False, True):
         m = mjmodel.build_model(p5, timestep=2e-4)
         d = mujoco.MjData(m)
         callback.configure(m, d, p5, hold=hold)
-        _set_lunar(m, d, p5, s5.q, 0.0)
+        set_lunar_state(m, d, p5, s5.q)
         with callback.installed():
             mujoco.mj_step(m, d, nstep=50)
         results.append(d.qvel.copy())
