@@ -1,6 +1,6 @@
 """Configurations: loading, ``--set`` overrides, validation, and conversion to :class:`Params`.
 
-A configuration is a TOML document in the paper's units (DESIGN section 4): a top-level ``name`` and
+A configuration is a TOML document in the paper's units (docs/design.md): a top-level ``name`` and
 the tables ``[centerbody]``, ``[wing]``, ``[model]`` and ``[air]``, with the unit in every key name.
 Six are built in (:data:`BUILTIN_NAMES`); any other is a path to a TOML file. Every problem with a
 configuration raises :class:`ConfigError`, whose message is one line naming the key or the file, so
@@ -11,12 +11,13 @@ The defaults of the open modelling choices live in one table, :data:`DEFAULTS`, 
 Derived defaults (``model.root_y_in``, ``model.root_z_in`` and the two tip-rod inertias) are filled
 into the dict that :func:`load_config` returns, computed from the other keys. If you then change a
 key they derive from (say ``wing.tip_mass_lbm``) in that dict, the filled value goes stale; to vary
-a key, load again with an override (cheap: built-ins are parsed once), or load with
-``fill_derived=False`` so that :func:`to_params` computes them afresh.
+keys, use :func:`update_params` on the Params (what sweeps and design do: each key maps to its
+Params field once, in the schema table, and the derived values not given are computed afresh).
 """
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import functools
 import math
@@ -29,7 +30,7 @@ from pathlib import Path
 from typing import Any, Mapping, NamedTuple, Sequence
 
 from . import units
-from .params import CENTRES_OF_PRESSURE, KINEMATICS, SECTION_TABLES, Params
+from .params import CENTRES_OF_PRESSURE, KINEMATICS, PITCH_RATES, SECTION_TABLES, Params
 
 BUILTIN_NAMES = ("model-1.5lb", "model-5lb", "model-8lb", "model-17lb", "design-a", "design-b")
 
@@ -39,6 +40,16 @@ TABLES = ("centerbody", "wing", "model", "air")
 WING_SOLUTION_KEYS = ("wing.span_in", "wing.tip_mass_lbm", "wing.tip_cg_pct_chord")
 
 MAX_STRIPS = 400
+#: a configuration file larger than this is refused unread (a config is a few hundred bytes)
+MAX_CONFIG_BYTES = 1 << 20
+#: longest configuration name (it names files and recordings)
+MAX_NAME = 400
+
+#: The tip rod's transverse inertia as a multiple k of a uniform rod's m2 c^2 / 12 (k = 1: a
+#: uniform rod one chord long; k = 3: two equal end masses, the most a weight held within the
+#: chord can have). Table 1 gives no tip inertia; k = 3 is a calibration on Table 2 Design A's
+#: computed sink and spin, checked on the paper's other statements in docs/validation.md.
+TIP_INERTIA_FACTOR = 3.0
 
 #: A positive (or non-negative, non-zero) number key must lie within these magnitudes in its
 #: unit: beyond them the arithmetic overflows (no samara is near either bound).
@@ -96,65 +107,92 @@ class _Key:
     reason: str = ""
     check: str | None = None  # "positive" | "nonneg" | "pct" | "strips" | "name"
     choices: tuple[str, ...] = ()
+    field: str | None = None  # the Params field it sets
+    si: Any = None  # user unit -> SI (None: the value as it is)
 
     @property
     def path(self) -> str:
         return self.name if self.table is None else f"{self.table}.{self.name}"
 
 
+def _pct(x: float) -> float:
+    return x / 100.0
+
+
 _SCHEMA: tuple[_Key, ...] = (
     _Key(None, "name", "string", "", derived="the built-in name or the file's stem",
-         reason="a label for reports", check="name"),
+         reason="a label for reports", check="name", field="name"),
     # centerbody: Table 1 / Table 2, all required
-    _Key("centerbody", "mass_lbm", "number", "lbm", required=True, check="positive"),
-    _Key("centerbody", "diameter_in", "number", "in", required=True, check="positive"),
-    _Key("centerbody", "height_in", "number", "in", required=True, check="positive"),
-    _Key("centerbody", "inertia_xy_lb_in2", "number", "lbm in^2", required=True, check="positive"),
-    _Key("centerbody", "inertia_z_lb_in2", "number", "lbm in^2", required=True, check="positive"),
+    _Key("centerbody", "mass_lbm", "number", "lbm", required=True, check="positive",
+         field="body_mass", si=units.lbm_to_kg),
+    _Key("centerbody", "diameter_in", "number", "in", required=True, check="positive",
+         field="body_diameter", si=units.in_to_m),
+    _Key("centerbody", "height_in", "number", "in", required=True, check="positive",
+         field="body_height", si=units.in_to_m),
+    _Key("centerbody", "inertia_xy_lb_in2", "number", "lbm in^2", required=True, check="positive",
+         field="body_inertia_xy", si=units.lb_in2_to_kg_m2),
+    _Key("centerbody", "inertia_z_lb_in2", "number", "lbm in^2", required=True, check="positive",
+         field="body_inertia_z", si=units.lb_in2_to_kg_m2),
     # wing
-    _Key("wing", "span_in", "number", "in", required=True, check="positive"),
-    _Key("wing", "chord_in", "number", "in", required=True, check="positive"),
-    _Key("wing", "tip_mass_lbm", "number", "lbm", required=True, check="positive"),
+    _Key("wing", "span_in", "number", "in", required=True, check="positive", field="span",
+         si=units.in_to_m),
+    _Key("wing", "chord_in", "number", "in", required=True, check="positive", field="chord",
+         si=units.in_to_m),
+    _Key("wing", "tip_mass_lbm", "number", "lbm", required=True, check="positive",
+         field="tip_mass", si=units.lbm_to_kg),
     _Key("wing", "tip_cg_pct_chord", "number", "% chord from the leading edge", required=True,
-         check="pct"),
-    # model: the open choices of DESIGN section 1
+         check="pct", field="tip_cg_fraction", si=_pct),
+    # model: the open choices the paper leaves (docs/design.md)
     _Key("model", "section_table", "enum", "", default="tn3361", choices=SECTION_TABLES,
-         reason="NACA 0012 through 180 deg from TN 3361, the paper's own reference 8"),
-    _Key("model", "kinematics", "enum", "", default="exact", choices=KINEMATICS,
-         reason="strips on the true wing surface; with the paper's unflapped radius every Table-1"
-                " lunar rotation is unstable in a drop (Floquet multipliers > 1)"),
+         reason="NACA 0012 through 180 deg from TN 3361 (the paper's reference 8), its measured"
+                " 0-180 deg and the section's symmetry", field="section_table"),
+    _Key("model", "kinematics", "enum", "", default="paper", choices=KINEMATICS,
+         reason="the paper's strip velocities at the unflapped radius; 'exact' puts the strips on"
+                " the flapped surface and the in-flow along the spin axis (docs/validation.md)",
+         field="kinematics"),
     _Key("model", "centre_of_pressure", "enum", "", default="table", choices=CENTRES_OF_PRESSURE,
-         reason="from the table's moment coefficient: the c.p. against the tip c.g. sets the twist"),
+         reason="from the table's moment coefficient: the c.p. against the tip c.g. sets the twist",
+         field="centre_of_pressure"),
+    _Key("model", "pitch_rate", "enum", "", default="three-quarter-chord", choices=PITCH_RATES,
+         reason="the tip rod's own pitch rate seen at three-quarter chord (quasi-steady thin-aerofoil"
+                " theory): the twist's aerodynamic damping in a transient; no effect on steady states",
+         field="pitch_rate"),
     _Key("model", "root_y_in", "number", "in", derived="centerbody.diameter_in / 2",
-         reason="root chord at the rim of the top face (y1w = D/2)", check="positive"),
+         reason="root chord at the rim of the top face (y1w = D/2)", check="positive",
+         field="root_y", si=units.in_to_m),
     _Key("model", "root_z_in", "number", "in", derived="centerbody.height_in / 2",
-         reason="root chord on the top face (z1w = H/2)", check="positive"),
+         reason="root chord on the top face (z1w = H/2)", check="positive", field="root_z",
+         si=units.in_to_m),
     _Key("model", "tip_rod_inertia_lb_in2", "number", "lbm in^2",
-         derived="m2 * chord_in^2 / 12 (m2 with half the fabric)",
-         reason="uniform slender rod one chord long, about its c.m. normal to the rod",
-         check="positive"),
+         derived=f"{TIP_INERTIA_FACTOR:g} * m2 * chord_in^2 / 12 (m2 with half the fabric)",
+         reason="the tip weight as two equal masses at the rod's ends (the cord attachments);"
+                " calibrated on Table 2 Design A, which Table 1 does not fix (docs/validation.md)",
+         check="positive", field="tip_inertia_transverse", si=units.lb_in2_to_kg_m2),
     _Key("model", "tip_rod_axial_inertia_lb_in2", "number", "lbm in^2",
          derived="tip_rod_inertia_lb_in2 / 1000",
          reason="thin rod: the paper drops the tip's spin about its axis; a larger axial inertia"
                 " couples that conserved spin into the twist and moves the spin ~20 %",
-         check="positive"),
+         check="positive", field="tip_inertia_axial", si=units.lb_in2_to_kg_m2),
     _Key("model", "fabric_mass_lbm", "number", "lbm", default=0.0,
          reason="Table 1 gives none; half of it is added to the tip mass, as the paper",
-         check="nonneg"),
+         check="nonneg", field="fabric_mass", si=units.lbm_to_kg),
     _Key("model", "cord_stiffness_lb_ft", "number", "lbf/ft", default=1.0e4,
          reason="the paper's assumed cord stiffness (10^4 lb/ft each)",
-         check="positive"),
+         check="positive", field="cord_stiffness", si=units.lbf_per_ft_to_n_per_m),
     _Key("model", "strips", "int", "", default=24,
-         reason="spanwise strips of the strip theory (a starting point; measure convergence)",
-         check="strips"),
+         reason="spanwise strips of the strip theory (converged to 0.1 % in sink and spin:"
+                " docs/design.md)", check="strips", field="strips"),
     # air
     _Key("air", "density_slug_ft3", "number", "slug/ft^3", default=0.0023769,
-         reason="sea-level standard atmosphere (the paper gives none)", check="positive"),
+         reason="sea-level standard atmosphere (the paper gives none)", check="positive",
+         field="air_density", si=units.slug_ft3_to_kg_m3),
     _Key("air", "gravity_ft_s2", "number", "ft/s^2", default=32.174,
-         reason="standard gravity (DESIGN section 1)", check="positive"),
+         reason="standard gravity", check="positive", field="gravity",
+         si=units.ft_s2_to_m_s2),
 )
 
 _BY_PATH: dict[str, _Key] = {k.path: k for k in _SCHEMA}
+_BY_FIELD: dict[str, _Key] = {k.field: k for k in _SCHEMA if k.field}
 _TABLE_KEYS: dict[str, tuple[str, ...]] = {
     t: tuple(k.name for k in _SCHEMA if k.table == t) for t in TABLES
 }
@@ -182,7 +220,14 @@ def _show(v: Any) -> str:
         return "true" if v else "false"
     if isinstance(v, dict):
         return "a table"
-    text = ("an array " if isinstance(v, list) else "") + repr(v)
+    if isinstance(v, int) and v.bit_length() > 64:
+        return f"an integer of {_digits(v)} digits"
+    if isinstance(v, list) and len(v) > 8:
+        return f"an array of {len(v)} items"
+    try:
+        text = ("an array " if isinstance(v, list) else "") + repr(v)
+    except (ValueError, RecursionError):
+        return "a value too large to show"
     text = text.replace("\n", "\\n")
     return text if len(text) <= 60 else text[:57] + "..."
 
@@ -230,7 +275,7 @@ def _unknown_table(table: str, *, source: str | None = None) -> ConfigError:
 def _builtin_data(name: str) -> dict:
     """The parsed built-in `name` (cached: sweeps reload with overrides many times)."""
     text = resources.files("samara_mj.configs").joinpath(f"{name}.toml").read_text("utf-8")
-    return tomllib.loads(text)
+    return _toml_loads(text, name)
 
 
 def _read_source(source: str | os.PathLike) -> tuple[dict, str, str]:
@@ -238,9 +283,17 @@ def _read_source(source: str | os.PathLike) -> tuple[dict, str, str]:
     if isinstance(source, str) and source in BUILTIN_NAMES:
         return copy.deepcopy(_builtin_data(source)), source, source
     label = os.fspath(source)
+    if not label:
+        raise ConfigError("config: the path is empty (give a built-in name or a TOML file)")
+    if "\0" in label:
+        raise ConfigError("config: the path holds a NUL character")
     path = Path(label)
     try:
-        raw = path.read_bytes()
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_CONFIG_BYTES + 1)
+        if len(raw) > MAX_CONFIG_BYTES:
+            raise ConfigError(f"{label} is larger than {MAX_CONFIG_BYTES // 1024} KiB: not a "
+                              "configuration file", source=label)
     except FileNotFoundError:
         hint = ""
         if path.suffix != ".toml" and os.sep not in label and "/" not in label:
@@ -262,12 +315,22 @@ def _read_source(source: str | os.PathLike) -> tuple[dict, str, str]:
         bad = raw[e.start:e.start + 1].hex()
         raise ConfigError(f"{label} is not valid UTF-8 (byte 0x{bad} at offset {e.start})",
                           source=label) from None
+    data = _toml_loads(text, label)
+    return data, path.stem, label
+
+
+def _toml_loads(text: str, label: str) -> dict:
+    """tomllib.loads, every failure one ConfigError line (nesting too deep, a huge integer)."""
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         msg = " ".join(str(e).split())
         raise ConfigError(f"{label} is not valid TOML: {msg}", source=label) from None
-    return data, path.stem, label
+    except RecursionError:
+        raise ConfigError(f"{label}: arrays or tables nested too deeply", source=label) from None
+    except ValueError as e:  # an integer beyond Python's digit limit
+        msg = " ".join(str(e).split())
+        raise ConfigError(f"{label}: a value cannot be read ({msg})", source=label) from None
 
 
 # --- overrides --------------------------------------------------------------------------------
@@ -277,9 +340,12 @@ def _parse_value(spec: _Key, text: str, item: str) -> Any:
         raise ConfigError(f"--set {item!r}: the value must be on one line", key=spec.path)
     if spec.kind in ("string", "enum") and not text.startswith(("'", '"')):
         return text
+    if len(text) > 4096:
+        raise ConfigError(f"--set {spec.path}=...: the value is {len(text)} characters long "
+                          "(at most 4096)", key=spec.path)
     try:
         parsed = tomllib.loads(f"v = {text}")
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError, ValueError):
         parsed = None
     if parsed is not None and set(parsed) == {"v"}:
         return parsed["v"]
@@ -288,7 +354,7 @@ def _parse_value(spec: _Key, text: str, item: str) -> Any:
     # friendlier than TOML for numbers typed at a shell: '.5', '5.', '+1E3'
     try:
         return int(text) if spec.kind == "int" else float(text)
-    except ValueError:
+    except (ValueError, OverflowError):
         return text  # refused with 'expected a number, got ...' by the validation
 
 
@@ -336,7 +402,9 @@ def _typed(spec: _Key, v: Any, source: str | None) -> Any:
             try:
                 v = float(v)
             except OverflowError:
-                v = math.inf
+                raise ConfigError(f"{p}: must be within [{MAGNITUDE[0]:g}, {MAGNITUDE[1]:g}] "
+                                  f"{spec.unit}, got an integer of {_digits(v)} digits", key=p,
+                                  source=source) from None
             if not math.isfinite(v):
                 raise ConfigError(f"{p}: must be finite, got {_show(v)}", key=p, source=source)
         c = spec.check
@@ -352,7 +420,7 @@ def _typed(spec: _Key, v: Any, source: str | None) -> Any:
             raise ConfigError(f"{p}: must be within [0, 100] % chord from the leading edge, "
                               f"got {_show(v)}", key=p, source=source)
         if c == "strips" and not 2 <= v <= MAX_STRIPS:
-            raise ConfigError(f"{p}: must be an integer from 2 to {MAX_STRIPS}, got {v}",
+            raise ConfigError(f"{p}: must be an integer from 2 to {MAX_STRIPS}, got {_show(v)}",
                               key=p, source=source)
         return v
     if not isinstance(v, str):
@@ -360,25 +428,23 @@ def _typed(spec: _Key, v: Any, source: str | None) -> Any:
     if spec.kind == "enum" and v not in spec.choices:
         allowed = ", ".join(f"'{c}'" for c in spec.choices)
         raise ConfigError(f"{p}: must be one of {allowed}, got {_show(v)}", key=p, source=source)
-    if spec.check == "name" and (not v.strip() or "\n" in v or "\r" in v):
-        raise ConfigError(f"name: must be a non-empty single line, got {_show(v)}", key=p,
-                          source=source)
+    if spec.check == "name":
+        if not v.strip() or "\n" in v or "\r" in v:
+            raise ConfigError(f"name: must be a non-empty single line, got {_show(v)}", key=p,
+                              source=source)
+        bad = next((ch for ch in v if not ch.isprintable()), None)
+        if bad is not None:
+            raise ConfigError(f"name: must hold printable characters only, got control "
+                              f"character U+{ord(bad):04X}", key=p, source=source)
+        if len(v) > MAX_NAME:
+            raise ConfigError(f"name: at most {MAX_NAME} characters, got {len(v)}", key=p,
+                              source=source)
     return v
 
 
-def _derived(cfg: dict) -> dict[str, float]:
-    """The derived defaults from the other (validated) keys, by dotted key."""
-    cb, wing, model = cfg["centerbody"], cfg["wing"], cfg["model"]
-    out = {
-        "model.root_y_in": cb["diameter_in"] / 2.0,
-        "model.root_z_in": cb["height_in"] / 2.0,
-    }
-    if "tip_mass_lbm" in wing:
-        m2 = wing["tip_mass_lbm"] + model["fabric_mass_lbm"] / 2.0
-        c = wing["chord_in"]
-        out["model.tip_rod_inertia_lb_in2"] = m2 * c * c / 12.0
-        out["model.tip_rod_axial_inertia_lb_in2"] = m2 * c * c / 12.0 / 1000.0
-    return out
+def _digits(v: int) -> int:
+    """Decimal digits of a (huge) integer, without converting it to text."""
+    return max(1, math.floor(abs(v).bit_length() * math.log10(2)) + 1)
 
 
 def _missing_wing(missing: list[str], name: str, source: str | None) -> ConfigError:
@@ -455,40 +521,18 @@ def validate_config(data: Mapping, *, name: str = "config", require_wing: bool =
     if missing_wing and require_wing:
         raise _missing_wing(missing_wing, cfg["name"], source)
 
-    cb, model = cfg["centerbody"], cfg["model"]
-    if cb["inertia_z_lb_in2"] > 2.0 * cb["inertia_xy_lb_in2"] * (1 + 1e-12):
-        raise ConfigError(
-            f"centerbody.inertia_z_lb_in2: must be <= 2 * centerbody.inertia_xy_lb_in2 = "
-            f"{_fmt(2.0 * cb['inertia_xy_lb_in2'])} (triangle inequality of an axisymmetric "
-            f"body), got {_show(cb['inertia_z_lb_in2'])}", key="centerbody.inertia_z_lb_in2",
-            source=source)
-
-    derived = _derived(cfg)
-    for spec in pending:  # a default computed from other keys: name those keys
-        v = derived.get(spec.path)
-        if v is not None and not MAGNITUDE[0] <= v <= MAGNITUDE[1]:
-            src = _DERIVED_FROM.get(spec.path, ())
-            raise ConfigError(f"{', '.join(src)}: give {spec.path} = {spec.derived} = {_show(v)} "
-                              f"{spec.unit}, outside [{MAGNITUDE[0]:g}, {MAGNITUDE[1]:g}] (beyond, "
-                              "the arithmetic overflows)", key=src[0] if src else spec.path,
-                              source=source)
-    full = dict(derived)
-    full.update({f"model.{k}": v for k, v in model.items()})
-    for key, half, what in (("model.root_y_in", "centerbody.diameter_in", "D/2"),
-                            ("model.root_z_in", "centerbody.height_in", "H/2")):
-        lim = cb[half.partition(".")[2]] / 2.0
-        if full[key] > lim * (1 + 1e-12):
-            raise ConfigError(f"{key}: must be within (0, {what} = {_fmt(lim)}] in (the root must "
-                              f"be on the body), got {_show(full[key])}", key=key, source=source)
-    ta, tt = "model.tip_rod_axial_inertia_lb_in2", "model.tip_rod_inertia_lb_in2"
-    if ta in full and tt in full and full[ta] > 2.0 * full[tt] * (1 + 1e-12):
-        raise ConfigError(f"{ta}: must be <= 2 * {tt} = {_fmt(2.0 * full[tt])} (triangle "
-                          f"inequality of the rod), got {_show(full[ta])}", key=ta, source=source)
-
+    fields, explicit = _fields_of(cfg)
+    _check_fields(fields, explicit, source)
     if fill_derived:
+        full = dict(fields)
+        full["tip_mass"] = full.get("tip_mass", 0.0) + full["fabric_mass"] / 2.0
+        if "tip_mass" in fields:
+            _derive(full, explicit)
+        else:  # no wing: the root only
+            _derive_root(full, explicit)
         for spec in pending:
-            if spec.path in derived:
-                model[spec.name] = derived[spec.path]
+            if spec.field in full and spec.path not in explicit:
+                cfg["model"][spec.name] = full[spec.field] / spec.si(1.0)
     # schema order within each table, whatever order the keys were found in
     for t in TABLES:
         cfg[t] = {k: cfg[t][k] for k in _TABLE_KEYS[t] if k in cfg[t]}
@@ -517,40 +561,178 @@ def load_config(source: str | os.PathLike, overrides: Sequence[str] = (), *,
                            fill_derived=fill_derived, source=label)
 
 
-def to_params(cfg: Mapping) -> Params:
+def _fields_of(cfg: Mapping) -> tuple[dict, frozenset]:
+    """The SI Params fields of a validated configuration dict (the keys it holds), and the
+    derived keys it gives explicitly."""
+    fields: dict[str, Any] = {}
+    explicit = []
+    for spec in _SCHEMA:
+        tab = cfg if spec.table is None else cfg[spec.table]
+        if spec.name not in tab:
+            continue
+        v = tab[spec.name]
+        fields[spec.field] = spec.si(v) if spec.si is not None else v
+        if spec.derived is not None and spec.table is not None:
+            explicit.append(spec.path)
+    return fields, frozenset(explicit)
+
+
+def _derive_root(fields: dict, explicit: frozenset) -> None:
+    if "model.root_y_in" not in explicit:
+        fields["root_y"] = fields["body_diameter"] / 2.0
+    if "model.root_z_in" not in explicit:
+        fields["root_z"] = fields["body_height"] / 2.0
+
+
+def _derive(fields: dict, explicit: frozenset) -> None:
+    """Fill the derived SI fields that were not given (in place): root at D/2, H/2; the tip rod's
+    transverse inertia k m2 c^2 / 12 (m2 with half the fabric: ``fields["tip_mass"]``) and its
+    axial inertia 1/1000 of the transverse one."""
+    _derive_root(fields, explicit)
+    if "model.tip_rod_inertia_lb_in2" not in explicit:
+        c = fields["chord"]
+        fields["tip_inertia_transverse"] = TIP_INERTIA_FACTOR * fields["tip_mass"] * c * c / 12.0
+    if "model.tip_rod_axial_inertia_lb_in2" not in explicit:
+        fields["tip_inertia_axial"] = fields["tip_inertia_transverse"] / 1000.0
+
+
+def _check_fields(fields: Mapping, explicit: frozenset, source: str | None) -> None:
+    """The rules between keys, on SI values (messages in the user's units). `fields` may lack
+    the wing (the design mode's configuration); the rules that need it are then skipped."""
+    def user(key, v):
+        return _fmt(v / _BY_PATH[key].si(1.0))
+
+    full = dict(fields)
+    has_wing = "tip_mass" in full
+    if has_wing:
+        full["tip_mass"] = full["tip_mass"] + full["fabric_mass"] / 2.0
+        _derive(full, explicit)
+    else:
+        _derive_root(full, explicit)
+    for spec in _SCHEMA:  # a default computed from other keys: name those keys
+        if spec.derived is None or spec.table is None or spec.path in explicit:
+            continue
+        if spec.field not in full:
+            continue
+        v = full[spec.field] / spec.si(1.0)
+        if not MAGNITUDE[0] <= v <= MAGNITUDE[1]:
+            src = _DERIVED_FROM.get(spec.path, ())
+            raise ConfigError(f"{', '.join(src)}: give {spec.path} = {spec.derived} = {_show(v)} "
+                              f"{spec.unit}, outside [{MAGNITUDE[0]:g}, {MAGNITUDE[1]:g}] (beyond, "
+                              "the arithmetic overflows)", key=src[0] if src else spec.path,
+                              source=source)
+    iz, ixy = full["body_inertia_z"], full["body_inertia_xy"]
+    if iz > 2.0 * ixy * (1 + 1e-12):
+        key = "centerbody.inertia_z_lb_in2"
+        raise ConfigError(
+            f"{key}: must be <= 2 * centerbody.inertia_xy_lb_in2 = "
+            f"{user(key, 2.0 * ixy)} (triangle inequality of an axisymmetric body), got "
+            f"{user(key, iz)}", key=key, source=source)
+    for key, field, lim, what in (("model.root_y_in", "root_y", full["body_diameter"] / 2.0, "D/2"),
+                                  ("model.root_z_in", "root_z", full["body_height"] / 2.0, "H/2")):
+        if full[field] > lim * (1 + 1e-12):
+            raise ConfigError(f"{key}: must be within (0, {what} = {user(key, lim)}] in (the root "
+                              f"must be on the body), got {user(key, full[field])}", key=key,
+                              source=source)
+    if "tip_inertia_axial" in full and "tip_inertia_transverse" in full:
+        ta, tt = "model.tip_rod_axial_inertia_lb_in2", "model.tip_rod_inertia_lb_in2"
+        a, t = full["tip_inertia_axial"], full["tip_inertia_transverse"]
+        if a > 2.0 * t * (1 + 1e-12):
+            raise ConfigError(f"{ta}: must be <= 2 * {tt} = {user(tt, 2.0 * t)} (triangle "
+                              f"inequality of the rod), got {user(ta, a)}", key=ta, source=source)
+
+
+def _params_from_fields(fields: dict, explicit: frozenset, source: str | None) -> Params:
+    _check_fields(fields, explicit, source)
+    full = dict(fields)
+    full["tip_mass"] = full["tip_mass"] + full["fabric_mass"] / 2.0
+    _derive(full, explicit)
+    return Params(explicit=explicit, **full)
+
+
+def to_params(cfg: Mapping, *, source: str | None = None) -> Params:
     """The SI :class:`Params` of a configuration dict in user units (validated again here, so an
-    edited dict is safe; absent derived defaults are computed). Raises ConfigError."""
-    cfg = validate_config(cfg, name=str(cfg.get("name", "config")), fill_derived=True)
-    cb, wing, model, air = cfg["centerbody"], cfg["wing"], cfg["model"], cfg["air"]
-    tip_mass_lbm = wing["tip_mass_lbm"] + model["fabric_mass_lbm"] / 2.0
-    return Params(
-        name=cfg["name"],
-        body_mass=units.lbm_to_kg(cb["mass_lbm"]),
-        body_diameter=units.in_to_m(cb["diameter_in"]),
-        body_height=units.in_to_m(cb["height_in"]),
-        body_inertia_xy=units.lb_in2_to_kg_m2(cb["inertia_xy_lb_in2"]),
-        body_inertia_z=units.lb_in2_to_kg_m2(cb["inertia_z_lb_in2"]),
-        span=units.in_to_m(wing["span_in"]),
-        chord=units.in_to_m(wing["chord_in"]),
-        tip_mass=units.lbm_to_kg(tip_mass_lbm),
-        tip_cg_fraction=wing["tip_cg_pct_chord"] / 100.0,
-        root_y=units.in_to_m(model["root_y_in"]),
-        root_z=units.in_to_m(model["root_z_in"]),
-        tip_inertia_transverse=units.lb_in2_to_kg_m2(model["tip_rod_inertia_lb_in2"]),
-        tip_inertia_axial=units.lb_in2_to_kg_m2(model["tip_rod_axial_inertia_lb_in2"]),
-        cord_stiffness=units.lb_ft_to_n_m(model["cord_stiffness_lb_ft"]),
-        strips=model["strips"],
-        section_table=model["section_table"],
-        kinematics=model["kinematics"],
-        centre_of_pressure=model["centre_of_pressure"],
-        air_density=units.slug_ft3_to_kg_m3(air["density_slug_ft3"]),
-        gravity=units.ft_s2_to_m_s2(air["gravity_ft_s2"]),
-    )
+    edited dict is safe; absent derived defaults are computed). Raises ConfigError.
+
+    Each key becomes its Params field through the schema table (unit conversion included);
+    wing.tip_mass_lbm gains half of model.fabric_mass_lbm, as the paper's tip mass does.
+    """
+    cfg = validate_config(cfg, name=str(cfg.get("name", "config")), fill_derived=False,
+                          source=source)
+    fields, explicit = _fields_of(cfg)
+    return _params_from_fields(fields, explicit, source)
+
+
+def update_params(p: Params, changes: Mapping[str, Any], *, source: str | None = None) -> Params:
+    """`p` with some configuration keys changed, in the keys' user units, e.g.
+    ``update_params(p, {"wing.span_in": 10.77})``: each value is checked like a file's, converted
+    through the schema to its Params field, and the derived values that were not given (root,
+    tip-rod inertias) are computed afresh. Raises ConfigError naming the key."""
+    fields = {f.name: getattr(p, f.name) for f in dataclasses.fields(Params) if f.name != "explicit"}
+    fields["tip_mass"] = p.tip_mass - p.fabric_mass / 2.0  # the tip weight alone
+    explicit = set(p.explicit)
+    for key, value in changes.items():
+        spec = _BY_PATH.get(key)
+        if spec is None:
+            raise _unknown(key, source=source)
+        v = _typed(spec, value, source)
+        fields[spec.field] = spec.si(v) if spec.si is not None else v
+        if spec.derived is not None and spec.table is not None:
+            explicit.add(spec.path)
+    return _params_from_fields(fields, frozenset(explicit), source)
+
+
+#: how a key reads on a plot axis, where its name says it less well
+_LABELS = {
+    "wing.span_in": "span", "wing.chord_in": "chord", "wing.tip_mass_lbm": "tip mass",
+    "wing.tip_cg_pct_chord": "tip-mass c.g.", "centerbody.mass_lbm": "centerbody mass",
+    "centerbody.diameter_in": "centerbody diameter", "centerbody.height_in": "centerbody height",
+    "centerbody.inertia_xy_lb_in2": "centerbody inertia Ix = Iy",
+    "centerbody.inertia_z_lb_in2": "centerbody inertia Iz", "model.root_y_in": "wing root y1w",
+    "model.root_z_in": "wing root z1w", "model.tip_rod_inertia_lb_in2": "tip-rod inertia",
+    "model.tip_rod_axial_inertia_lb_in2": "tip-rod axial inertia",
+    "model.fabric_mass_lbm": "fabric mass", "model.cord_stiffness_lb_ft": "cord stiffness",
+    "model.strips": "strips", "air.density_slug_ft3": "air density",
+    "air.gravity_ft_s2": "gravity",
+}
+
+
+def axis_label(key: str) -> str:
+    """How configuration `key` reads on an axis, in words with its unit: "span, in"."""
+    spec = _BY_PATH.get(key)
+    if spec is None:
+        return key
+    words = _LABELS.get(key, spec.name.replace("_", " "))
+    unit = "% chord" if spec.check == "pct" else spec.unit
+    return f"{words}, {unit}" if unit else words
+
+
+def key_kind(key: str) -> str:
+    """The kind of configuration `key`: "number", "int", "enum" or "string"."""
+    spec = _BY_PATH.get(key)
+    if spec is None:
+        raise _unknown(key)
+    return spec.kind
+
+
+def config_value(p: Params, key: str) -> Any:
+    """The value of configuration `key` in its user unit for Params `p` (the inverse of the
+    schema's conversion), e.g. ``config_value(p, "wing.span_in")``."""
+    spec = _BY_PATH.get(key)
+    if spec is None:
+        raise _unknown(key)
+    v = getattr(p, spec.field)
+    if spec.field == "tip_mass":
+        v = v - p.fabric_mass / 2.0
+    if spec.si is None:
+        return v
+    return v / spec.si(1.0)
 
 
 def load_params(source: str | os.PathLike, overrides: Sequence[str] = ()) -> Params:
     """:func:`load_config` then :func:`to_params`. Raises ConfigError."""
-    return to_params(load_config(source, overrides))
+    cfg = load_config(source, overrides, fill_derived=False)
+    return to_params(cfg, source=str(source))
 
 
 # --- writing ----------------------------------------------------------------------------------
@@ -635,6 +817,6 @@ def format_defaults() -> str:
 __all__ = [
     "BUILTIN_NAMES", "TABLES", "WING_SOLUTION_KEYS", "KEYS", "REQUIRED", "DERIVED", "DEFAULTS",
     "Default",
-    "ConfigError", "load_config", "load_params", "to_params", "validate_config", "dump_toml",
-    "format_defaults",
+    "ConfigError", "axis_label", "config_value", "key_kind", "load_config", "load_params", "to_params",
+    "update_params", "validate_config", "dump_toml", "format_defaults",
 ]

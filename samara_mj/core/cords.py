@@ -11,6 +11,7 @@ import numba
 import numpy as np
 
 from . import geometry
+from .geometry import CORD_ROOT, CORD_TIP
 from .params import Params
 
 
@@ -19,7 +20,7 @@ def pack(p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return geometry.root_sites(p), geometry.tip_sites(p), geometry.cord_rest_lengths(p)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def cord_loads(root_sites, tip_sites, rest, stiffness, x1, R1, x2, R2, out, tensions):
     """Cord forces on both bodies.
 
@@ -29,14 +30,12 @@ def cord_loads(root_sites, tip_sites, rest, stiffness, x1, R1, x2, R2, out, tens
     x1, R1, x2, R2 : positions (world, m) and orientations (3, 3) of the two c.m. frames.
     out : (12,) written with F1, M1, F2, M2 (world; moments about each c.m.), N and N m.
     tensions : (4,) written with each cord's tension, N (zero when slack).
-    Cord order as geometry.CORDS: LE-LE, TE-TE, LE-TE, TE-LE.
+    Cord order and ends as geometry.CORDS (CORD_ROOT, CORD_TIP: site indices, 0 = LE, 1 = TE).
     """
     out[:] = 0.0
-    roots = (0, 1, 0, 1)
-    tips = (0, 1, 1, 0)
     for i in range(4):
-        ra = R1 @ root_sites[roots[i]]
-        rb = R2 @ tip_sites[tips[i]]
+        ra = R1 @ root_sites[CORD_ROOT[i]]
+        rb = R2 @ tip_sites[CORD_TIP[i]]
         dvec = (x2 + rb) - (x1 + ra)
         length = math.sqrt(dvec[0] ** 2 + dvec[1] ** 2 + dvec[2] ** 2)
         stretch = length - rest[i]

@@ -1,16 +1,17 @@
 """The physical description of one decelerator, in SI units and radians.
 
 `Params` is what every engine (the paper's iteration, the MuJoCo model, the transient) reads. It is
-built from a user configuration by :func:`samara_mj.config.to_params`; nothing here knows about the
-paper's units.
+built from a user configuration by :func:`samara_mj.core.config.to_params` and changed key by key by
+:func:`samara_mj.core.config.update_params`; nothing here knows about the paper's units.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 SECTION_TABLES = ("tn3361", "sheldahl")
 KINEMATICS = ("paper", "exact")
 CENTRES_OF_PRESSURE = ("table", "quarter-chord")
+PITCH_RATES = ("three-quarter-chord", "none")
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,7 @@ class Params:
     span : wing span S (root chord to tip rod), m.
     chord : wing chord c, m.
     tip_mass : tip mass m2, kg (half the fabric mass already added).
+    fabric_mass : the wing fabric's mass, kg (half of it is in tip_mass; shown for reports).
     tip_cg_fraction : tip-mass c.g. as a fraction p of the chord from the leading edge, 0..1.
     root_y : wing root position y1w in the centerbody frame, m.
     root_z : wing root position z1w in the centerbody frame, m.
@@ -36,10 +38,16 @@ class Params:
     cord_stiffness : stiffness of each of the four cords, N/m.
     strips : number of spanwise strips of the strip theory.
     section_table : "tn3361" or "sheldahl".
-    kinematics : "exact" (strip on the true surface) or "paper" (unflapped radius, as the paper).
+    kinematics : "paper" (unflapped radius, as the paper) or "exact" (strips on the flapped surface,
+        in-flow along the spin axis).
     centre_of_pressure : "table" (from the moment coefficient) or "quarter-chord".
+    pitch_rate : where the tip rod's own pitch rate enters the strips' velocities:
+        "three-quarter-chord" (the quasi-steady thin-aerofoil point) or "none".
     air_density : rho, kg/m^3.
     gravity : g, m/s^2.
+    explicit : the configuration keys of derived defaults (root position, tip-rod inertias) that
+        were given rather than computed; :func:`~samara_mj.core.config.update_params` keeps those
+        and recomputes the others.
     """
 
     name: str
@@ -59,10 +67,13 @@ class Params:
     cord_stiffness: float
     strips: int
     section_table: str = "tn3361"
-    kinematics: str = "exact"
+    kinematics: str = "paper"
     centre_of_pressure: str = "table"
+    pitch_rate: str = "three-quarter-chord"
     air_density: float = 1.225
     gravity: float = 9.80665
+    fabric_mass: float = 0.0
+    explicit: frozenset = field(default=frozenset())
 
     @property
     def total_mass(self) -> float:
@@ -80,5 +91,6 @@ class Params:
         return self.root_y + self.span
 
     def with_(self, **changes) -> "Params":
-        """A copy with some fields changed."""
+        """A copy with some SI fields changed as they are (no derived value is recomputed; to
+        change configuration keys use :func:`samara_mj.core.config.update_params`)."""
         return replace(self, **changes)

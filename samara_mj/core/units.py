@@ -167,12 +167,12 @@ def n_to_lbf(x: ArrayLike) -> float | np.ndarray:
     return _unscale(x, LBF)
 
 
-def lb_ft_to_n_m(x: ArrayLike) -> float | np.ndarray:
+def lbf_per_ft_to_n_per_m(x: ArrayLike) -> float | np.ndarray:
     """Stiffness, lbf/ft (the paper's "lb/ft") -> N/m."""
     return _scale(x, LBF_PER_FT)
 
 
-def n_m_to_lb_ft(x: ArrayLike) -> float | np.ndarray:
+def n_per_m_to_lbf_per_ft(x: ArrayLike) -> float | np.ndarray:
     """Stiffness, N/m -> lbf/ft."""
     return _unscale(x, LBF_PER_FT)
 
@@ -187,12 +187,12 @@ def kg_m3_to_slug_ft3(x: ArrayLike) -> float | np.ndarray:
     return _unscale(x, SLUG_PER_FT3)
 
 
-def lbf_ft_to_n_m_torque(x: ArrayLike) -> float | np.ndarray:
+def lbf_ft_to_n_m(x: ArrayLike) -> float | np.ndarray:
     """Moment (torque), lbf ft -> N m."""
     return _scale(x, LBF * FOOT)
 
 
-def n_m_to_lbf_ft_torque(x: ArrayLike) -> float | np.ndarray:
+def n_m_to_lbf_ft(x: ArrayLike) -> float | np.ndarray:
     """Moment (torque), N m -> lbf ft."""
     return _unscale(x, LBF * FOOT)
 
@@ -205,7 +205,7 @@ __all__ = [
     "ft_s_to_m_s", "m_s_to_ft_s", "ft_s2_to_m_s2", "m_s2_to_ft_s2",
     "hz_to_rad_s", "rad_s_to_hz", "deg_to_rad", "rad_to_deg",
     "lb_in2_to_kg_m2", "kg_m2_to_lb_in2",
-    "lbf_to_n", "n_to_lbf", "lb_ft_to_n_m", "n_m_to_lb_ft",
+    "lbf_to_n", "n_to_lbf", "lbf_per_ft_to_n_per_m", "n_per_m_to_lbf_per_ft",
     "slug_ft3_to_kg_m3", "kg_m3_to_slug_ft3",
-    "lbf_ft_to_n_m_torque", "n_m_to_lbf_ft_torque",
+    "lbf_ft_to_n_m", "n_m_to_lbf_ft",
 ]

@@ -1,6 +1,6 @@
 """Aerodynamic data tables shipped with the package (samara_mj/data, each file with its source line).
 
-Section tables are turned into the samara section by the 180 deg shift of DESIGN section 1:
+Section tables are turned into the samara section by the 180 deg shift (docs/design.md):
 C_samara(alpha) = C_0012(alpha + 180 deg), alpha wrapped to [-180, 180). They are resampled onto a
 uniform 1 deg grid; every knot of both tables is a whole degree, so linear interpolation on that
 grid is exactly the piecewise-linear interpolation of the published table.
@@ -13,7 +13,7 @@ from importlib import resources
 import numpy as np
 
 SECTION_FILES = {
-    "tn3361": "naca0012_critzos_tn3361_re1.8e6.csv",
+    "tn3361": "naca0012_tn3361_measured_0_180.csv",
     "sheldahl": "naca0012_sheldahl_sand80-2114_via_mscsim.csv",
 }
 AXIAL_FILE = "cylinder_axial_drag_vs_fineness.csv"
@@ -36,20 +36,28 @@ def _read_csv(filename: str) -> tuple[list[str], np.ndarray]:
 
 
 def _naca0012(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-    """The NACA 0012 table over -180..180 deg: (alpha_deg, cl, cd, cm or None)."""
+    """The NACA 0012 table over -180..180 deg: (alpha_deg, cl, cd, cm or None).
+
+    Only measured angles are read (TN 3361: 0 to 180 deg; Sheldahl-Klimas: -22 to 180 deg); the
+    rest of the circle comes from the section's symmetry, cl(-a) = -cl(a), cd(-a) = cd(a),
+    cm(-a) = -cm(a). At 0 and 180 deg an odd coefficient must vanish: the digitized TN 3361 cm
+    there (-0.0149 and -0.0405) is replaced by 0, so that cm crosses those angles linearly between
+    the neighbouring measured knots (1 deg and 175 deg) and their mirror images.
+    """
     if name not in SECTION_FILES:
         raise ValueError(f"section_table: unknown table {name!r}; choose one of {sorted(SECTION_FILES)}")
     header, data = _read_csv(SECTION_FILES[name])
     alpha, cl, cd = data[:, 0], data[:, 1], data[:, 2]
-    cm = data[:, 3] if "cm" in header else None
-    if alpha[0] > -180.0:
-        # Sheldahl-Klimas starts at -22 deg: a symmetric section has cl(-a) = -cl(a), cd(-a) = cd(a).
-        mirror = (alpha > -alpha[0]) & (alpha <= 180.0)
-        alpha = np.concatenate([-alpha[mirror][::-1], alpha])
-        cl = np.concatenate([-cl[mirror][::-1], cl])
-        cd = np.concatenate([cd[mirror][::-1], cd])
-        if cm is not None:
-            cm = np.concatenate([-cm[mirror][::-1], cm])
+    cm = data[:, 3].copy() if "cm" in header else None
+    if cm is not None:
+        cm[(alpha == 0.0) | (alpha == 180.0)] = 0.0
+    # mirror the measured angles a > -alpha[0] onto -a (for TN 3361, every a > 0)
+    mirror = (alpha > -alpha[0]) & (alpha <= 180.0)
+    alpha = np.concatenate([-alpha[mirror][::-1], alpha])
+    cl = np.concatenate([-cl[mirror][::-1], cl])
+    cd = np.concatenate([cd[mirror][::-1], cd])
+    if cm is not None:
+        cm = np.concatenate([-cm[mirror][::-1], cm])
     return alpha, cl, cd, cm
 
 

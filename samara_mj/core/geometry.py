@@ -1,6 +1,6 @@
 """Geometry of the two bodies and the four cords (SI, radians).
 
-Frames (DESIGN section 1):
+Frames (docs/design.md):
 
 * centerbody (x1, y1, z1) at its c.m.: z1 along the cylinder axis toward the top face that carries
   the wing root, y1 along the unflapped span, x1 along the chord. The sharp leading edge is at

@@ -27,7 +27,7 @@ import math
 import numba
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def induced_velocity(descent_speed: float, thrust: float, density: float, disc_area: float) -> float:
     """In-flow w_i, m/s, positive opposing the up-flow of descent (the paper's sign).
 
