@@ -14,23 +14,20 @@ the generalized forces of the free joint's (world linear, body angular) velociti
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import functools
 import math
 
 import mujoco
 import numba
 import numpy as np
 from numba import types
-from numba.core import cgutils  # noqa: F401  (imported for the intrinsic's codegen context)
 from numba.extending import intrinsic
 
-from samara_mj import aero
-from samara_mj.params import Params
+from samara_mj.core import aero
+from samara_mj.core.layout import O, O_SIZE, P_SIZE
+from samara_mj.core.params import Params
 
-from samara_mj.userdata import (MAGIC, N_TABLE, N_USERDATA, U_CALLS, U_HOLD, U_HOLD_LOADS,  # noqa: F401
-                                 U_HOLD_TIME, U_INFLOW, U_MAGIC, U_OUT, U_P, U_SCALE, U_TABLE,
-                                 U_TIMESTEP, U_WIND)
+from .structs import checked_offsets
+from .userdata import MAGIC, N_TABLE, N_USERDATA, U
 
 
 def _pointer_cast(target):
@@ -48,49 +45,19 @@ def _pointer_cast(target):
 
 
 _f64_ptr = _pointer_cast(types.float64)
-_i32_ptr = _pointer_cast(types.int32)
+_i64_ptr = _pointer_cast(types.int64)
+
+# byte offsets in mjModel / mjData, from MuJoCo's own struct description (mj.structs)
+_OFF = checked_offsets()
+O_NUSER = _OFF["model.nuserdata"]
+O_TIME = _OFF["data.time"]
+O_QPOS = _OFF["data.qpos"]
+O_QVEL = _OFF["data.qvel"]
+O_QFRC = _OFF["data.qfrc_passive"]
+O_USER = _OFF["data.userdata"]
 
 
-def _candidates(base: int, target: int, size: int, dtype) -> set[int]:
-    raw = np.frombuffer(ctypes.string_at(base, size), dtype=dtype)
-    return {int(i) * np.dtype(dtype).itemsize for i in np.flatnonzero(raw == target)}
-
-
-_PROBES = (
-    '<mujoco><size nuserdata="1231"/><worldbody><body><freejoint/><geom size=".1"/></body>'
-    '</worldbody></mujoco>',
-    '<mujoco><size nuserdata="1237"/><worldbody><body><joint name="h" type="hinge"/>'
-    '<geom size=".1"/></body><body><freejoint/><geom size=".1"/></body></worldbody>'
-    '<actuator><general joint="h" dyntype="filter" dynprm="1"/></actuator></mujoco>',
-)
-
-
-@functools.lru_cache(maxsize=None)
-def _offsets() -> tuple[int, int, int, int, int, int]:
-    """Byte offsets of (nuserdata in mjModel; qpos, qvel, qfrc_passive, userdata pointers and
-    the time in mjData), found by matching known values in probe models of different sizes, so that only the
-    true field survives (arrays of zero size share addresses with their neighbours)."""
-    sets = None
-    for xml in _PROBES:
-        m = mujoco.MjModel.from_xml_string(xml)
-        d = mujoco.MjData(m)
-        # the pointers sit after mjData's fixed-size statistics blocks, well inside 256 KiB
-        found = [_candidates(m._address, m.nuserdata, 4096, np.int32)]
-        found += [_candidates(d._address, arr.ctypes.data, 262144, np.int64)
-                  for arr in (d.qpos, d.qvel, d.qfrc_passive, d.userdata)]
-        d.time = 8765.4321 + m.nuserdata  # a value no other field of a fresh mjData holds
-        found.append(_candidates(d._address, d.time, 262144, np.float64))
-        sets = found if sets is None else [a & b for a, b in zip(sets, found)]
-    if any(not s for s in sets):
-        raise RuntimeError(f"cannot locate the mjData fields in this MuJoCo build ({mujoco.__version__})")
-    # where two fields hold the same address in every probe, either serves
-    return tuple(min(s) for s in sets)
-
-
-O_NUSER, O_QPOS, O_QVEL, O_QFRC, O_USER, O_TIME = _offsets()
-
-
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _quat_to_mat(q):
     w, x, y, z = q[0], q[1], q[2], q[3]
     return np.array([
@@ -100,23 +67,23 @@ def _quat_to_mat(q):
     ])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def apply_aero(qpos, qvel, qfrc, user, time, timestep):
     """Add the aerodynamic generalized forces of the two free bodies to qfrc (12,).
 
-    With the hold on (user[U_HOLD] = 1), the kernel runs once per time step, at the first call
+    With the hold on (user[U.HOLD] = 1), the kernel runs once per time step, at the first call
     of a step, and the later Runge-Kutta stages of that step reuse its loads expressed in each
     body's own axes (exact in steady lunar rotation, where those are constant); with it off, every
     call evaluates the kernel (mj_forward for the steady Newton).
     """
-    P = user[U_P:U_P + aero.P_SIZE]
-    out = user[U_OUT:U_OUT + aero.O_SIZE]
-    table = user[U_TABLE:U_TABLE + N_TABLE].reshape((3, 361))
-    scale = user[U_SCALE]
+    prm = user[U.PARAMS:U.PARAMS + P_SIZE]
+    out = user[U.OUT:U.OUT + O_SIZE]
+    table = user[U.TABLE:U.TABLE + N_TABLE].reshape((3, N_TABLE // 3))
+    scale = user[U.SCALE]
     R1 = _quat_to_mat(qpos[3:7])
     R2 = _quat_to_mat(qpos[10:14])
-    held = user[U_HOLD_LOADS:U_HOLD_LOADS + 12]
-    fresh = not (user[U_HOLD] > 0.5 and user[U_HOLD_TIME] <= time < user[U_HOLD_TIME] + 0.999 * timestep)
+    held = user[U.HOLD_LOADS:U.HOLD_LOADS + 12]
+    fresh = not (user[U.HOLD] > 0.5 and user[U.HOLD_TIME] <= time < user[U.HOLD_TIME] + 0.999 * timestep)
     if fresh:
         x1 = qpos[0:3].copy()
         x2 = qpos[7:10].copy()
@@ -124,16 +91,16 @@ def apply_aero(qpos, qvel, qfrc, user, time, timestep):
         v2 = qvel[6:9].copy()
         w1 = R1 @ qvel[3:6]
         w2 = R2 @ qvel[9:12]
-        wind = user[U_WIND:U_WIND + 3].copy()
-        aero.aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, user[U_INFLOW], out)
-        user[U_INFLOW] = out[aero.O_INFLOW]
-        user[U_CALLS] += 1.0
-        user[U_HOLD_TIME] = time
+        wind = user[U.WIND:U.WIND + 3].copy()
+        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, user[U.INFLOW], out)
+        user[U.INFLOW] = out[O.INFLOW]
+        user[U.CALLS] += 1.0
+        user[U.HOLD_TIME] = time
         # body axes: centerbody force and moment in R1, tip force and moment in R2
-        held[0:3] = R1.T @ out[aero.O_F1:aero.O_F1 + 3]
-        held[3:6] = R1.T @ out[aero.O_M1:aero.O_M1 + 3]
-        held[6:9] = R2.T @ out[aero.O_F2:aero.O_F2 + 3]
-        held[9:12] = R2.T @ out[aero.O_M2:aero.O_M2 + 3]
+        held[0:3] = R1.T @ out[O.F1:O.F1 + 3]
+        held[3:6] = R1.T @ out[O.M1:O.M1 + 3]
+        held[6:9] = R2.T @ out[O.F2:O.F2 + 3]
+        held[9:12] = R2.T @ out[O.M2:O.M2 + 3]
     f1 = R1 @ held[0:3]
     f2 = R2 @ held[6:9]
     for i in range(3):
@@ -154,20 +121,19 @@ def _addr(typingctx, ptr):
     return sig, codegen
 
 
-# not cached: the field offsets above are baked in and belong to the MuJoCo build loaded now
-@numba.cfunc(types.void(types.CPointer(types.int64), types.CPointer(types.int64)))
+@numba.cfunc(types.void(types.CPointer(types.int64), types.CPointer(types.int64)), cache=True)
 def _passive(mp, dp):
-    nuser = numba.carray(_i32_ptr(_addr(mp) + O_NUSER), 1)[0]
+    nuser = numba.carray(_i64_ptr(_addr(mp) + O_NUSER), 1)[0]
     if nuser < N_USERDATA:
         return
     user = numba.carray(_f64_ptr(dp[O_USER // 8]), N_USERDATA)
-    if user[U_MAGIC] != MAGIC:
+    if user[U.MAGIC] != MAGIC:
         return
     qpos = numba.carray(_f64_ptr(dp[O_QPOS // 8]), 14)
     qvel = numba.carray(_f64_ptr(dp[O_QVEL // 8]), 12)
     qfrc = numba.carray(_f64_ptr(dp[O_QFRC // 8]), 12)
     time = numba.carray(_f64_ptr(_addr(dp) + O_TIME), 1)[0]
-    timestep = user[U_TIMESTEP]
+    timestep = user[U.TIMESTEP]
     apply_aero(qpos, qvel, qfrc, user, time, timestep)
 
 
@@ -179,43 +145,53 @@ def callback_pointer():
 def configure(model: mujoco.MjModel, data: mujoco.MjData, params: Params, *,
               wind=(0.0, 0.0, 0.0), aero_scale: float = 1.0, hold: bool = False) -> None:
     """Load a configuration's aerodynamics into `data.userdata` (the model must come from
-    :func:`samara_mj.model.build_model`, which reserves the space and the joint order).
+    :func:`samara_mj.mj.model.build_model`, which reserves the space and the joint order).
 
     hold : evaluate the kernel once per time step and reuse it, in body axes, for the later
     Runge-Kutta stages (for drops; see :func:`apply_aero`); off, every call evaluates it.
     """
     if model.nuserdata < N_USERDATA:
         raise ValueError(f"model: nuserdata {model.nuserdata} < {N_USERDATA}; build it with "
-                         "samara_mj.model.build_model")
+                         "samara_mj.mj.model.build_model")
     if model.njnt != 2 or list(model.jnt_qposadr) != [0, 7] or list(model.jnt_dofadr) != [0, 6]:
         raise ValueError("model: expected the two free joints of samara_mj.model (centerbody, tip)")
-    P, table = aero.pack(params)
+    prm, table = aero.pack(params)
     u = data.userdata
     u[:] = 0.0
-    u[U_P:U_P + aero.P_SIZE] = P
-    u[U_TABLE:U_TABLE + N_TABLE] = table.ravel()
-    u[U_WIND:U_WIND + 3] = wind
-    u[U_SCALE] = aero_scale
-    u[U_INFLOW] = math.nan
-    u[U_HOLD] = 1.0 if hold else 0.0
-    u[U_HOLD_TIME] = -math.inf
-    u[U_TIMESTEP] = model.opt.timestep
-    u[U_MAGIC] = MAGIC
+    u[U.PARAMS:U.PARAMS + P_SIZE] = prm
+    u[U.TABLE:U.TABLE + N_TABLE] = table.ravel()
+    u[U.WIND:U.WIND + 3] = wind
+    u[U.SCALE] = aero_scale
+    u[U.INFLOW] = math.nan
+    u[U.HOLD] = 1.0 if hold else 0.0
+    u[U.HOLD_TIME] = -math.inf
+    u[U.TIMESTEP] = model.opt.timestep
+    u[U.MAGIC] = MAGIC
 
 
 def set_wind(data: mujoco.MjData, wind) -> None:
     """Change the air velocity (world, m/s, (3,)) seen by the callback."""
-    data.userdata[U_WIND:U_WIND + 3] = wind
+    data.userdata[U.WIND:U.WIND + 3] = wind
 
 
 def set_aero_scale(data: mujoco.MjData, scale: float) -> None:
     """Scale the aerodynamic loads (0 switches them off)."""
-    data.userdata[U_SCALE] = scale
+    data.userdata[U.SCALE] = scale
 
 
 def diagnostics(data: mujoco.MjData) -> np.ndarray:
-    """A copy of the kernel output of the last evaluation (aero.O_* layout)."""
-    return data.userdata[U_OUT:U_OUT + aero.O_SIZE].copy()
+    """A copy of the kernel output of the last evaluation (core.layout.O)."""
+    return data.userdata[U.OUT:U.OUT + O_SIZE].copy()
+
+
+def forget_inflow(data: mujoco.MjData) -> None:
+    """Start the next in-flow solve from scratch (each state on its own, as the paper method)."""
+    data.userdata[U.INFLOW] = math.nan
+
+
+def reset_hold(data: mujoco.MjData) -> None:
+    """Forget the held loads: the next call evaluates the kernel (after the time was reset)."""
+    data.userdata[U.HOLD_TIME] = -math.inf
 
 
 @contextlib.contextmanager

@@ -50,8 +50,10 @@ from typing import Iterable, Sequence
 import mujoco
 import numpy as np
 
-from . import geometry
-from .params import Params
+from samara_mj.core import geometry
+from samara_mj.core.config import ConfigError, load_params
+from samara_mj.core.params import Params
+
 from .userdata import N_USERDATA
 
 BODY_NAMES = ("centerbody", "tip")
@@ -218,8 +220,6 @@ def build_spec(
 def _compile(spec, params: Params) -> mujoco.MjModel:
     """``spec.compile()``; a model MuJoCo refuses (a mass, inertia or length too small for it)
     is a configuration that cannot be used: ConfigError, one line."""
-    from .config import ConfigError
-
     try:
         return spec.compile()
     except ValueError as err:
@@ -245,147 +245,20 @@ def mjcf_xml(params: Params, **kw) -> str:
     return spec.to_xml()
 
 
-# ----------------------------------------------------------------------------- ids and state
-
-
-def body_ids(model: mujoco.MjModel) -> tuple[int, int]:
-    """(centerbody id, tip id) in `model`."""
-    ids = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in BODY_NAMES)
-    if min(ids) < 0:
-        raise KeyError(f"model lacks the bodies {BODY_NAMES}")
-    return ids  # type: ignore[return-value]
-
-
-def tendon_ids(model: mujoco.MjModel) -> np.ndarray:
-    """Tendon ids (n,) of the cords present in `model`, in ``geometry.CORD_NAMES`` order (n = 4
-    for the full model)."""
-    ids = [
-        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, TENDON_PREFIX + n)
-        for n in geometry.CORD_NAMES
-    ]
-    return np.array([i for i in ids if i >= 0], dtype=np.int64)
-
-
-def cord_names(model: mujoco.MjModel) -> tuple[str, ...]:
-    """Names (from ``geometry.CORD_NAMES``) of the cords present in `model`, as :func:`tendon_ids`."""
-    return tuple(
-        n
-        for n in geometry.CORD_NAMES
-        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, TENDON_PREFIX + n) >= 0
-    )
-
-
-def _free_adr(model: mujoco.MjModel, body: int) -> tuple[int, int]:
-    j = int(model.body_jntadr[body])
-    return int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j])
-
-
-def set_state(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    *,
-    body_pos: np.ndarray,
-    body_quat: np.ndarray,
-    body_linvel_world: np.ndarray,
-    body_angvel_body: np.ndarray,
-    tip_pos: np.ndarray,
-    tip_quat: np.ndarray,
-    tip_linvel_world: np.ndarray,
-    tip_angvel_body: np.ndarray,
-) -> None:
-    """Write qpos and qvel of the two free joints (does not call mj_forward).
-
-    body_pos, tip_pos : c.m. positions, world, m (3,).
-    body_quat, tip_quat : orientation quaternions (w, x, y, z) (4,) of the body frames relative
-        to the world (normalised here).
-    body_linvel_world, tip_linvel_world : c.m. velocities in world axes, m/s (3,).
-    body_angvel_body, tip_angvel_body : angular velocities in each body's own axes, rad/s (3,).
-
-    MuJoCo's free joint stores exactly these: qpos = (pos (3), quat (4)), qvel = (linear velocity
-    of the body frame origin in world axes (3), angular velocity in body axes (3)); the body frame
-    origins are the c.m.s here.
-    """
-    for b, pos, quat, v, w in (
-        (body_ids(model)[0], body_pos, body_quat, body_linvel_world, body_angvel_body),
-        (body_ids(model)[1], tip_pos, tip_quat, tip_linvel_world, tip_angvel_body),
-    ):
-        qa, da = _free_adr(model, b)
-        q = np.asarray(quat, dtype=float)
-        data.qpos[qa : qa + 3] = np.asarray(pos, dtype=float)
-        data.qpos[qa + 3 : qa + 7] = q / np.linalg.norm(q)
-        data.qvel[da : da + 3] = np.asarray(v, dtype=float)
-        data.qvel[da + 3 : da + 6] = np.asarray(w, dtype=float)
-
-
-def get_state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, np.ndarray]:
-    """The state of both bodies from qpos/qvel, keys and conventions as :func:`set_state`
-    (copies)."""
-    out: dict[str, np.ndarray] = {}
-    for prefix, b in zip(("body", "tip"), body_ids(model)):
-        qa, da = _free_adr(model, b)
-        out[f"{prefix}_pos"] = data.qpos[qa : qa + 3].copy()
-        out[f"{prefix}_quat"] = data.qpos[qa + 3 : qa + 7].copy()
-        out[f"{prefix}_linvel_world"] = data.qvel[da : da + 3].copy()
-        out[f"{prefix}_angvel_body"] = data.qvel[da + 3 : da + 6].copy()
-    return out
-
-
-# ----------------------------------------------------------------------------- cord quantities
-
-
-def cord_stretch(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-    """Stretch beyond the rest length, max(L - L0, 0) (n,), m, of the cords in :func:`tendon_ids`
-    order; needs ``ten_length`` (mj_fwdPosition / mj_forward)."""
-    ids = tendon_ids(model)
-    return np.maximum(data.ten_length[ids] - model.tendon_lengthspring[ids, 1], 0.0)
-
-
-def cord_tensions(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-    """Cord tensions k max(L - L0, 0) (n,), N, in :func:`tendon_ids` order (as MuJoCo's spring)."""
-    ids = tendon_ids(model)
-    return model.tendon_stiffness[ids] * cord_stretch(model, data)
-
-
-def cord_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
-    """Elastic energy of the cords, sum k s^2 / 2, J."""
-    ids = tendon_ids(model)
-    s = cord_stretch(model, data)
-    return float(0.5 * np.sum(model.tendon_stiffness[ids] * s * s))
-
-
-def kinetic_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
-    """Kinetic energy of both bodies, J, from qvel (c.m. frames: translation plus rotation)."""
-    t = 0.0
-    for b in body_ids(model):
-        _, da = _free_adr(model, b)
-        v = data.qvel[da : da + 3]
-        w = data.qvel[da + 3 : da + 6]
-        t += 0.5 * model.body_mass[b] * v @ v + 0.5 * w @ (model.body_inertia[b] * w)
-    return float(t)
-
-
-def momenta(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-    """Total linear momentum (3,), kg m/s, and angular momentum about the system c.m. (3,),
-    kg m^2/s, world axes, from qpos/qvel (body frames at the c.m.s, principal axes)."""
-    ms, rs, vs, hs = [], [], [], []
-    for b in body_ids(model):
-        qa, da = _free_adr(model, b)
-        R = matrix_from_quat(data.qpos[qa + 3 : qa + 7])
-        w = data.qvel[da + 3 : da + 6]
-        ms.append(model.body_mass[b])
-        rs.append(data.qpos[qa : qa + 3].copy())
-        vs.append(data.qvel[da : da + 3].copy())
-        hs.append(R @ (model.body_inertia[b] * w))
-    m = np.array(ms)
-    r = np.array(rs)
-    v = np.array(vs)
-    rc = (m[:, None] * r).sum(0) / m.sum()
-    p = (m[:, None] * v).sum(0)
-    h = sum(np.cross(r[i] - rc, m[i] * v[i]) + hs[i] for i in range(len(m)))
-    return p, np.asarray(h)
-
-
 # ----------------------------------------------------------------------------- saved MJCF
+
+
+def mjcf_summary(params: Params, xml: str) -> dict:
+    """What an MJCF text holds, for ``samara mjcf --json``: sizes, masses (kg), the time step and
+    integrator, the cords."""
+    model = mujoco.MjModel.from_xml_string(xml)
+    return {"name": params.name, "bytes": len(xml.encode()), "nbody": int(model.nbody - 1),
+            "ntendon": int(model.ntendon), "nuserdata": int(model.nuserdata),
+            "timestep_s": float(model.opt.timestep),
+            "integrator": mujoco.mjtIntegrator(model.opt.integrator).name.removeprefix("mjINT_"),
+            "body_mass_kg": float(model.body_mass[1]), "tip_mass_kg": float(model.body_mass[2]),
+            "cords": [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TENDON, i)
+                      for i in range(model.ntendon)]}
 
 
 def write_builtin_mjcf(outdir: str | Path = "mjcf") -> list[Path]:
@@ -397,8 +270,6 @@ def write_builtin_mjcf(outdir: str | Path = "mjcf") -> list[Path]:
     the Params to ~1e-6 relative, not exactly; simulations use :func:`build_model`.
     Returns the paths written.
     """
-    from .config import load_params  # lazy: config imports nothing of this module
-
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []

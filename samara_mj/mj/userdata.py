@@ -1,16 +1,32 @@
-"""Layout of ``mjData.userdata`` for the aerodynamic callback (float64 slots).
+"""Layout of ``mjData.userdata`` for the aerodynamic callback (float64 slots), declared once.
 
-The model builder reserves the space; :mod:`samara_mj.sim.callback` fills and reads it.
+The model builder reserves the space (:data:`N_USERDATA`); :mod:`samara_mj.mj.callback` fills
+and reads it. The kernel's blocks (parameters, output) take their sizes from
+:mod:`samara_mj.core.layout`, so the userdata cannot disagree with the kernel.
 """
 from __future__ import annotations
 
-from .aero import O_SIZE, P_SIZE
+from samara_mj.core.layout import O_SIZE, P_SIZE, slots
+from samara_mj.core.tables import GRID_DEG
 
-MAGIC = 2718281.828459045  # marks data that carries our aerodynamics
-U_MAGIC, U_SCALE, U_INFLOW, U_WIND, U_CALLS, U_HOLD, U_HOLD_TIME, U_TIMESTEP = 0, 1, 2, 3, 6, 7, 8, 9
-U_HOLD_LOADS = 10  # 12 slots: held loads in body axes
-U_P = 24
-U_OUT = U_P + P_SIZE + 2
-U_TABLE = U_OUT + O_SIZE + 2
-N_TABLE = 3 * 361
-N_USERDATA = U_TABLE + N_TABLE
+#: marks data that carries our aerodynamics (any other model's userdata is left alone)
+MAGIC = 2718281.828459045
+#: rows of the section table (cl, cd, cm) times its angles
+N_TABLE = 3 * GRID_DEG.size
+
+U, N_USERDATA = slots("U", (
+    ("MAGIC", 1),        # MAGIC when configured
+    ("SCALE", 1),        # factor on the aerodynamic loads (0 switches them off)
+    ("INFLOW", 1),       # the last in-flow, m/s (NaN: none), the start of the next solve
+    ("WIND", 3),         # air velocity at the vehicle, world, m/s
+    ("CALLS", 1),        # kernel evaluations so far
+    ("HOLD", 1),         # 1: evaluate once per step, hold over the Runge-Kutta stages
+    ("HOLD_TIME", 1),    # time of the held evaluation, s
+    ("TIMESTEP", 1),     # the model's time step, s
+    ("HOLD_LOADS", 12),  # held loads in body axes: F1, M1 (centerbody), F2, M2 (tip)
+    ("PARAMS", P_SIZE),  # the kernel's parameter vector (core.layout.P)
+    ("OUT", O_SIZE),     # the kernel's output of the last evaluation (core.layout.O)
+    ("TABLE", N_TABLE),  # the samara section table, (3, 361) row-major
+))
+
+__all__ = ["MAGIC", "N_TABLE", "N_USERDATA", "U"]

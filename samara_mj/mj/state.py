@@ -1,0 +1,227 @@
+"""The state of the two free bodies in MuJoCo: reading and writing it, the lunar-rotation state of
+the paper's 11 unknowns, the reduced coordinates of lunar rotation, cords, energies and momenta.
+
+Free-joint state convention (MuJoCo; checked by the tests): ``qpos = (position of the body frame
+origin, world, m (3); orientation quaternion w, x, y, z of the body frame relative to the world
+(4))`` and ``qvel = (linear velocity of the body frame origin in WORLD axes, m/s (3); angular
+velocity in BODY axes, rad/s (3))``. The body frame origins are the c.m.s here.
+"""
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from samara_mj.core import geometry
+from samara_mj.core.lunar import lunar_state
+from samara_mj.core.params import Params
+
+from .model import BODY_NAMES, TENDON_PREFIX, matrix_from_quat, quat_from_matrix
+
+def body_ids(model: mujoco.MjModel) -> tuple[int, int]:
+    """(centerbody id, tip id) in `model`."""
+    ids = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in BODY_NAMES)
+    if min(ids) < 0:
+        raise KeyError(f"model lacks the bodies {BODY_NAMES}")
+    return ids  # type: ignore[return-value]
+
+
+def tendon_ids(model: mujoco.MjModel) -> np.ndarray:
+    """Tendon ids (n,) of the cords present in `model`, in ``geometry.CORD_NAMES`` order (n = 4
+    for the full model)."""
+    ids = [
+        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, TENDON_PREFIX + n)
+        for n in geometry.CORD_NAMES
+    ]
+    return np.array([i for i in ids if i >= 0], dtype=np.int64)
+
+
+def cord_names(model: mujoco.MjModel) -> tuple[str, ...]:
+    """Names (from ``geometry.CORD_NAMES``) of the cords present in `model`, as :func:`tendon_ids`."""
+    return tuple(
+        n
+        for n in geometry.CORD_NAMES
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, TENDON_PREFIX + n) >= 0
+    )
+
+
+def _free_adr(model: mujoco.MjModel, body: int) -> tuple[int, int]:
+    j = int(model.body_jntadr[body])
+    return int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j])
+
+
+def set_state(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    *,
+    body_pos: np.ndarray,
+    body_quat: np.ndarray,
+    body_linvel_world: np.ndarray,
+    body_angvel_body: np.ndarray,
+    tip_pos: np.ndarray,
+    tip_quat: np.ndarray,
+    tip_linvel_world: np.ndarray,
+    tip_angvel_body: np.ndarray,
+) -> None:
+    """Write qpos and qvel of the two free joints (does not call mj_forward).
+
+    body_pos, tip_pos : c.m. positions, world, m (3,).
+    body_quat, tip_quat : orientation quaternions (w, x, y, z) (4,) of the body frames relative
+        to the world (normalised here).
+    body_linvel_world, tip_linvel_world : c.m. velocities in world axes, m/s (3,).
+    body_angvel_body, tip_angvel_body : angular velocities in each body's own axes, rad/s (3,).
+
+    MuJoCo's free joint stores exactly these: qpos = (pos (3), quat (4)), qvel = (linear velocity
+    of the body frame origin in world axes (3), angular velocity in body axes (3)); the body frame
+    origins are the c.m.s here.
+    """
+    for b, pos, quat, v, w in (
+        (body_ids(model)[0], body_pos, body_quat, body_linvel_world, body_angvel_body),
+        (body_ids(model)[1], tip_pos, tip_quat, tip_linvel_world, tip_angvel_body),
+    ):
+        qa, da = _free_adr(model, b)
+        q = np.asarray(quat, dtype=float)
+        data.qpos[qa : qa + 3] = np.asarray(pos, dtype=float)
+        data.qpos[qa + 3 : qa + 7] = q / np.linalg.norm(q)
+        data.qvel[da : da + 3] = np.asarray(v, dtype=float)
+        data.qvel[da + 3 : da + 6] = np.asarray(w, dtype=float)
+
+
+def get_state(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, np.ndarray]:
+    """The state of both bodies from qpos/qvel, keys and conventions as :func:`set_state`
+    (copies)."""
+    out: dict[str, np.ndarray] = {}
+    for prefix, b in zip(("body", "tip"), body_ids(model)):
+        qa, da = _free_adr(model, b)
+        out[f"{prefix}_pos"] = data.qpos[qa : qa + 3].copy()
+        out[f"{prefix}_quat"] = data.qpos[qa + 3 : qa + 7].copy()
+        out[f"{prefix}_linvel_world"] = data.qvel[da : da + 3].copy()
+        out[f"{prefix}_angvel_body"] = data.qvel[da + 3 : da + 6].copy()
+    return out
+
+
+
+
+def cord_stretch(model: mujoco.MjModel, data: mujoco.MjData, ids: np.ndarray | None = None
+                 ) -> np.ndarray:
+    """Stretch beyond the rest length, max(L - L0, 0) (n,), m, of the cords in :func:`tendon_ids`
+    order (or of the tendons `ids`); needs ``ten_length`` (mj_fwdPosition / mj_forward)."""
+    ids = tendon_ids(model) if ids is None else ids
+    return np.maximum(data.ten_length[ids] - model.tendon_lengthspring[ids, 1], 0.0)
+
+
+def cord_tensions(model: mujoco.MjModel, data: mujoco.MjData, ids: np.ndarray | None = None
+                  ) -> np.ndarray:
+    """Cord tensions k max(L - L0, 0) (n,), N, in :func:`tendon_ids` order (as MuJoCo's spring);
+    `ids` (from :func:`tendon_ids`) saves the name look-ups in a loop."""
+    ids = tendon_ids(model) if ids is None else ids
+    return model.tendon_stiffness[ids] * cord_stretch(model, data, ids)
+
+
+def cord_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Elastic energy of the cords, sum k s^2 / 2, J."""
+    ids = tendon_ids(model)
+    s = cord_stretch(model, data)
+    return float(0.5 * np.sum(model.tendon_stiffness[ids] * s * s))
+
+
+def kinetic_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Kinetic energy of both bodies, J, from qvel (c.m. frames: translation plus rotation)."""
+    t = 0.0
+    for b in body_ids(model):
+        _, da = _free_adr(model, b)
+        v = data.qvel[da : da + 3]
+        w = data.qvel[da + 3 : da + 6]
+        t += 0.5 * model.body_mass[b] * v @ v + 0.5 * w @ (model.body_inertia[b] * w)
+    return float(t)
+
+
+def momenta(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """Total linear momentum (3,), kg m/s, and angular momentum about the system c.m. (3,),
+    kg m^2/s, world axes, from qpos/qvel (body frames at the c.m.s, principal axes)."""
+    ms, rs, vs, hs = [], [], [], []
+    for b in body_ids(model):
+        qa, da = _free_adr(model, b)
+        R = matrix_from_quat(data.qpos[qa + 3 : qa + 7])
+        w = data.qvel[da + 3 : da + 6]
+        ms.append(model.body_mass[b])
+        rs.append(data.qpos[qa : qa + 3].copy())
+        vs.append(data.qvel[da : da + 3].copy())
+        hs.append(R @ (model.body_inertia[b] * w))
+    m = np.array(ms)
+    r = np.array(rs)
+    v = np.array(vs)
+    rc = (m[:, None] * r).sum(0) / m.sum()
+    p = (m[:, None] * v).sum(0)
+    h = sum(np.cross(r[i] - rc, m[i] * v[i]) + hs[i] for i in range(len(m)))
+    return p, np.asarray(h)
+
+
+def set_lunar_state(model, data, p: Params, q: np.ndarray, *, altitude: float = 0.0):
+    """Write the lunar-rotation state of unknowns q (11,) into the two free joints, the
+    centerbody's c.m. `altitude` m above the origin; returns the required accelerations
+    (a1, a2) of both c.m. (world, m/s^2)."""
+    x1, R1, v1, w1, x2, R2, v2, w2, a1, a2, _ = lunar_state(
+        np.ascontiguousarray(q, dtype=float), p.body_mass, p.tip_mass)
+    lift = np.array([0.0, 0.0, altitude])
+    set_state(model, data, body_pos=x1 + lift, body_quat=quat_from_matrix(R1),
+              body_linvel_world=v1, body_angvel_body=R1.T @ w1, tip_pos=x2 + lift,
+              tip_quat=quat_from_matrix(R2), tip_linvel_world=v2, tip_angvel_body=R2.T @ w2)
+    return a1, a2
+
+
+# --- reduced coordinates ----------------------------------------------------------------------
+#: coordinate groups of the reduced state and the motion they stand for
+GROUPS = (
+    ("coning", (0, 1, 7, 8)),  # cone, roll phi, body angular velocity x, y
+    ("spin", (9,)),
+    ("descent", (12,)),
+    ("drift", (10, 11)),  # horizontal velocity of the centerbody
+    ("flap and lag", (3, 4, 5, 14, 15, 16)),  # tip position and velocity (out of the chord line)
+    ("twist", (6, 17)),  # rod direction, pitch rate
+    ("cord stretch", (2, 13)),
+)
+N_REDUCED = 18
+
+
+def reduced_state(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+    """The 18 coordinates (SI) of a MuJoCo state that are constant in lunar rotation.
+
+    Seen from axes that turn with the wing, steady lunar rotation is an equilibrium: the
+    centerbody's cone and roll, the tip's position and rod direction relative to the centerbody,
+    the angular velocity in body axes, the c.m. velocity in axes turned with the heading, the
+    tip's relative velocity and its angular velocity normal to the rod. The absolute position,
+    the heading and the rod's roll about its own axis, on which the dynamics do not depend, are
+    left out.
+    """
+    R1 = matrix_from_quat(qpos[3:7])
+    R2 = matrix_from_quat(qpos[10:14])
+    theta = math.acos(max(-1.0, min(1.0, R1[2, 2])))
+    phi = math.atan2(R1[2, 0], R1[2, 1])
+    psi = math.atan2(R1[0, 2], -R1[1, 2])
+    c, s = math.cos(psi), math.sin(psi)
+    heading = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world -> turned axes
+    rel = R1.T @ (qpos[7:10] - qpos[0:3])
+    d = R1.T @ R2[:, 2]
+    psi2, theta2 = geometry.zxz_of_axis(d)
+    w1b = qvel[3:6]
+    v1h = heading @ qvel[0:3]
+    vrel = R1.T @ (qvel[6:9] - qvel[0:3])
+    w2 = R1.T @ (R2 @ qvel[9:12])
+    ea = np.cross(d, [0.0, 1.0, 0.0])
+    ea /= np.linalg.norm(ea)
+    eb = np.cross(d, ea)
+    # order: cone, phi, rel (x, y, z), rod psi2, theta2, w1b, v1h, vrel, w2 . ea, w2 . eb
+    return np.array([theta, phi, rel[0], rel[1], rel[2], psi2, theta2, *w1b, *v1h, *vrel,
+                     w2 @ ea, w2 @ eb])
+
+
+def reduced_scales(p: Params, spin: float) -> np.ndarray:
+    """Typical sizes (18,) of the reduced coordinates at spin rate `spin` (rad/s), to weigh the
+    modes' eigenvectors."""
+    length = p.span
+    speed = spin * p.rotor_radius
+    return np.array([0.1, 0.1, length, length, length, 0.1, 0.1, spin * 0.1, spin * 0.1, spin * 0.1,
+                     speed * 0.1, speed * 0.1, speed * 0.1, speed * 0.1, speed * 0.1, speed * 0.1,
+                     spin * 0.1, spin * 0.1])
