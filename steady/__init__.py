@@ -1,46 +1,112 @@
-"""Steady lunar rotation: kinematics, the paper's iteration, the MuJoCo Newton, stability, design."""
+"""Steady lunar rotation: the paper's iteration, the MuJoCo Newton, the branches and their stability.
+
+:func:`steady_state` is what ``samara steady`` answers: without a start it searches every steady
+branch (:func:`samara_mj.steady.solve.branch_search`), computes the stability of each
+(:func:`samara_mj.steady.stability.stability`) and returns the stable one a release reaches; with
+a start (a neighbouring solution) it is a warm Newton that stays on the start's branch.
+"""
 from __future__ import annotations
 
-from samara_mj.params import Params
+import dataclasses
+import time
 
-from .lunar import Q_NAMES, Q_UNITS
-from .solve import SteadyResult
+from samara_mj.core.lunar import Q_NAMES, Q_UNITS
+from samara_mj.core.params import Params
+from samara_mj.core.status import Status
+
+from . import mujoco_newton, paper
+from .solve import (SteadyResult, branch_search, failure, polish, select, warm_solve)
+from .stability import StabilityResult, stability
 
 METHODS = ("paper", "mujoco")
 
 
-def steady_state(p: Params, *, method: str = "paper", start=None, **kw) -> SteadyResult:
-    """Steady lunar rotation of configuration `p` (SI :class:`~samara_mj.params.Params`).
-
-    method : "paper" (our equations, the paper's iteration) or "mujoco" (Newton on mj_forward).
-    start : a previous result or q (11,) to warm-start from.
-    """
+def _system(p: Params, method: str):
     if method == "paper":
-        from .paper import steady_paper
-
-        return steady_paper(p, start=start, **kw)
+        return paper.system(p)
     if method == "mujoco":
-        from .mujoco_newton import steady_mujoco
-
-        return steady_mujoco(p, start=start, **kw)
+        return mujoco_newton.system(p)
     raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
 
 
-def steady_branches(p: Params, *, method: str = "paper") -> list[SteadyResult]:
-    """Every steady branch of `p` that the spin search finds, lowest spin first."""
-    from .solve import branches
+def _with_stability(p: Params, r: SteadyResult) -> SteadyResult:
+    return dataclasses.replace(r, stability=stability(p, r))
 
-    if method == "paper":
-        from .equations import build
 
-        system = build(p)
-    elif method == "mujoco":
-        from .mujoco_newton import MujocoSystem
+def steady_branches(p: Params, *, method: str = "paper", with_stability: bool = True
+                    ) -> tuple[list[SteadyResult], object]:
+    """Every steady state the branch search finds (lowest spin first), each with its stability
+    (unless with_stability is False), and the search record (family walked, why it ended)."""
+    t0 = time.perf_counter()
+    sys_ = _system(p, method)
+    search = branch_search(p, sys_.residual, sys_.raw_residual)
+    states = []
+    for q, its in zip(search.roots, search.iterations):
+        r = polish(p, sys_.residual, sys_.raw_residual, method, q, nfev=search.nfev,
+                   iterations=its, t0=t0, message=search.message)
+        if r.converged:
+            states.append(_with_stability(p, r) if with_stability else r)
+    return states, search
 
-        system = MujocoSystem(p)
+
+def steady_state(p: Params, *, method: str = "paper", start=None, with_stability: bool | None = None,
+                 max_iter: int = 40) -> SteadyResult:
+    """Steady lunar rotation of configuration `p` (SI :class:`~samara_mj.core.params.Params`).
+
+    method : "paper" (our equations, the paper's iteration) or "mujoco" (Newton on mj_forward).
+    start : a previous SteadyResult or q (11,) to warm-start from: a Newton that stays on the
+        start's branch (a sweep's continuation, a design's trial); when it fails the cold search
+        runs. Without a start, the cold search: every branch, each with its stability, and the
+        answer is the stable state a release reaches (status UNSTABLE, converged False, the
+        states in ``branches``, when none is stable).
+    with_stability : compute the stability of the answer (default: yes for a cold solve, no for
+        a warm one; a cold solve without it answers by the spin torque alone).
+    """
+    t0 = time.perf_counter()
+    sys_ = _system(p, method)
+    if start is not None:
+        warm = warm_solve(p, sys_.residual, sys_.raw_residual, method, start, max_iter=max_iter)
+        if warm is not None:
+            return _with_stability(p, warm) if with_stability else warm
+    want = True if with_stability is None else with_stability
+    states, search = steady_branches(p, method=method, with_stability=want)
+    wall = time.perf_counter() - t0 - sum(s.stability.wall_s for s in states if s.stability)
+    if not states:
+        why = search.message
+        if search.rejected:  # the spin torque changes sign, but no root gave a solution
+            q, status, msg = search.rejected[0]
+            return failure(p, method, sys_.raw_residual, status,
+                           f"no lunar rotation: the spin torque changes sign "
+                           f"{len(search.rejected)} time(s) on the held-spin family, and no "
+                           f"root gave a solution ({msg})", q=q, nfev=search.nfev, t0=t0)
+        return failure(p, method, sys_.raw_residual, Status.NO_START,
+                       f"no lunar rotation: {why}", nfev=search.nfev, t0=t0)
+    if want:
+        chosen = select(p, states, search.family)
     else:
-        raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
-    return branches(p, system.residual, system.raw_residual, method=method)
+        chosen = select(p, [dataclasses.replace(s, stability=_AlwaysStable) for s in states],
+                        search.family)
+        chosen = next(s for s in states if s.spin_rate == chosen.spin_rate)
+    states = tuple(states)
+    if chosen is None:
+        listed = "; ".join(f"{s.spin_rate / 6.283185307179586:.2f} Hz ({s.branch}): "
+                           f"{s.stability.least_damped.describe()}" for s in states)
+        res = failure(p, method, sys_.raw_residual, Status.UNSTABLE,
+                      f"no stable lunar rotation: {len(states)} steady state(s), all unstable "
+                      f"({listed})", q=states[0].q, nfev=search.nfev, t0=t0, branches=states)
+        return dataclasses.replace(res, wall_s=wall)
+    others = len(states) - 1
+    msg = ("the stable state a release reaches" if want else
+           "the state a release reaches by the spin torque (stability not computed)")
+    msg += (f"; {others} other steady state(s) (samara steady --branches)" if others else
+            "; the only steady state found")
+    return dataclasses.replace(chosen, message=msg, branches=states, wall_s=wall)
 
 
-__all__ = ["steady_branches", "METHODS", "Q_NAMES", "Q_UNITS", "SteadyResult", "steady_state"]
+class _AlwaysStable:  # stand-in stability for a selection by the spin torque alone
+    stable = True
+    wall_s = 0.0
+
+
+__all__ = ["METHODS", "Q_NAMES", "Q_UNITS", "StabilityResult", "SteadyResult", "stability",
+           "steady_branches", "steady_state"]

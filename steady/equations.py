@@ -1,7 +1,7 @@
 """The paper's residuals G1..G11 (Eqs. 1-16) from our own Newton-Euler equations of both bodies.
 
-Forces: the aerodynamic kernel of :mod:`samara_mj.aero`, the tension-only cords of
-:mod:`samara_mj.cords`, and gravity. The centerbody's Euler equations (G1-G3), its vertical force
+Forces: the aerodynamic kernel of :mod:`samara_mj.core.aero`, the tension-only cords of
+:mod:`samara_mj.core.cords`, and gravity. The centerbody's Euler equations (G1-G3), its vertical force
 (G4), the tip rod's Euler equations about its two transverse axes (G5, G6; its spin about its own
 axis is extraneous), and the horizontal forces against the centripetal accelerations of the
 prescribed rotation (G7, G8, G10, G11) with the tip's vertical force (G9). Unlike the printed
@@ -16,44 +16,46 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from samara_mj import aero, cords, geometry
-from samara_mj.params import Params
+from samara_mj.core import aero, cords, geometry
+from samara_mj.core.layout import O, O_SIZE, slots
+from samara_mj.core.lunar import lunar_state
+from samara_mj.core.params import Params
 
-from .lunar import lunar_state
-
-# Layout of the packed mass vector.
-S_M1, S_M2, S_I1, S_I2, S_G, S_K = 0, 1, 2, 5, 8, 9
-S_SIZE = 10
+#: Layout of the packed masses, inertias, gravity and cord stiffness (SI).
+S, S_SIZE = slots("S", (("M1", 1), ("M2", 1), ("I1", 3), ("I2", 3), ("G", 1), ("K", 1)))
 G_NAMES = ("G1_Mx1", "G2_My1", "G3_Mz1", "G4_FZ1", "G5_Mx2", "G6_My2", "G7_FX2", "G8_FY2",
            "G9_FZ2", "G10_FX1", "G11_FY1")
 MOMENT_ROWS = np.array([0, 1, 2, 4, 5])
 
 
-@numba.njit(cache=True)
-def paper_residual(q, P, table, S, roots, tips, rest, aero_scale, gravity_on, G, aero_out, tensions):
-    """Raw residuals G (11,), N and N m, for unknowns q (11,); aero_out (O_SIZE,) and cord
-    tensions (4,) written as by-products. aero_scale multiplies the aerodynamic loads (1 for the
-    physics; 0 switches them off for tests and for the continuation of the cold start); gravity_on
-    switches gravity."""
-    m1, m2 = S[S_M1], S[S_M2]
+@numba.njit(cache=True, error_model="numpy")
+def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on, G, aero_out, tensions):
+    """Raw residuals G (11,), N and N m, for unknowns q (11,).
+
+    prm, table : the kernel inputs (core.aero.pack); masses : (S_SIZE,) in the layout S; roots,
+    tips, rest : the cords (core.cords.pack). aero_out (O_SIZE,) and the cord tensions (4,) are
+    written as by-products. aero_scale multiplies the aerodynamic loads (1 for the physics; 0
+    switches them off for tests); gravity_on switches gravity.
+    """
+    m1, m2 = masses[S.M1], masses[S.M2]
     x1, R1, v1, w1, x2, R2, v2, w2, a1, a2, spin = lunar_state(q, m1, m2)
     aero_out[:] = 0.0
     if aero_scale != 0.0:
-        aero.aero_loads(P, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(3), math.nan, aero_out)
-        aero_out[0:12] *= aero_scale
+        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(3), math.nan, aero_out)
+        aero_out[O.F1:O.M2 + 3] *= aero_scale
     cl = np.zeros(12)
-    cords.cord_loads(roots, tips, rest, S[S_K], x1, R1, x2, R2, cl, tensions)
-    grav = S[S_G] if gravity_on else 0.0
-    F1 = aero_out[0:3] + cl[0:3]
-    M1 = aero_out[3:6] + cl[3:6]
-    F2 = aero_out[6:9] + cl[6:9]
-    M2 = aero_out[9:12] + cl[9:12]
+    cords.cord_loads(roots, tips, rest, masses[S.K], x1, R1, x2, R2, cl, tensions)
+    grav = masses[S.G] if gravity_on else 0.0
+    F1 = aero_out[O.F1:O.F1 + 3] + cl[0:3]
+    M1 = aero_out[O.M1:O.M1 + 3] + cl[3:6]
+    F2 = aero_out[O.F2:O.F2 + 3] + cl[6:9]
+    M2 = aero_out[O.M2:O.M2 + 3] + cl[9:12]
     F1[2] -= m1 * grav
     F2[2] -= m2 * grav
     # centerbody Euler equations in body axes: 0 = h x w + M (Eqs. 1-3 with h-dot = 0)
     wb1 = R1.T @ w1
     mb1 = R1.T @ M1
-    h1 = np.array([S[S_I1] * wb1[0], S[S_I1 + 1] * wb1[1], S[S_I1 + 2] * wb1[2]])
+    h1 = np.array([masses[S.I1] * wb1[0], masses[S.I1 + 1] * wb1[1], masses[S.I1 + 2] * wb1[2]])
     G[0] = h1[1] * wb1[2] - h1[2] * wb1[1] + mb1[0]
     G[1] = h1[2] * wb1[0] - h1[0] * wb1[2] + mb1[1]
     G[2] = h1[0] * wb1[1] - h1[1] * wb1[0] + mb1[2]
@@ -61,7 +63,7 @@ def paper_residual(q, P, table, S, roots, tips, rest, aero_scale, gravity_on, G,
     # tip rod Euler equations about its transverse axes x2, y2
     wb2 = R2.T @ w2
     mb2 = R2.T @ M2
-    h2 = np.array([S[S_I2] * wb2[0], S[S_I2 + 1] * wb2[1], S[S_I2 + 2] * wb2[2]])
+    h2 = np.array([masses[S.I2] * wb2[0], masses[S.I2 + 1] * wb2[1], masses[S.I2 + 2] * wb2[2]])
     G[4] = h2[1] * wb2[2] - h2[2] * wb2[1] + mb2[0]
     G[5] = h2[2] * wb2[0] - h2[0] * wb2[2] + mb2[1]
     G[6] = F2[0] - m2 * a2[0]
@@ -78,7 +80,7 @@ class PaperSystem:
     params: Params
     P: np.ndarray
     table: np.ndarray
-    S: np.ndarray
+    masses: np.ndarray
     roots: np.ndarray
     tips: np.ndarray
     rest: np.ndarray
@@ -87,9 +89,9 @@ class PaperSystem:
     def raw_residual(self, q, *, aero_scale: float = 1.0, gravity_on: bool = True):
         """(G (11,), aero output (O_SIZE,), tensions (4,)) in SI for unknowns q (11,)."""
         G = np.empty(11)
-        out = np.empty(aero.O_SIZE)
+        out = np.empty(O_SIZE)
         ten = np.empty(4)
-        paper_residual(np.ascontiguousarray(q, dtype=float), self.P, self.table, self.S, self.roots,
+        paper_residual(np.ascontiguousarray(q, dtype=float), self.P, self.table, self.masses, self.roots,
                        self.tips, self.rest, float(aero_scale), gravity_on, G, out, ten)
         return G, out, ten
 
@@ -103,12 +105,12 @@ def build(p: Params) -> PaperSystem:
     """Pack a configuration for the paper's residual."""
     P, table = aero.pack(p)
     roots, tips, rest = cords.pack(p)
-    S = np.zeros(S_SIZE)
-    S[S_M1], S[S_M2] = p.body_mass, p.tip_mass
-    S[S_I1:S_I1 + 3] = geometry.body_inertia(p)
-    S[S_I2:S_I2 + 3] = geometry.tip_mass_inertia(p)
-    S[S_G] = p.gravity
-    S[S_K] = p.cord_stiffness
+    masses = np.zeros(S_SIZE)
+    masses[S.M1], masses[S.M2] = p.body_mass, p.tip_mass
+    masses[S.I1:S.I1 + 3] = geometry.body_inertia(p)
+    masses[S.I2:S.I2 + 3] = geometry.tip_mass_inertia(p)
+    masses[S.G] = p.gravity
+    masses[S.K] = p.cord_stiffness
     scale = np.full(11, p.weight)
     scale[MOMENT_ROWS] = p.weight * p.rotor_radius
-    return PaperSystem(p, P, table, S, roots, tips, rest, scale)
+    return PaperSystem(p, P, table, masses, roots, tips, rest, scale)

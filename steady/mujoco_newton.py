@@ -1,4 +1,5 @@
-"""Method `mujoco`: Newton on MuJoCo's own dynamics (DESIGN section 2, method 2).
+"""Method `mujoco`: Newton on MuJoCo's own dynamics (docs/design.md, the three ways to the steady
+state).
 
 The paper's 11 unknowns are mapped to the MuJoCo state (qpos, qvel) of steady lunar rotation;
 ``mj_forward`` (cords as MuJoCo tendons, aerodynamics from the passive-force callback) gives qacc,
@@ -13,27 +14,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from samara_mj import geometry
-from samara_mj import model as mjmodel
-from samara_mj.params import Params
-from samara_mj.sim import callback
-
-from .lunar import lunar_state
-from .solve import SteadyResult, solve
-
-
-def set_lunar_state(model, data, p: Params, q: np.ndarray, *, altitude: float = 0.0):
-    """Write the lunar-rotation state of unknowns q (11,) into the two free joints, the
-    centerbody's c.m. `altitude` m above the origin; returns the required accelerations
-    (a1, a2) of both c.m. (world, m/s^2)."""
-    x1, R1, v1, w1, x2, R2, v2, w2, a1, a2, _ = lunar_state(
-        np.ascontiguousarray(q, dtype=float), p.body_mass, p.tip_mass)
-    lift = np.array([0.0, 0.0, altitude])
-    mjmodel.set_state(model, data, body_pos=x1 + lift, body_quat=mjmodel.quat_from_matrix(R1),
-                      body_linvel_world=v1, body_angvel_body=R1.T @ w1, tip_pos=x2 + lift,
-                      tip_quat=mjmodel.quat_from_matrix(R2), tip_linvel_world=v2,
-                      tip_angvel_body=R2.T @ w2)
-    return a1, a2
+from samara_mj.core import geometry
+from samara_mj.core.params import Params
+from samara_mj.mj import callback
+from samara_mj.mj import model as mjmodel
+from samara_mj.mj.state import cord_tensions, set_lunar_state, tendon_ids
 
 
 class MujocoSystem:
@@ -43,6 +28,7 @@ class MujocoSystem:
         self.params = p
         self.model = mjmodel.build_model(p)
         self.data = mujoco.MjData(self.model)
+        self._tendons = tendon_ids(self.model)
         callback.configure(self.model, self.data, p)
         inertia = np.concatenate([geometry.body_inertia(p), geometry.tip_mass_inertia(p)])
         moment = p.weight * p.rotor_radius
@@ -57,7 +43,7 @@ class MujocoSystem:
         """Run mj_forward at the lunar-rotation state of q; returns the required accelerations."""
         a1, a2 = set_lunar_state(self.model, self.data, self.params, q)
         callback.set_aero_scale(self.data, aero_scale)
-        self.data.userdata[callback.U_INFLOW] = np.nan  # each state on its own, as method 1
+        callback.forget_inflow(self.data)  # each state on its own, as method 1
         self.model.opt.gravity[:] = self._gravity if gravity_on else 0.0
         with callback.installed():
             mujoco.mj_forward(self.model, self.data)
@@ -74,7 +60,8 @@ class MujocoSystem:
         res[4:6] = qacc[9:11]
         res[6:9] = qacc[6:9] - a2
         res[9:11] = qacc[0:2] - a1[0:2]
-        return res, callback.diagnostics(self.data), mjmodel.cord_tensions(self.model, self.data)
+        return (res, callback.diagnostics(self.data),
+                cord_tensions(self.model, self.data, self._tendons))
 
     def residual(self, q, aero_scale: float = 1.0):
         """Scaled residual (11,), comparable with the paper method's."""
@@ -82,13 +69,9 @@ class MujocoSystem:
         return res * self.row_scale
 
 
-def steady_mujoco(p: Params, *, start=None, tol: float | None = None, max_iter: int = 40) -> SteadyResult:
-    """Steady lunar rotation of `p` by Newton on MuJoCo's dynamics; arguments as steady_paper.
+def system(p: Params) -> MujocoSystem:
+    """The residual system of `p` (MuJoCo's dynamics)."""
+    return MujocoSystem(p)
 
-    Without a start it runs the shared cold start on MuJoCo's residuals, independently of the
-    paper method, so that the two answers are a check on each other.
-    """
-    system = MujocoSystem(p)
-    kw = {} if tol is None else {"tol": tol}
-    return solve(p, system.residual, system.raw_residual, method="mujoco", start=start,
-                 max_iter=max_iter, **kw)
+
+__all__ = ["MujocoSystem", "system"]

@@ -12,6 +12,8 @@ from typing import Callable
 
 import numpy as np
 
+from samara_mj.core.status import Status
+
 
 @dataclass(frozen=True)
 class IterationLog:
@@ -28,14 +30,14 @@ class NewtonResult:
     """Outcome of :func:`damped_newton`.
 
     x : (n,) final unknowns. fun : (m,) scaled residual there. converged : whether the residual
-    reached the tolerance. status : "converged", "max_iterations", "stalled" or "singular".
+    reached the tolerance. status : CONVERGED, MAX_ITERATIONS, STALLED or SINGULAR.
     message : one line for a person. iterations, nfev : counts. residual_norm : max |fun|.
     """
 
     x: np.ndarray
     fun: np.ndarray
     converged: bool
-    status: str
+    status: Status
     message: str
     iterations: int
     nfev: int
@@ -99,22 +101,24 @@ def damped_newton(
     g = f(x)
     if not np.all(np.isfinite(g)):
         raise FloatingPointError("residual is not finite at the starting point")
+    if not np.all(np.isfinite(x)):
+        raise FloatingPointError("the starting point is not finite")
     norm = float(np.max(np.abs(g)))
     merit = float(np.dot(g, g))
     log: list[IterationLog] = []
     steps = fd_step * scale
-    status, message = "max_iterations", f"no convergence in {max_iter} iterations"
+    status, message = Status.MAX_ITERATIONS, f"no convergence in {max_iter} iterations"
     it = 0
     for it in range(1, max_iter + 1):
         if norm <= tol:
-            status, message = "converged", f"converged in {it - 1} iterations"
+            status, message = Status.CONVERGED, f"converged in {it - 1} iterations"
             it -= 1
             break
         jac = central_jacobian(f, x, steps, cols)
         try:
             dx = -np.linalg.solve(jac * scale[cols], g) * scale[cols]
         except np.linalg.LinAlgError:
-            status, message = "singular", f"singular Jacobian at iteration {it}"
+            status, message = Status.SINGULAR, f"singular Jacobian at iteration {it}"
             break
         snorm = float(np.max(np.abs(dx / scale[cols])))
         lam = 1.0 if snorm <= full_step_below else min(1.0, max_step / snorm)
@@ -132,11 +136,11 @@ def damped_newton(
             lam *= 0.5
         log.append(IterationLog(it, norm, snorm, lam if accepted else 0.0))
         if not accepted:
-            status, message = "stalled", f"no step reduced the residual at iteration {it} (residual {norm:.3g})"
+            status, message = Status.STALLED, f"no step reduced the residual at iteration {it} (residual {norm:.3g})"
             break
         x, g, norm, merit = xt, gt, nt, mt
     else:
         if norm <= tol:
-            status, message = "converged", f"converged in {max_iter} iterations"
-    return NewtonResult(x=x, fun=g, converged=status == "converged", status=status, message=message,
+            status, message = Status.CONVERGED, f"converged in {max_iter} iterations"
+    return NewtonResult(x=x, fun=g, converged=status is Status.CONVERGED, status=status, message=message,
                         iterations=it, nfev=nfev, residual_norm=norm, log=tuple(log))

@@ -1,21 +1,24 @@
-"""Steady lunar rotation: the automatic start, the staged solve, and the result record.
+"""Steady lunar rotation: the branch search, the warm solve, and the result record.
 
 The residual function is supplied by the caller (the paper's equations or MuJoCo's), so both
-methods share the cold start and the damped Newton of :mod:`samara_mj.steady.newton`.
+methods share everything here and the damped Newton of :mod:`samara_mj.steady.newton`.
 
-Cold start (DESIGN section 2 lists why a naive start fails):
+Cold solve: the branch search.
 
-1. the structure alone, at a trial spin and sink: cone, tip pose and centre of rotation solved
-   with spin and sink held, from the geometric start, trying a few spins from high to low (the
-   centrifugal load stiffens the wing);
-2. the sink released, the spin still held (10 unknowns, all residuals but the spin torque G3);
-3. the spin stepped up or down, in the direction the spin torque points, until G3 changes sign,
-   each step warm-started from the last; a secant on the bracket closes in on G3 = 0.
-   Steps 1-3 use MINPACK's hybrid Powell method (trust region) on the subsystems;
-4. the full 11-unknown Newton with full steps to round-off.
+1. A first equilibrium of the wing at a held spin: the structure alone (cone, tip pose, centre of
+   rotation) at a trial spin and sink, then the sink released; MINPACK's hybrid Powell method on
+   these subsystems, from the geometric start of :func:`samara_mj.core.lunar.start_from`, trying a
+   few spins.
+2. From there the one-parameter family of equilibria at held spin (every residual but the spin
+   torque G3) is followed both ways by pseudo-arclength continuation (tangent predictor,
+   Newton corrector), through folds, over the spin range, until the wing no longer holds
+   together (a slack cord) or the range ends.
+3. Every sign change of the spin torque along the family is a steady state: the full
+   11-unknown Newton polishes it to round-off.
 
-A result counts as a solution only with all four cords taut, positive spin and the residual at
-the tolerance; anything else is reported as not converged with the reason.
+A root counts as a solution only with all four cords taut, positive spin and the residual at the
+tolerance. The caller (:func:`samara_mj.steady.steady_state`) then computes the stability of each
+and answers with the stable one a release reaches (:func:`select`).
 """
 from __future__ import annotations
 
@@ -26,21 +29,37 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-
-from samara_mj import geometry
-from samara_mj.params import Params
-
-from .lunar import Q_NAMES, body_euler
-from .newton import NewtonResult, damped_newton
 from scipy import optimize
 
-ResidualFn = Callable[[np.ndarray, float], np.ndarray]
+from samara_mj.core import geometry
+from samara_mj.core.layout import O
+from samara_mj.core.lunar import (Q_NAMES, adapt_start, body_euler, descent_speed,
+                                  first_guess_rates, release_rates, spin_of, start_from,
+                                  with_spin)
+from samara_mj.core.params import Params
+from samara_mj.core.status import Status
+
+from .newton import damped_newton
+
+ResidualFn = Callable[[np.ndarray], np.ndarray]
+Evaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 #: residual and unknown indices: G3 is the centerbody spin torque, G4 its vertical force
 STRUCTURE = np.array([0, 1, 4, 5, 6, 7, 8, 9, 10])
 NO_SPIN = np.array([0, 1, 3, 4, 5, 6, 7, 8, 9, 10])
-ALL = np.arange(11)
 TOLERANCE = 1e-10  # scaled residual (forces / weight, moments / (weight x rotor radius))
+#: tip angle of attack above which a state is on the "stalled" branch, rad
+STALL_ALPHA = math.radians(15.0)
+#: spin range of the branch search, as tip-speed ratios (spin x rotor radius / first-guess sink)
+TIP_SPEED_RATIO_RANGE = (0.15, 15.0)
+#: the continuation's step (scaled arclength, ~ the relative change of the spin): first,
+#: smallest, largest
+STEP_FIRST, STEP_MIN, STEP_MAX = 0.05, 1e-3, 0.25
+#: at most this many continuation steps each way
+MAX_STEPS = 160
+#: corrector: iterations at most (Newton with Broyden's updates), and the scaled residual that
+#: ends them
+CORRECTOR_ITERATIONS, CORRECTOR_TOL = 10, 1e-8
 
 
 def x_scale(p: Params) -> np.ndarray:
@@ -49,77 +68,143 @@ def x_scale(p: Params) -> np.ndarray:
     return np.array([100.0, 100.0, 100.0, 10.0, length, length, length, 0.1, 0.1, length, length])
 
 
-def start_from(p: Params, *, spin: float, sink: float, flap: float | None = None,
-               cone: float | None = None, twist: float = 0.0) -> np.ndarray:
-    """Unknowns q (11,) of a geometric start: spin (rad/s), sink (m/s), angles (rad).
-
-    Flap and cone default to atan(z1w / y1w): the cords' pull passes near the centerbody c.g.,
-    the span is then horizontal. The wing extends radially outward at phi_1 = 180 deg in this
-    frame, so omega = spin (0, -sin cone, cos cone). The cords are pre-stretched by the
-    centrifugal load so that none starts slack.
-    """
-    beta = math.atan2(p.root_z, p.root_y) if flap is None else flap
-    theta = beta if cone is None else cone
-    omega = spin * np.array([0.0, -math.sin(theta), math.cos(theta)])
-    pos, rot = geometry.tip_pose_from_flap_twist(p, beta, twist)
-    radius = p.root_y * math.cos(beta) + p.root_z * math.sin(beta) + p.span
-    stretch = p.tip_mass * spin**2 * radius / (3.0 * p.cord_stiffness)
-    pos = pos + stretch * np.array([0.0, math.cos(beta), math.sin(beta)])
-    psi2, theta2 = geometry.zxz_of_axis(rot[:, 2])
-    return np.array([*omega, -sink, *pos, psi2, theta2, 0.0, 0.0])
-
-
-def spin_of(q: np.ndarray) -> float:
-    """Spin rate psi_1-dot (rad/s) of unknowns q."""
-    return float(body_euler(np.ascontiguousarray(q[0:3], dtype=float))[2])
-
-
-def with_spin(q: np.ndarray, spin: float) -> np.ndarray:
-    """q with the angular velocity rescaled to the given spin rate, cone and phi kept."""
-    out = q.copy()
-    out[0:3] *= spin / spin_of(q)
-    return out
-
-
-def first_guess_rates(p: Params) -> tuple[float, float]:
-    """(spin rad/s, sink m/s) to start from: an actuator disc of thrust coefficient 0.35 on the
-    descent speed, and a tip-speed ratio of 1.6 (typical of the Table-1 solutions)."""
-    area = math.pi * p.rotor_radius**2
-    sink = math.sqrt(2.0 * p.weight / (p.air_density * area * 0.35))
-    return 1.6 * sink / p.rotor_radius, sink
-
-
+# --- result -----------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class ColdStart:
-    """Outcome of :func:`cold_start`: the start for the final Newton, or why there is none."""
+class SteadyResult:
+    """Steady lunar rotation of one configuration (SI units and radians).
 
-    q: np.ndarray | None
+    converged : True only for a checked solution (residual at tolerance, all cords taut, positive
+    spin) that is the answer: with ``select``, a stable one. status : Status. message : one line.
+    q : (11,) the paper's unknowns (Q_NAMES); sink_rate (m/s, positive down), spin_rate
+    (psi_1-dot, rad/s), cone_angle (theta_1, rad), phi_angle (phi_1, rad), flap_angle (beta, rad),
+    tip_twist (tau, rad, leading edge up), tip_alpha (rad, outermost strip), cord_tensions (4,) N in
+    geometry.CORD_NAMES order, inflow (w_i, m/s), thrust (the wing's aerodynamic force along the
+    spin axis, N), normal_force_z1 (the z1 part of the wing's normal force, the thrust of the
+    paper's in-flow formula, N), branch ("stalled" or "low-alpha").
+    iterations : of the final Newton; nfev : residual evaluations in all; residual_norm : max of the
+    scaled residual; wall_s : s of the solve (the stability has its own time).
+    stability : a :class:`samara_mj.steady.stability.StabilityResult` or None (not computed).
+    branches : every steady state the branch search found (each with its stability), lowest spin
+    first; for an answer with status UNSTABLE these are the unstable states.
+    """
+
+    method: str
+    name: str
+    converged: bool
+    status: Status
     message: str
+    q: np.ndarray
+    sink_rate: float
+    spin_rate: float
+    cone_angle: float
+    phi_angle: float
+    flap_angle: float
+    tip_twist: float
+    tip_alpha: float
+    cord_tensions: np.ndarray
+    inflow: float
+    thrust: float
+    normal_force_z1: float
+    branch: str
+    iterations: int
     nfev: int
-    spin_bracket: tuple[float, float] | None = None
-    scanned: tuple[tuple[float, float], ...] = field(default=())  # (spin rad/s, scaled G3)
-    roots: tuple = field(default=())  # with all_roots: a start near each sign change of G3
+    residual_norm: float
+    wall_s: float
+    log: tuple = field(default=(), repr=False)
+    params: Params | None = field(default=None, repr=False)
+    stability: object | None = field(default=None, repr=False)
+    branches: tuple = field(default=(), repr=False)
+    warm: bool = False  # found by the warm Newton from a neighbour (not by the branch search)
+
+    @property
+    def q_named(self) -> dict[str, float]:
+        """The 11 unknowns by name (SI)."""
+        return {k: float(v) for k, v in zip(Q_NAMES, self.q)}
+
+    @property
+    def stable(self) -> bool | None:
+        """Whether the state is stable (None: not computed)."""
+        return None if self.stability is None else bool(self.stability.stable)
+
+    @property
+    def tip_speed_ratio(self) -> float:
+        """Tip speed over the descent speed, spin x (y1w + S) / sink."""
+        p = self.params
+        return float(self.spin_rate * p.rotor_radius / self.sink_rate) if p else math.nan
 
 
-def _newton(fun, q, p, **kw) -> NewtonResult:
-    return damped_newton(fun, q, x_scale=x_scale(p), max_step=2.0, **kw)
+def report(p: Params, method: str, evaluate: Evaluate, q, *, converged: bool, status: Status,
+           message: str, iterations: int = 0, nfev: int = 0, residual_norm: float = math.inf,
+           wall_s: float = 0.0, log=()) -> SteadyResult:
+    """The SteadyResult of unknowns q, with the by-products of one evaluation."""
+    _, out, tensions = evaluate(q)
+    phi, theta, spin = body_euler(np.ascontiguousarray(q[0:3], dtype=float))
+    alpha_tip = float(out[O.ALPHA_TIP])
+    return SteadyResult(
+        method=method, name=p.name, converged=bool(converged), status=Status(status),
+        message=message, q=np.array(q, dtype=float), sink_rate=float(-q[3]),
+        spin_rate=float(spin), cone_angle=float(theta), phi_angle=float(phi),
+        flap_angle=float(out[O.FLAP]), tip_twist=float(out[O.TWIST]), tip_alpha=alpha_tip,
+        cord_tensions=np.array(tensions, dtype=float), inflow=float(out[O.INFLOW]),
+        thrust=float(out[O.WING_F + 2]), normal_force_z1=float(out[O.NORMAL_Z1]),
+        branch="stalled" if abs(alpha_tip) > STALL_ALPHA else "low-alpha",
+        iterations=int(iterations), nfev=int(nfev), residual_norm=float(residual_norm),
+        wall_s=float(wall_s), log=tuple(log), params=p)
 
 
+#: what to try, by status of a solve that did not finish
+ADVICE = {
+    Status.NO_START: "look for other branches (samara steady --branches), or start from a "
+                     "neighbouring configuration (samara sweep)",
+    Status.MAX_ITERATIONS: "start from a neighbouring solution (samara sweep) or look for other "
+                           "branches (samara steady --branches)",
+    Status.STALLED: "the residual stopped falling: start from a neighbouring solution, or look "
+                    "for other branches (samara steady --branches)",
+    Status.SINGULAR: "the Jacobian is singular (a fold of the branch): move the configuration a "
+                     "little",
+    Status.SLACK_CORD: "a wing with slack cords is no lunar rotation: more tip mass holds it out",
+    Status.NO_SPIN: "no spin: look for other branches (samara steady --branches)",
+}
+
+
+def invalid(p: Params, evaluate: Evaluate, q: np.ndarray) -> tuple[Status, str] | None:
+    """None for a physical solution, else (status, message): taut cords and positive spin."""
+    _, _, tensions = evaluate(q)
+    if spin_of(q) <= 0.0:
+        return Status.NO_SPIN, "the solution found does not spin (a false solution with slack cords)"
+    slack = [name for name, t in zip(geometry.CORD_NAMES, tensions) if not t > 0.0]
+    if slack:
+        return (Status.SLACK_CORD,
+                f"the solution found has slack cords ({', '.join(slack)}); not a lunar rotation")
+    return None
+
+
+def flag_extension(p: Params, r: SteadyResult) -> SteadyResult:
+    """A converged result whose in-flow lies on the empirical extension says so."""
+    vd = descent_speed(p, r.q)
+    if r.converged and vd > 0 and r.inflow / vd > 0.5:
+        # past a = 1/2 the paper's momentum formula has no root: the sink rests on the
+        # empirical extension of samara_mj.core.inflow (the vortex-ring / turbulent-wake region)
+        return dataclasses.replace(r, message=r.message + (
+            f"; the in-flow is {r.inflow / vd:.2f} of the descent speed, on the empirical"
+            " extension of the momentum formula (vortex-ring region): treat the sink with care"))
+    return r
+
+
+# --- the first equilibrium of the family ------------------------------------------------------
 @dataclass(frozen=True)
 class _Sub:
     x: np.ndarray
     converged: bool
     nfev: int
-    message: str
 
 
-def _powell(fun, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray, *,
+def _powell(fun: ResidualFn, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray, *,
             maxfev: int = 3000) -> _Sub:
     """Square subsystem fun(q)[rows] = 0 over q[cols] by MINPACK's hybrid Powell method.
 
-    Used only to get near a solution: the trust region keeps it out of the stalls that the
-    tension-only cords and the stalled sections put in a plain Newton's way. The result is
-    always polished by :func:`damped_newton`, and checked by the caller.
+    Used only to get near the family: the trust region keeps it out of the stalls that the
+    tension-only cords and the stalled sections put in a plain Newton's way.
     """
     scale = x_scale(p)[cols]
 
@@ -133,340 +218,379 @@ def _powell(fun, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray, 
     q = q0.copy()
     q[cols] = sol.x * scale
     ok = bool(np.all(np.isfinite(sol.fun)) and np.max(np.abs(sol.fun)) < 1e-8)
-    return _Sub(q, ok, int(sol.nfev), str(sol.message).strip().splitlines()[0])
+    return _Sub(q, ok, int(sol.nfev))
 
 
-def cold_start(p: Params, residual: ResidualFn, *, spin: float | None = None,
-               sink: float | None = None, spin_factor: float = 1.15,
-               spin_range: tuple[float, float] = (2.0 * math.pi * 2.0, 2.0 * math.pi * 200.0),
-               restoring_only: bool = True, all_roots: bool = False) -> ColdStart:
-    """Find a start close to a steady state (steps 1-3 of the module docstring).
+#: trial spins of the first equilibria (multiples of the first-guess spin), and the trial
+#: (sink multiple, tip twist in deg) of each, in order
+SEED_SPINS = (1.0, 0.8, 1.25, 0.6, 1.6, 2.0)
+SEED_SHAPES = ((1.0, 0.0), (1.4, 0.0), (1.0, -10.0), (1.4, -10.0))
 
-    residual : (q, aero_scale) -> scaled residual (11,).
-    spin, sink : rad/s and m/s to try first (default: :func:`first_guess_rates`).
-    spin_factor : ratio of successive spins in the search. spin_range : rad/s searched.
-    restoring_only : accept only a root where the spin torque restores the spin (positive below,
-    negative above), the kind a release can settle into; others are passed over.
-    all_roots : walk the whole spin range both ways and return a start near every sign change
-    of the spin torque (``roots``), for the branch search.
-    """
+
+def equilibria(p: Params, fun: ResidualFn):
+    """First equilibria of the wing at held spins (step 1 of the module): for each trial spin,
+    the first trial sink and twist whose structure settles and then releases the sink; yields
+    (q or None, evaluations spent)."""
     guess_spin, guess_sink = first_guess_rates(p)
-    sink = guess_sink if sink is None else sink
-    spins = (1.6 * guess_spin, 1.25 * guess_spin, 2.0 * guess_spin, guess_spin, 2.5 * guess_spin)
-    if spin is not None:
-        spins = (spin,) + spins
-    full = lambda z: residual(z, 1.0)  # noqa: E731
-    nfev = 0
-
-    def settle(qs, maxfev=3000):
-        res = _powell(full, qs, p, NO_SPIN, NO_SPIN, maxfev=maxfev)
-        return res, float(full(res.x)[2]) if res.converged else math.nan
-
-    q = None
-    seeds = [(s, v) for v in (sink, 1.4 * sink) for s in spins]
-    for trial, trial_sink in seeds:
-        r = _powell(full, start_from(p, spin=trial, sink=trial_sink), p, STRUCTURE, STRUCTURE)
-        nfev += r.nfev
-        if not r.converged:
-            continue
-        r, g3 = settle(r.x)
-        nfev += r.nfev
-        if r.converged:
-            q, spin = r.x, trial
-            break
-    if q is None:
-        return ColdStart(None, "the wing found no equilibrium with the weight carried at any trial "
-                         f"spin ({', '.join(f'{s / (2 * math.pi):.0f}' for s in spins)} Hz)", nfev)
-    scanned = [(spin, g3)]
-
-    def walk(direction, *, stop_at_first):
-        """Step the spin one way from the start; returns the sign changes of G3 met, in order,
-        each as ((q, spin, g3) at the lower spin, (q, spin, g3) at the higher spin)."""
-        nonlocal nfev
-        found = []
-        ends.append(None)
-        factor = spin_factor
-        prev = (q, spin, g3)
-        while True:
-            trial_spin = prev[1] * factor**direction
-            if not spin_range[0] <= trial_spin <= spin_range[1]:
-                return found
-            # a warm step settles in well under a hundred evaluations; one that does not is
-            # better retried with a smaller step than pursued
-            r, g = settle(with_spin(prev[0], trial_spin), maxfev=300)
-            nfev += r.nfev
-            if not r.converged:
-                if factor < spin_factor ** 0.25:
-                    ends[-1] = prev
-                    return found  # the wing no longer holds together this way
-                factor = math.sqrt(factor)  # smaller steps through a difficult region
-                continue
-            scanned.append((trial_spin, g))
-            here = (r.x, trial_spin, g)
-            if (g > 0.0) != (prev[2] > 0.0):
-                found.append((prev, here) if direction > 0 else (here, prev))
-                if stop_at_first and (found[-1][0][2] > 0.0 or not restoring_only):
-                    return found
-            prev = here
-
-    def refine(bracket):
-        """Secant (Illinois) on a bracket of G3: the settled q nearest G3 = 0."""
-        nonlocal nfev
-        (qa, a, fa), (qb, b, fb) = bracket
-        side = 0
-        for _ in range(30):
-            m = (a * fb - b * fa) / (fb - fa)
-            rm, fm = settle(with_spin(qa if abs(m - a) < abs(m - b) else qb, m))
-            nfev += rm.nfev
-            if not rm.converged:
-                break
-            if abs(fm) < 1e-6 or abs(b - a) < 1e-9 * abs(m):
-                return rm.x
-            if (fm > 0.0) == (fb > 0.0):
-                b, fb, qb = m, fm, rm.x
-                if side == -1:
-                    fa *= 0.5
-                side = -1
-            else:
-                a, fa, qa = m, fm, rm.x
-                if side == 1:
-                    fb *= 0.5
-                side = 1
-        return qa if abs(fa) < abs(fb) else qb
-
-    ends: list = []
-    if all_roots:
-        found = walk(-1.0, stop_at_first=False)[::-1] + walk(1.0, stop_at_first=False)
-        roots = tuple(refine(b) for b in found)
-        return ColdStart(roots[0] if roots else None, f"{len(roots)} sign changes of the spin torque",
-                         nfev, None, tuple(scanned), roots)
-    # A release spins up from low spin and stops at the first root where the spin torque turns
-    # from positive to negative: look below the start first, then above it.
-    below = walk(-1.0, stop_at_first=False)
-    restoring_below = [b for b in below if b[0][2] > 0.0 or not restoring_only]
-    if restoring_below:
-        bracket = restoring_below[-1]  # the lowest spin
-    else:
-        above = walk(1.0, stop_at_first=True)
-        restoring = [b for b in above if b[0][2] > 0.0 or not restoring_only]
-        others = below[::-1] + above
-        # only roots the spin torque does not restore: the stability analysis says more
-        bracket = restoring[0] if restoring else (others[0] if others else None)
-    if bracket is None:
-        # the sign change may sit where the settled wing folds over: let the spin go free too
-        for end in ends:
-            if end is None:
-                continue
-            r = _powell(full, end[0], p, ALL, ALL)
+    for f in SEED_SPINS:
+        nfev = 0
+        found = None
+        for g, twist in SEED_SHAPES:
+            r = _powell(fun, start_from(p, spin=f * guess_spin, sink=g * guess_sink,
+                                        twist=math.radians(twist)), p, STRUCTURE, STRUCTURE)
             nfev += r.nfev
             if r.converged:
-                return ColdStart(r.x, "found with the spin free past the end of the spin search",
-                                 nfev, None, tuple(scanned))
-        return ColdStart(None, "the spin torque does not change sign between "
-                         f"{spin_range[0] / (2 * math.pi):.0f} and {spin_range[1] / (2 * math.pi):.0f} Hz "
-                         "where the wing holds together (no lunar rotation found)", nfev, None,
-                         tuple(scanned))
-    lo, hi = bracket[0][1], bracket[1][1]
-    return ColdStart(refine(bracket), "bracketed", nfev, (lo, hi), tuple(scanned))
+                r = _powell(fun, r.x, p, NO_SPIN, NO_SPIN)
+                nfev += r.nfev
+                if r.converged:
+                    found = r.x
+                    break
+        yield found, nfev
 
 
-STALL_ALPHA = math.radians(15.0)  # tip angle of attack above which a branch is called "stalled"
+def _on_walk(fam: "_Family", q: np.ndarray, walk: list) -> bool:
+    """Whether q lies on a family already walked (between two of its points, to 2 %)."""
+    u = fam.u(q)
+    for a, b in zip(walk[:-1], walk[1:]):
+        ua, ub = fam.u(a.q), fam.u(b.q)
+        d = ub - ua
+        w = float(np.clip((u - ua) @ d / max(d @ d, 1e-300), 0.0, 1.0))
+        if np.max(np.abs(u - (ua + w * d))) < 0.02:
+            return True
+    return False
 
 
+# --- the held-spin family, by pseudo-arclength continuation ------------------------------------
 @dataclass(frozen=True)
-class SteadyResult:
-    """Steady lunar rotation of one configuration (SI units and radians).
+class FamilyPoint:
+    """A point of the held-spin family: q (11,), spin (rad/s), the scaled spin torque G3,
+    whether all four cords are taut, and whether both edge cords are slack (the wing has
+    collapsed; a diagonal alone going slack is a kink the family passes through)."""
 
-    converged : True only with the residual at tolerance, all cords taut and positive spin.
-    status : "converged", or why not ("no_start", "max_iterations", "stalled", "singular",
-    "slack_cord", "no_spin"). message : one line for a person.
-    q : (11,) the paper's unknowns (Q_NAMES); sink_rate (m/s, positive down), spin_rate
-    (psi_1-dot, rad/s), cone_angle (theta_1, rad), phi_angle (phi_1, rad), flap_angle (beta, rad),
-    tip_twist (tau, rad, leading edge up), tip_alpha (rad, outermost strip), cord_tensions (4,) N in
-    geometry.CORD_NAMES order, inflow (w_i, m/s), thrust (N), branch ("stalled" or "low-alpha").
-    iterations : of the final Newton; nfev : residual evaluations in all; residual_norm : max of the
-    scaled residual; wall_time : s.
-    """
-
-    method: str
-    name: str
-    converged: bool
-    status: str
-    message: str
     q: np.ndarray
-    sink_rate: float
-    spin_rate: float
-    cone_angle: float
-    phi_angle: float
-    flap_angle: float
-    tip_twist: float
-    tip_alpha: float
-    cord_tensions: np.ndarray
-    inflow: float
-    thrust: float
-    branch: str
-    iterations: int
-    nfev: int
-    residual_norm: float
-    wall_time: float
-    log: tuple = field(default=(), repr=False)
-    params: Params | None = field(default=None, repr=False)
-
-    @property
-    def q_named(self) -> dict[str, float]:
-        """The 11 unknowns by name (SI)."""
-        return {k: float(v) for k, v in zip(Q_NAMES, self.q)}
+    spin: float
+    g3: float
+    taut: bool
+    collapsed: bool = False
 
 
-Evaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
-
-
-def solve(p: Params, residual: ResidualFn, evaluate: Evaluate, *, method: str,
-          start: "SteadyResult | np.ndarray | None" = None, tol: float = TOLERANCE,
-          max_iter: int = 40) -> SteadyResult:
-    """Steady state from a residual function; see :func:`samara_mj.steady.steady_state`.
-
-    residual : (q, aero_scale) -> scaled residual (11,). evaluate : q -> (raw residual,
-    aerodynamic kernel output, cord tensions) for the report. start : a previous result or q to
-    warm-start from; the cold start runs when there is none or the warm start fails.
-    """
-    t0 = time.perf_counter()
-    nfev = 0
-    full = lambda z: residual(z, 1.0)  # noqa: E731
-    result = None
-    if start is not None:
-        if isinstance(start, SteadyResult):
-            q0 = start.q if start.params is None else adapt_start(start.q, start.params, p)
-        else:
-            q0 = np.asarray(start, dtype=float)
-        if q0.shape != (11,):
-            raise ValueError(f"start: expected 11 unknowns, got shape {q0.shape}")
-        result = damped_newton(full, q0, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
-        nfev += result.nfev
-        if not (result.converged and _valid(p, evaluate, result.x) is None):
-            result = None
-    if result is None:
-        cs = cold_start(p, residual)
-        nfev += cs.nfev
-        if cs.q is None:
-            return _report(p, method, evaluate, start_q(p), False, "no_start",
-                           cs.message + "; " + ADVICE["no_start"], 0, nfev,
-                           math.inf, time.perf_counter() - t0, ())
-        result = damped_newton(full, cs.q, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
-        nfev += result.nfev
-    status, message = result.status, result.message
-    if result.converged:
-        problem = _valid(p, evaluate, result.x)
-        if problem is not None:
-            status, message = problem
-    if status != "converged":
-        message = f"{message}; {ADVICE.get(status, ADVICE['no_start'])}"
-    report = _report(p, method, evaluate, result.x, status == "converged", status, message,
-                     result.iterations, nfev, result.residual_norm, time.perf_counter() - t0, result.log)
-    if report.converged:
-        vd = _descent_speed(p, report.q)
-        if vd > 0 and report.inflow / vd > 0.5:
-            # past a = 1/2 the paper's momentum formula has no root: the sink rests on the
-            # empirical extension of samara_mj.inflow (the vortex-ring / turbulent-wake region)
-            report = dataclasses.replace(report, message=report.message + (
-                f"; the in-flow is {report.inflow / vd:.2f} of the descent speed, on the empirical"
-                " extension of the momentum formula (vortex-ring region): treat the sink with care"))
-    return report
-
-
-#: what to try, by status of a solve that did not finish
-ADVICE = {
-    "no_start": "try a neighbouring configuration first and continue from it (samara sweep), or "
-                "check that the tip mass holds the wing out",
-    "max_iterations": "start from a neighbouring solution (samara sweep) or look for other "
-                      "branches (samara steady --branches)",
-    "stalled": "the residual stopped falling: start from a neighbouring solution, or look for "
-               "other branches (samara steady --branches)",
-    "singular": "the Jacobian is singular (a fold of the branch): move the configuration a little",
-    "slack_cord": "a wing with slack cords is no lunar rotation: more tip mass or a shorter span",
-    "no_spin": "no spin: look for other branches (samara steady --branches)",
-}
-
-
-def _descent_speed(p: Params, q: np.ndarray) -> float:
-    """V_d = -W0, the axial descent speed of the centerbody relative to the air, m/s."""
-    from .lunar import lunar_state
-
-    _, R1, v1, *_ = lunar_state(np.ascontiguousarray(q, dtype=float), p.body_mass, p.tip_mass)
-    return float(-(R1.T @ v1)[2])
-
-
-def adapt_start(q: np.ndarray, old: Params, new: Params) -> np.ndarray:
-    """The unknowns of a solution for `old` carried over to the geometry of `new`: the wing's
-    shape kept, stretched to the new span and root and shifted to the new tip c.g., so that the
-    stiff cords do not start far from their length (a warm start for a neighbouring design)."""
-    from samara_mj.steady.lunar import rot_zxz
-
-    out = np.array(q, dtype=float)
-    d = rot_zxz(q[7], q[8], 0.0)[:, 2]  # rod axis in the centerbody frame
-    root_old = np.array([0.0, old.root_y, old.root_z])
-    root_new = np.array([0.0, new.root_y, new.root_z])
-    rod_mid = q[4:7] + (0.5 - old.tip_cg_fraction) * old.chord * d
-    rod_mid = root_new + (rod_mid - root_old) * (new.span / old.span)
-    out[4:7] = rod_mid - (0.5 - new.tip_cg_fraction) * new.chord * d
-    return out
-
-
-def start_q(p: Params) -> np.ndarray:
-    """The geometric start at the first-guess spin and sink (for reports of a failed start)."""
+def family_scale(p: Params) -> np.ndarray:
+    """Sizes of the unknowns in the continuation's coordinates: the angular velocity in units of
+    the first-guess spin, the sink in units of its first guess, lengths in spans, angles in
+    radians; an arclength step is then mostly a relative change of the spin."""
     spin, sink = first_guess_rates(p)
-    return start_from(p, spin=spin, sink=sink)
+    return np.array([spin, spin, 1.0, sink, p.span, p.span, p.span, 1.0, 1.0, p.span, p.span])
 
 
-def _valid(p: Params, evaluate: Evaluate, q: np.ndarray):
-    """None for a physical solution, else (status, message): taut cords and positive spin."""
-    _, _, tensions = evaluate(q)
-    if spin_of(q) <= 0.0:
-        return "no_spin", "the solution found does not spin (the false solution of DESIGN section 2)"
-    slack = [name for name, t in zip(geometry.CORD_NAMES, tensions) if not t > 0.0]
-    if slack:
-        return "slack_cord", f"the solution found has slack cords ({', '.join(slack)}); not a lunar rotation"
+class _Family:
+    """Coordinates of the continuation: u = (q / family_scale, with q[2] replaced by
+    ln omega_z1)."""
+
+    def __init__(self, p: Params, fun: ResidualFn, evaluate: Evaluate):
+        self.p, self.fun, self.evaluate = p, fun, evaluate
+        self.scale = family_scale(p)
+        self.rows = NO_SPIN
+        self.nfev = 0
+
+    def q(self, u):
+        q = u * self.scale
+        q[2] = math.exp(min(u[2], 700.0))  # beyond, a step has run away: the residual says so
+        return q
+
+    def u(self, q):
+        u = np.asarray(q, dtype=float) / self.scale
+        u[2] = math.log(q[2])
+        return u
+
+    def full(self, u):
+        self.nfev += 1
+        if not np.all(np.isfinite(u)):
+            return np.full(11, np.nan)
+        try:
+            return self.fun(self.q(u))
+        except (OverflowError, FloatingPointError, ZeroDivisionError):
+            return np.full(11, np.nan)
+
+    def point(self, u, g=None) -> FamilyPoint:
+        q = self.q(u)
+        g = self.full(u) if g is None else g
+        _, _, tensions = self.evaluate(q)
+        return FamilyPoint(q, spin_of(q), float(g[2]), bool(np.all(tensions > 0.0)),
+                           bool(tensions[0] <= 0.0 and tensions[1] <= 0.0))
+
+    def jac(self, u, f0=None):
+        """DF (10, 11) by forward differences, and F(u) (10,)."""
+        f0 = self.full(u)[self.rows] if f0 is None else f0
+        h = 1e-7
+        J = np.empty((self.rows.size, u.size))
+        for j in range(u.size):
+            uu = u.copy()
+            uu[j] += h
+            J[:, j] = (self.full(uu)[self.rows] - f0) / h
+        return J, f0
+
+
+def _tangent(J: np.ndarray, previous: np.ndarray) -> np.ndarray | None:
+    """Unit null vector of J (10, 11) oriented along `previous` (11,)."""
+    A = np.vstack([J, previous])
+    b = np.zeros(J.shape[1])
+    b[-1] = 1.0
+    try:
+        t = np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        return None
+    n = np.linalg.norm(t)
+    return t / n if np.isfinite(n) and n > 0 else None
+
+
+def _correct(fam: _Family, up: np.ndarray, t: np.ndarray, J: np.ndarray):
+    """Newton-Broyden corrector onto the family from the predicted point `up`, on the plane
+    normal to the tangent t; returns (u, full residual, updated J, iterations) or None."""
+    un = up.copy()
+    g = fam.full(un)
+    f = g[fam.rows]
+    J = J.copy()
+    for it in range(CORRECTOR_ITERATIONS + 1):
+        if not np.all(np.isfinite(f)):
+            return None
+        if np.max(np.abs(f)) <= CORRECTOR_TOL:
+            return un, g, J, it
+        if it == CORRECTOR_ITERATIONS:
+            return None
+        A = np.vstack([J, t])
+        try:
+            du = np.linalg.solve(A, -np.concatenate([f, [t @ (un - up)]]))
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(du)):
+            return None
+        un = un + du
+        g = fam.full(un)
+        fn = g[fam.rows]
+        J += np.outer((fn - f) - J @ du, du) / (du @ du)  # Broyden's update
+        f = fn
     return None
 
 
-def _report(p, method, evaluate, q, converged, status, message, iterations, nfev, residual_norm,
-            wall, log) -> SteadyResult:
-    from samara_mj import aero
+def _across_kink(fam: _Family, u: np.ndarray, t: np.ndarray):
+    """The family a little past a kink (a cord engaging or letting go) in the direction the
+    tangent t turns the spin: the held-spin structure settled at 1-5 % more (or less) spin from
+    the last point u; (u, full residual, Jacobian, 0) or None."""
+    q = fam.q(u)
+    sign = 1.0 if t[2] >= 0.0 else -1.0
+    for frac in (0.01, 0.03, 0.06):
+        r = _powell(fam.fun, with_spin(q, spin_of(q) * (1.0 + sign * frac)), fam.p, NO_SPIN,
+                    NO_SPIN, maxfev=600)
+        fam.nfev += r.nfev
+        if r.converged and r.x[2] > 0.0:
+            un = fam.u(r.x)
+            g = fam.full(un)
+            J, _ = fam.jac(un, g[fam.rows])
+            return un, g, J, 0
+    return None
 
-    _, out, tensions = evaluate(q)
-    phi, theta, spin = body_euler(np.ascontiguousarray(q[0:3], dtype=float))
-    alpha_tip = float(out[aero.O_ALPHA_TIP])
-    return SteadyResult(
-        method=method, name=p.name, converged=bool(converged), status=status, message=message,
-        q=np.array(q, dtype=float), sink_rate=float(-q[3]), spin_rate=float(spin),
-        cone_angle=float(theta), phi_angle=float(phi), flap_angle=float(out[aero.O_FLAP]),
-        tip_twist=float(out[aero.O_TWIST]), tip_alpha=alpha_tip,
-        cord_tensions=np.array(tensions, dtype=float), inflow=float(out[aero.O_INFLOW]),
-        thrust=float(out[aero.O_THRUST]),
-        branch="stalled" if abs(alpha_tip) > STALL_ALPHA else "low-alpha",
-        iterations=int(iterations), nfev=int(nfev), residual_norm=float(residual_norm),
-        wall_time=float(wall), log=tuple(log), params=p)
 
-
-def branches(p: Params, residual: ResidualFn, evaluate: Evaluate, *, method: str,
-             tol: float = TOLERANCE, max_iter: int = 40) -> list[SteadyResult]:
-    """Every steady branch the spin search finds (DESIGN section 2), lowest spin first.
-
-    The spin is walked over its whole range from several starts; each sign change of the spin
-    torque is polished by the final Newton; duplicates and non-solutions are dropped.
-    """
-    t0 = time.perf_counter()
-    full = lambda z: residual(z, 1.0)  # noqa: E731
-    found: list[SteadyResult] = []
-    guess_spin, guess_sink = first_guess_rates(p)
-    for spin in (1.6 * guess_spin, 0.8 * guess_spin, 3.2 * guess_spin):
-        cs = cold_start(p, residual, spin=spin, all_roots=True)
-        for q in cs.roots:
-            r = damped_newton(full, q, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
-            if not r.converged or _valid(p, evaluate, r.x) is not None:
+def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[float, float]
+          ) -> tuple[list[FamilyPoint], str]:
+    """Follow the family from q0 in the direction of rising (+1) or falling (-1) omega_z1;
+    returns the points (q0 first) and why it stopped."""
+    u = fam.u(q0)
+    g = fam.full(u)
+    pts = [fam.point(u, g)]
+    J, _ = fam.jac(u, g[fam.rows])
+    seed = np.zeros(u.size)
+    seed[2] = direction
+    t = _tangent(J, seed)
+    if t is None:
+        return pts, "singular at the start"
+    h = STEP_FIRST
+    for _ in range(MAX_STEPS):
+        step = None
+        fresh = False
+        while h >= STEP_MIN:
+            step = _correct(fam, u + h * t, t, J)
+            if step is not None:
+                break
+            if not fresh:  # first a fresh Jacobian at the last point, then smaller steps
+                J, _ = fam.jac(u)
+                t_new = _tangent(J, t)
+                if t_new is None:
+                    return pts, "singular"
+                t, fresh = t_new, True
                 continue
-            res = _report(p, method, evaluate, r.x, True, "converged", r.message, r.iterations,
-                          cs.nfev + r.nfev, r.residual_norm, time.perf_counter() - t0, r.log)
-            if all(abs(res.spin_rate - f.spin_rate) > 1e-6 * res.spin_rate for f in found):
-                found.append(res)
-    return sorted(found, key=lambda r: r.spin_rate)
+            h *= 0.5
+        if step is None:
+            # a cord engaging or letting go is a kink the corrector may not cross: settle the
+            # structure a little further on by the trust-region solve and carry on from there
+            resumed = _across_kink(fam, u, t)
+            if resumed is None:
+                return pts, "the wing no longer holds together (the continuation fails)"
+            step = resumed
+            h = STEP_FIRST
+        un, g, J, iterations = step
+        pt = fam.point(un, g)
+        pts.append(pt)
+        if pt.collapsed:
+            return pts, "the wing collapses (its edge cords go slack)"
+        if not spin_range[0] <= pt.spin <= spin_range[1]:
+            return pts, "the end of the spin range"
+        if iterations > 7:  # the updated Jacobian has drifted: a fresh one
+            J, _ = fam.jac(un, g[fam.rows])
+        t_new = _tangent(J, t)
+        if t_new is None:
+            return pts, "singular"
+        t, u = t_new, un
+        h = min(STEP_MAX, h * (1.5 if iterations <= 5 else 1.0 if iterations <= 7 else 0.7))
+    return pts, "the step limit"
+
+
+@dataclass(frozen=True)
+class BranchSearch:
+    """What the branch search found: the polished steady states (valid ones, lowest spin first),
+    the family points walked (each walk down then up), the evaluations, why each walk stopped
+    each way ((down, up) per walk), and a message."""
+
+    roots: tuple[np.ndarray, ...]
+    family: tuple[FamilyPoint, ...]
+    nfev: int
+    ends: tuple[tuple[str, str], ...]
+    message: str
+    rejected: tuple[tuple[np.ndarray, Status, str], ...] = ()
+    iterations: tuple[int, ...] = ()  # of each root's Newton
+
+
+def branch_search(p: Params, fun: ResidualFn, evaluate: Evaluate, *, tol: float = TOLERANCE,
+                  max_iter: int = 40) -> BranchSearch:
+    """Every steady state on the held-spin families of `p` (steps 1-3 of the module docstring):
+    each first equilibrium not on a family already walked starts a walk of its own."""
+    fam = _Family(p, fun, evaluate)
+    _, guess_sink = first_guess_rates(p)
+    spin_range = tuple(r * guess_sink / p.rotor_radius for r in TIP_SPEED_RATIO_RANGE)
+    nfev = 0
+    walks: list[list[FamilyPoint]] = []
+    ends: list[tuple[str, str]] = []
+    for q0, n in equilibria(p, fun):
+        nfev += n
+        if q0 is None or any(_on_walk(fam, q0, w) for w in walks):
+            continue
+        down, why_down = trace(fam, q0, -1.0, spin_range)
+        up, why_up = trace(fam, q0, 1.0, spin_range)
+        walks.append(down[::-1] + up[1:])
+        ends.append((why_down, why_up))
+    nfev += fam.nfev
+    if not walks:
+        hz = ", ".join(f"{f * first_guess_rates(p)[0] / (2 * math.pi):.0f}" for f in SEED_SPINS)
+        return BranchSearch((), (), nfev, (), "the wing found no equilibrium with the "
+                            f"weight carried at any trial spin ({hz} Hz)")
+    roots, rejected = [], []
+    iterations: dict[int, int] = {}
+    scale = x_scale(p)
+    for walk in walks:
+        for a, b in zip(walk[:-1], walk[1:]):
+            if (a.g3 > 0.0) == (b.g3 > 0.0) or not (a.taut or b.taut):
+                continue
+            w = a.g3 / (a.g3 - b.g3)
+            qs = a.q + w * (b.q - a.q)
+            try:
+                r = damped_newton(fun, qs, x_scale=scale, tol=tol, max_iter=max_iter, max_step=2.0)
+            except FloatingPointError as err:  # the residual is not finite there
+                rejected.append((qs, Status.STALLED, str(err)))
+                continue
+            nfev += r.nfev
+            if not r.converged:
+                rejected.append((r.x, r.status, r.message))
+                continue
+            bad = invalid(p, evaluate, r.x)
+            if bad is not None:
+                rejected.append((r.x, *bad))
+                continue
+            if all(abs(spin_of(r.x) - spin_of(o)) > 1e-6 * spin_of(r.x) for o in roots):
+                roots.append(r.x)
+                iterations[len(roots) - 1] = r.iterations
+    order = sorted(range(len(roots)), key=lambda i: spin_of(roots[i]))
+    family = tuple(pt for w in walks for pt in w)
+    spans = ", ".join(f"{w[0].spin / (2 * math.pi):.1f}-{w[-1].spin / (2 * math.pi):.1f} Hz"
+                      for w in walks)
+    return BranchSearch(tuple(roots[i] for i in order), family, nfev,
+                        tuple(ends), f"{len(roots)} steady state(s) on the held-spin "
+                        f"famil{'y' if len(walks) == 1 else 'ies'} walked ({spans})",
+                        tuple(rejected), tuple(iterations[i] for i in order))
+
+
+# --- the answer -------------------------------------------------------------------------------
+def select(p: Params, states: list[SteadyResult], family: tuple[FamilyPoint, ...]
+           ) -> SteadyResult | None:
+    """The stable state a release reaches, or None when none is stable.
+
+    The release spins up or down as the spin torque at its spin pushes it along the family (up
+    where G3 > 0), and settles at the first stable state it meets that way; failing one that
+    way, the nearest stable state the other way.
+    """
+    stable = [s for s in states if s.stable]
+    if not stable:
+        return None
+    if len(stable) == 1:
+        return stable[0]
+    spin0 = release_rates(p)[0]
+    g = None
+    if family:
+        nearest = min(family, key=lambda pt: abs(math.log(pt.spin / spin0)))
+        g = nearest.g3 if nearest.spin <= spin0 * 1.5 else family[0].g3
+    up = g is None or g > 0.0 or spin0 < min(s.spin_rate for s in stable)
+    ahead = [s for s in stable if (s.spin_rate >= spin0) == up]
+    pool = ahead if ahead else stable
+    return min(pool, key=lambda s: abs(s.spin_rate - spin0))
+
+
+def warm_solve(p: Params, fun: ResidualFn, evaluate: Evaluate, method: str, start, *,
+               tol: float = TOLERANCE, max_iter: int = 40) -> SteadyResult | None:
+    """Newton from a neighbouring solution (a SteadyResult, whose geometry is carried over, or q);
+    the checked result, or None when it does not give a valid solution."""
+    t0 = time.perf_counter()
+    if isinstance(start, SteadyResult):
+        q0 = start.q if start.params is None else adapt_start(start.q, start.params, p)
+    else:
+        q0 = np.asarray(start, dtype=float)
+    if q0.shape != (11,):
+        raise ValueError(f"start: expected 11 unknowns, got shape {q0.shape}")
+    if not np.all(np.isfinite(q0)):
+        return None
+    try:
+        r = damped_newton(fun, q0, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
+    except FloatingPointError:  # the residual is not finite at the start
+        return None
+    if not r.converged or invalid(p, evaluate, r.x) is not None:
+        return None
+    res = report(p, method, evaluate, r.x, converged=True, status=Status.CONVERGED,
+                 message=f"{r.message} from a warm start", iterations=r.iterations, nfev=r.nfev,
+                 residual_norm=r.residual_norm, wall_s=time.perf_counter() - t0, log=r.log)
+    return flag_extension(p, dataclasses.replace(res, warm=True))
+
+
+def polish(p: Params, fun: ResidualFn, evaluate: Evaluate, method: str, q, *, nfev: int,
+           iterations: int, t0: float, message: str, tol: float = TOLERANCE) -> SteadyResult:
+    """The result of a root found by the branch search (already polished by `iterations` of
+    Newton: checked here once more), counted."""
+    r = damped_newton(fun, q, x_scale=x_scale(p), tol=tol, max_iter=4, max_step=2.0)
+    res = report(p, method, evaluate, r.x, converged=r.converged, status=r.status,
+                 message=message, iterations=iterations + r.iterations, nfev=nfev + r.nfev,
+                 residual_norm=r.residual_norm, wall_s=time.perf_counter() - t0, log=r.log)
+    return flag_extension(p, res)
+
+
+def failure(p: Params, method: str, evaluate: Evaluate, status: Status, message: str, *,
+            q=None, nfev: int = 0, t0: float, branches=()) -> SteadyResult:
+    """A result that is no answer: status, message with advice, no numbers reported."""
+    if status in ADVICE:
+        message = f"{message}; {ADVICE[status]}"
+    if q is None:
+        spin, sink = first_guess_rates(p)
+        q = start_from(p, spin=spin, sink=sink)
+    res = report(p, method, evaluate, q, converged=False, status=status, message=message,
+                 nfev=nfev, wall_s=time.perf_counter() - t0)
+    return dataclasses.replace(res, branches=tuple(branches))
+
+
+__all__ = ["ADVICE", "BranchSearch", "FamilyPoint", "STALL_ALPHA", "SteadyResult", "TOLERANCE",
+           "branch_search", "equilibria", "failure", "invalid", "polish",
+           "report", "select", "warm_solve", "x_scale"]

@@ -1,98 +1,94 @@
-"""Stability of a lunar rotation: the one-revolution map of MuJoCo's dynamics and its multipliers.
+"""Stability of a lunar rotation: the one-revolution map of the drop's own dynamics about it.
 
-Seen from axes that turn with the wing, steady lunar rotation is an equilibrium. The state is
-reduced to 18 coordinates that are constant in that motion (the centerbody's cone and roll, the
-tip's position and rod direction relative to the centerbody, the angular velocity in body axes,
-the c.m. velocity in axes turned with the heading, the tip's relative velocity and its angular
-velocity normal to the rod); the absolute position, the heading and the rod's roll about its own
-axis, which the dynamics do not depend on, are left out. The one-revolution map of those
-coordinates is differentiated by shooting (central differences of whole-revolution MuJoCo runs,
-the same model, time step and callback as a drop), and its eigenvalues, the Floquet multipliers,
-give each mode's decay rate sigma = ln|mu| / T and frequency arg(mu) / (2 pi T) (seen in the
-turning axes, modulo the spin rate). The eigenvector says what moves.
+Seen from axes that turn with the wing, steady lunar rotation is an equilibrium: the 18 reduced
+coordinates of :func:`samara_mj.mj.state.reduced_state` are constant in it, and the dynamics (no
+wind, gravity along the spin axis) do not depend on the heading or the position. The map that
+advances those coordinates by one revolution of a drop (MuJoCo, RK4 at the drop's step, the
+aerodynamics held over the stages exactly as a drop holds them) is differentiated by finite
+differences of whole-revolution runs (shooting); its eigenvalues are the Floquet multipliers mu,
+and each mode's rate is lambda = ln(mu) / T: the decay (or growth) rate Re lambda and the
+frequency in the turning axes Im lambda / 2 pi, known modulo the spin rate (the map sees the
+motion once a revolution). The eigenvector says what moves.
+
+The shooting sees the drop's numerical damping of the stiff cord modes (RK4 at the drop's
+step), the only damping those undamped cords have, so the verdict is that of a drop. A one-step
+map would be cheaper, but the drop's discrete motion is not stationary at the continuous steady
+state to the accuracy the marginal modes need (RK4's local error in the stiff rod and cord modes
+is O((omega dt)^5)): composed over a revolution it misjudges modes within 1e-3 of neutral, so the
+whole revolution is run. :func:`stability` perturbs the 18 reduced coordinates with forward
+differences (19 revolutions); :func:`stability_by_revolution` all 24 tangent directions with
+central differences (48 revolutions), as an independent check.
 """
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-from samara_mj import geometry
-from samara_mj import model as mjmodel
-from samara_mj.params import Params
-from samara_mj.sim import callback
+from samara_mj.core.params import Params
+from samara_mj.mj import callback
+from samara_mj.mj import model as mjmodel
+from samara_mj.mj.state import GROUPS, N_REDUCED, reduced_scales, reduced_state, set_lunar_state
 
-from .solve import SteadyResult
-
-#: coordinate groups of the reduced state and the motion they stand for
-GROUPS = (
-    ("coning", (0, 1, 7, 8)),  # cone, roll phi, body angular velocity x, y
-    ("spin", (9,)),
-    ("descent", (12,)),
-    ("drift", (10, 11)),  # horizontal velocity of the centerbody
-    ("flap and lag", (3, 4, 5, 14, 15, 16)),  # tip position and velocity (out of the chord line)
-    ("twist", (6, 17)),  # rod direction, pitch rate
-    ("cord stretch", (2, 13)),
-)
-N_REDUCED = 18
-
-
-def reduced_state(p: Params, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-    """The 18 coordinates (SI) of a MuJoCo state that are constant in lunar rotation."""
-    R1 = mjmodel.matrix_from_quat(qpos[3:7])
-    R2 = mjmodel.matrix_from_quat(qpos[10:14])
-    theta = math.acos(max(-1.0, min(1.0, R1[2, 2])))
-    phi = math.atan2(R1[2, 0], R1[2, 1])
-    psi = math.atan2(R1[0, 2], -R1[1, 2])
-    c, s = math.cos(psi), math.sin(psi)
-    heading = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world -> turned axes
-    rel = R1.T @ (qpos[7:10] - qpos[0:3])
-    d = R1.T @ R2[:, 2]
-    psi2, theta2 = geometry.zxz_of_axis(d)
-    w1b = qvel[3:6]
-    v1h = heading @ qvel[0:3]
-    vrel = R1.T @ (qvel[6:9] - qvel[0:3])
-    w2 = R1.T @ (R2 @ qvel[9:12])
-    ea = np.cross(d, [0.0, 1.0, 0.0])
-    ea /= np.linalg.norm(ea)
-    eb = np.cross(d, ea)
-    # order: cone, phi, rel (x, y, z), rod psi2, theta2, w1b, v1h, vrel, w2 . ea, w2 . eb
-    return np.array([theta, phi, rel[0], rel[1], rel[2], psi2, theta2, *w1b, *v1h, *vrel,
-                     w2 @ ea, w2 @ eb])
+#: the drop's time step, s (the stability is that of the drop's dynamics)
+DEFAULT_DT = 2e-4
+#: a mode that grows more slowly than this (1/s: an e-fold in 100 s) is called neutral, not
+#: unstable: such a drift lies below the damping the model leaves out (the cords' and the
+#: fabric's own) and is slower than any drop takes to reach the ground from its release
+NEUTRAL_RATE = 0.01
 
 
 @dataclass(frozen=True)
 class Mode:
     """One mode of the linearized motion about the lunar rotation.
 
-    multiplier : Floquet multiplier over one revolution. decay_rate : sigma, 1/s (negative:
-    decays). decay_time : 1/|sigma|, s (inf when neutral). frequency : Hz in the turning axes
-    (0 for a real mode). period : s (inf for a real mode). label : the coordinate group that moves
-    most. share : fraction of the (scaled) eigenvector in each group.
+    multiplier : Floquet multiplier over one revolution. rate : Re lambda, 1/s (negative: decays).
+    time_constant : 1/|rate|, s (inf when neutral): a decay time when rate < 0, a growth time when
+    rate > 0. frequency : Hz in the turning axes (0 for a real mode). period : s (inf for a real
+    mode). label : the coordinate group that moves most. share : fraction of the (scaled)
+    eigenvector in each group.
     """
 
     multiplier: complex
-    decay_rate: float
-    decay_time: float
+    rate: float
+    time_constant: float
     frequency: float
     period: float
     label: str
     share: dict = field(repr=False)
     vector: np.ndarray = field(repr=False, default=None)
 
+    @property
+    def growing(self) -> bool:
+        """Grows faster than NEUTRAL_RATE (an e-fold in under 100 s)."""
+        return self.rate > NEUTRAL_RATE
+
+    def describe(self) -> str:
+        """'flap and lag, decay time 9.1 s, period 3.2 s' (or 'growth time ...')."""
+        kind = "growth time" if self.rate > 0 else "decay time"
+        text = f"{self.label}, {kind} {self.time_constant:.3g} s"
+        if self.frequency > 0:
+            text += f", period {self.period:.3g} s"
+        return text
+
 
 @dataclass(frozen=True)
 class StabilityResult:
-    """Modes sorted least damped first; stable when every multiplier is inside the unit circle."""
+    """Modes sorted least damped first; stable when no mode grows faster than
+    :data:`NEUTRAL_RATE` (one that grows more slowly makes it "marginal"). wall_s : s the analysis took. method : "revolution" (18 reduced
+    directions, forward differences) or "tangent" (24 tangent directions, central)."""
 
     stable: bool
     revolution_period: float
     modes: tuple[Mode, ...]
-    steps_per_revolution: int
+    dt: float
     message: str
-    monodromy: np.ndarray = field(repr=False, default=None)  # (18, 18) one-revolution map
+    wall_s: float
+    method: str
+    jacobian: np.ndarray = field(repr=False, default=None)  # (18, 18) map of the method
     to_tangent: np.ndarray = field(repr=False, default=None)  # (24, 18) reduced -> MuJoCo tangent
     reference: np.ndarray = field(repr=False, default=None)  # (18,) reduced steady state
 
@@ -100,32 +96,22 @@ class StabilityResult:
     def least_damped(self) -> Mode:
         return self.modes[0]
 
-
-def _scales(p: Params, y0: np.ndarray, spin: float) -> np.ndarray:
-    """Typical sizes of the reduced coordinates, to weigh the eigenvectors."""
-    length = p.span
-    speed = spin * p.rotor_radius
-    return np.array([0.1, 0.1, length, length, length, 0.1, 0.1, spin * 0.1, spin * 0.1, spin * 0.1,
-                     speed * 0.1, speed * 0.1, speed * 0.1, speed * 0.1, speed * 0.1, speed * 0.1,
-                     spin * 0.1, spin * 0.1])
+    @property
+    def steps_per_revolution(self) -> int:
+        return max(1, int(round(self.revolution_period / self.dt)))
 
 
-def stability(p: Params, steady: SteadyResult, *, dt: float = 2e-4, eps: float = 1e-6) -> StabilityResult:
-    """Floquet multipliers and modes of the lunar rotation `steady` of configuration `p`.
-
-    dt : the drop's time step (s), adjusted so a revolution is a whole number of steps.
-    eps : size of the tangent-space perturbations (rad, m, rad/s, m/s).
-    """
-    from .mujoco_newton import set_lunar_state
-
-    if not steady.converged:
-        raise ValueError("steady: the stability of a state that did not converge means nothing")
+def _setup(p: Params, steady, dt: float):
     period = 2.0 * math.pi / steady.spin_rate
     n = max(1, int(round(period / dt)))
     model = mjmodel.build_model(p, timestep=period / n)
     data = mujoco.MjData(model)
     callback.configure(model, data, p, hold=True)
     set_lunar_state(model, data, p, steady.q)
+    return model, data, period, n
+
+
+def _runner(model, data):
     q0, v0 = data.qpos.copy(), data.qvel.copy()
     nv = model.nv
 
@@ -134,78 +120,149 @@ def stability(p: Params, steady: SteadyResult, *, dt: float = 2e-4, eps: float =
         mujoco.mj_integratePos(model, data.qpos, dx[:nv], 1.0)
         data.qvel[:] = v0 + dx[nv:]
         data.time = 0.0
-        data.userdata[callback.U_INFLOW] = np.nan
-        data.userdata[callback.U_HOLD_TIME] = -np.inf
+        callback.forget_inflow(data)
+        callback.reset_hold(data)
         if steps:
             mujoco.mj_step(model, data, nstep=steps)
-        return reduced_state(p, data.qpos, data.qvel)
+        return reduced_state(data.qpos, data.qvel)
 
-    A = np.empty((N_REDUCED, 2 * nv))
-    B = np.empty((N_REDUCED, 2 * nv))
-    with callback.installed():
-        y0 = run(np.zeros(2 * nv), 0)
-        for j in range(2 * nv):
-            e = np.zeros(2 * nv)
-            e[j] = eps
-            A[:, j] = (run(e, n) - run(-e, n)) / (2 * eps)
-            B[:, j] = (run(e, 0) - run(-e, 0)) / (2 * eps)
-    monodromy = A @ np.linalg.pinv(B, rcond=1e-9)
-    mu, vecs = np.linalg.eig(monodromy)
-    scale = _scales(p, y0, steady.spin_rate)
+    return run, nv
+
+
+def _modes(p: Params, steady, rates: np.ndarray, vectors: np.ndarray, period: float):
+    """Modes from continuous rates lambda (1/s) and eigenvectors, one per complex pair, least
+    damped first."""
+    scale = reduced_scales(p, steady.spin_rate)
     modes = []
-    for k in range(mu.size):
-        m = complex(mu[k])
-        if abs(m) < 1e-12:
+    for k in range(rates.size):
+        lam = complex(rates[k])
+        if not np.isfinite(lam):
             continue
-        lam = np.log(m) / period
-        w = np.abs(vecs[:, k]) / scale
+        w = np.abs(vectors[:, k]) / scale
         w = w / w.sum()
         share = {name: float(w[list(idx)].sum()) for name, idx in GROUPS}
         label = max(share, key=share.get)
         freq = abs(lam.imag) / (2 * math.pi)
-        modes.append(Mode(m, float(lam.real), math.inf if lam.real == 0 else 1.0 / abs(lam.real),
-                          freq, math.inf if freq == 0 else 1.0 / freq, label, share, vecs[:, k]))
-    # one entry per complex pair, least damped first
-    unique = []
-    for md in sorted(modes, key=lambda x: (-x.decay_rate, -x.multiplier.imag)):
-        if md.multiplier.imag < -1e-12 and any(abs(u.multiplier - md.multiplier.conjugate()) < 1e-9
-                                                for u in unique):
-            continue
+        mu = complex(np.exp(lam * period))
+        modes.append(Mode(mu, float(lam.real), math.inf if lam.real == 0 else 1.0 / abs(lam.real),
+                          freq, math.inf if freq == 0 else 1.0 / freq, label, share, vectors[:, k]))
+    unique: list[Mode] = []
+    for md in sorted(modes, key=lambda x: (-x.rate, -x.frequency, -np.sign(x.multiplier.imag))):
+        if any(abs(u.rate - md.rate) <= 1e-9 * (1 + abs(md.rate))
+               and abs(u.frequency - md.frequency) <= 1e-9 * (1 + md.frequency) for u in unique):
+            continue  # the conjugate of a mode already listed
         unique.append(md)
-    stable = all(abs(md.multiplier) < 1.0 for md in unique)
-    worst = unique[0]
-    msg = (("stable" if stable else "UNSTABLE") + f": least damped mode {worst.label}, decay time "
-           f"{worst.decay_time:.3g} s" + (f", period {worst.period:.3g} s" if worst.frequency > 0 else ""))
-    return StabilityResult(stable, period, tuple(unique), n, msg, monodromy,
-                           np.linalg.pinv(B, rcond=1e-9), y0)
+    return tuple(unique)
 
 
-def simulate_mode(p: Params, steady: SteadyResult, result: StabilityResult, mode: Mode, *,
+def _result(modes, period, dt, t0, method, jac, lift, y0) -> StabilityResult:
+    stable = not any(m.growing for m in modes)
+    worst = modes[0]
+    if not stable:
+        msg = f"UNSTABLE: least damped mode {worst.describe()}"
+    elif worst.rate > 0.0:
+        msg = (f"stable (marginal: {worst.describe()}, slower than the {1 / NEUTRAL_RATE:.0f} s "
+               "called neutral)")
+    else:
+        msg = f"stable: least damped mode {worst.describe()}"
+    return StabilityResult(stable, period, modes, dt, msg, time.perf_counter() - t0, method, jac,
+                           lift, y0)
+
+
+def _lift(run, nv, eps):
+    """dR/dx (18, 24) of the reduced coordinates at the steady state, and its pseudo-inverse."""
+    B = np.empty((N_REDUCED, 2 * nv))
+    for j in range(2 * nv):
+        e = np.zeros(2 * nv)
+        e[j] = eps
+        B[:, j] = (run(e, 0) - run(-e, 0)) / (2 * eps)
+    return B, np.linalg.pinv(B, rcond=1e-9)
+
+
+def stability(p: Params, steady, *, dt: float = DEFAULT_DT, eps: float = 1e-6,
+              central: bool = False) -> StabilityResult:
+    """Modes of the lunar rotation `steady` of configuration `p` from the one-revolution map of
+    the drop's dynamics, differentiated along the 18 reduced coordinates (lifted to MuJoCo's
+    state by the pseudo-inverse of their Jacobian).
+
+    dt : the drop's time step (s), adjusted so that a revolution is a whole number of steps.
+    eps : size of the perturbations (rad, m, rad/s, m/s). central : central differences (twice
+    the revolutions) instead of forward ones.
+    """
+    if not steady.converged and steady.status.value not in ("converged", "unstable"):
+        raise ValueError("steady: the stability of a state that did not converge means nothing")
+    t0 = time.perf_counter()
+    model, data, period, n = _setup(p, steady, dt)
+    run, nv = _runner(model, data)
+    monodromy = np.empty((N_REDUCED, N_REDUCED))
+    with callback.installed():
+        y0 = run(np.zeros(2 * nv), 0)
+        _, lift = _lift(run, nv, eps)
+        base = None if central else run(np.zeros(2 * nv), n)
+        for j in range(N_REDUCED):
+            dx = lift[:, j] * eps
+            if central:
+                monodromy[:, j] = (run(dx, n) - run(-dx, n)) / (2 * eps)
+            else:
+                monodromy[:, j] = (run(dx, n) - base) / eps
+    mu, vecs = np.linalg.eig(monodromy)
+    keep = np.abs(mu) > 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rates = np.log(mu[keep].astype(complex)) / period
+    return _result(_modes(p, steady, rates, vecs[:, keep], period), period, model.opt.timestep,
+                   t0, "revolution", monodromy, lift, y0)
+
+
+def stability_by_revolution(p: Params, steady, *, dt: float = DEFAULT_DT,
+                            eps: float = 1e-6) -> StabilityResult:
+    """The same modes from the whole-revolution map differentiated along all 24 directions of
+    MuJoCo's tangent space by central differences, then reduced: the slower, independent check
+    of :func:`stability`."""
+    t0 = time.perf_counter()
+    model, data, period, n = _setup(p, steady, dt)
+    run, nv = _runner(model, data)
+    A = np.empty((N_REDUCED, 2 * nv))
+    with callback.installed():
+        y0 = run(np.zeros(2 * nv), 0)
+        _, lift = _lift(run, nv, eps)
+        for j in range(2 * nv):
+            e = np.zeros(2 * nv)
+            e[j] = eps
+            A[:, j] = (run(e, n) - run(-e, n)) / (2 * eps)
+    monodromy = A @ lift
+    mu, vecs = np.linalg.eig(monodromy)
+    keep = np.abs(mu) > 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rates = np.log(mu[keep].astype(complex)) / period
+    return _result(_modes(p, steady, rates, vecs[:, keep], period), period, model.opt.timestep,
+                   t0, "tangent", monodromy, lift, y0)
+
+
+def simulate_mode(p: Params, steady, result: StabilityResult, mode: Mode, *,
                   amplitude: float = 1e-3, revolutions: int = 200) -> tuple[float, float]:
     """Excite `mode` with a small perturbation, simulate whole revolutions in MuJoCo (the
-    nonlinear dynamics), and measure its (decay rate 1/s, frequency Hz) from the revolution-by-
-    revolution amplitude of the mode's left eigenvector: a check on the linear analysis."""
-    from .mujoco_newton import set_lunar_state
-
-    period = result.revolution_period
-    n = result.steps_per_revolution
-    model = mjmodel.build_model(p, timestep=period / n)
-    data = mujoco.MjData(model)
-    callback.configure(model, data, p, hold=True)
-    set_lunar_state(model, data, p, steady.q)
-    mu, right = np.linalg.eig(result.monodromy)
-    k = int(np.argmin(np.abs(mu - mode.multiplier)))
+    nonlinear dynamics), and measure its (rate 1/s, frequency Hz) from the revolution-by-
+    revolution amplitude along the mode's left eigenvector of the difference from an
+    unperturbed run beside it: a check on the linear analysis. The frequency is seen once per
+    revolution, so it is known modulo the spin rate."""
+    model, data, period, n = _setup(p, steady, result.dt)
+    ref = mujoco.MjData(model)  # the unperturbed drop from the same state
+    ref.qpos[:], ref.qvel[:], ref.userdata[:] = data.qpos, data.qvel, data.userdata
+    _, right = np.linalg.eig(result.jacobian)
+    k = int(np.argmax(np.abs(right.conj().T @ mode.vector)))  # the mode's own eigenvector
     left = np.linalg.inv(right)[k]
     v = right[:, k]
-    dy = np.real(v) / np.max(np.abs(np.real(v)) / _scales(p, result.reference, steady.spin_rate))
+    dy = np.real(v) / np.max(np.abs(np.real(v)) / reduced_scales(p, steady.spin_rate))
     dx = result.to_tangent @ (amplitude * dy)
     mujoco.mj_integratePos(model, data.qpos, dx[:model.nv], 1.0)
     data.qvel[:] += dx[model.nv:]
     amps = []
     with callback.installed():
         for _ in range(revolutions):
-            amps.append(left @ (reduced_state(p, data.qpos, data.qvel) - result.reference))
+            amps.append(left @ (reduced_state(data.qpos, data.qvel)
+                                - reduced_state(ref.qpos, ref.qvel)))
             mujoco.mj_step(model, data, nstep=n)
+            mujoco.mj_step(model, ref, nstep=n)
     amps = np.array(amps)
     keep = slice(revolutions // 10, None)  # past the other, faster modes
     t = np.arange(revolutions)[keep] * period
@@ -213,3 +270,7 @@ def simulate_mode(p: Params, steady: SteadyResult, result: StabilityResult, mode
     turns = np.unwrap(np.angle(amps[keep]))
     freq = abs(np.polyfit(t, turns, 1)[0]) / (2 * math.pi)
     return float(sigma), float(freq)
+
+
+__all__ = ["DEFAULT_DT", "Mode", "NEUTRAL_RATE", "StabilityResult", "simulate_mode", "stability",
+           "stability_by_revolution"]
