@@ -1,0 +1,169 @@
+"""Reading a drop recording back: its entities, series, scene frames and blueprint.
+
+:func:`read_recording` summarises an ``.rrd`` file written by
+:class:`samara_mj.sim.recording.DropRecorder` (Rerun 0.41's ``rerun.chunk.RrdReader``), for
+scripts that want the series without a viewer and for the tests; :func:`content_digest` is a
+digest of what a recording holds, equal for two identical runs (the files themselves never are:
+Rerun stamps every row with a time-based id).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+
+import numpy as np
+
+from .recording import TIMELINE
+
+_NS = 1_000_000_000
+
+
+@dataclasses.dataclass(frozen=True)
+class RecordingSummary:
+    """What a recording holds. Times in seconds of sim time, values in the series' units.
+
+    entity_paths : every entity of the data (sorted, the SDK's ``/__properties`` left out).
+    n_times : distinct sim-time points of the series; n_frames : of the scene (/world/centerbody).
+    last : series key -> its value at the latest time; series : key -> (times, values) arrays.
+    timelines : the data's timelines; has_blueprint and blueprint_views ((class, origin, name)).
+    """
+    entity_paths: tuple
+    n_times: int
+    last: dict
+    series: dict
+    n_frames: int = 0
+    timelines: tuple = ()
+    application_id: str = ""
+    recording_id: str = ""
+    recording_name: str | None = None
+    has_blueprint: bool = False
+    blueprint_views: tuple = ()
+
+
+def _index_ns(col) -> np.ndarray:
+    import pyarrow as pa
+    return col.cast(pa.int64()).to_numpy(zero_copy_only=False)
+
+
+def _blueprint_views(reader) -> tuple:
+    views: dict[str, dict] = {}
+    for store in reader.blueprints():
+        for chunk in reader.stream(store=store):
+            if not chunk.entity_path.startswith("/view/") or chunk.entity_path.endswith("ViewContents"):
+                continue
+            rb = chunk.to_record_batch()
+            v = views.setdefault(chunk.entity_path, {})
+            for key, col in (("cls", "ViewBlueprint:class_identifier"), ("origin", "ViewBlueprint:space_origin"),
+                             ("name", "ViewBlueprint:display_name")):
+                if col in rb.schema.names:
+                    vals = [x for x in rb.column(col).to_pylist() if x]
+                    if vals:
+                        last = vals[-1]
+                        v[key] = last[0] if isinstance(last, list) else last
+    return tuple(sorted((v.get("cls", ""), v.get("origin", ""), v.get("name", "")) for v in views.values()))
+
+
+def read_recording(path) -> RecordingSummary:
+    """Read a recording back (Rerun 0.41 ``rerun.chunk.RrdReader``) and summarize it."""
+    from rerun.chunk import RrdReader
+    reader = RrdReader(os.fspath(path))
+    stores = reader.recordings()
+    if not stores:
+        raise ValueError(f"{path}: no recording in the file")
+    store = stores[0]
+    entities: set[str] = set()
+    timelines: set[str] = set()
+    parts: dict[str, list] = {}
+    frame_times: set[int] = set()
+    name = None
+    for chunk in reader.stream(store=store):
+        ent = chunk.entity_path
+        if ent == "/__properties":
+            rb = chunk.to_record_batch()
+            if "RecordingInfo:name" in rb.schema.names:
+                name = rb.column("RecordingInfo:name").to_pylist()[-1]
+                name = name[0] if isinstance(name, list) else name
+            continue
+        entities.add(ent)
+        timelines.update(chunk.timeline_names)
+        if chunk.is_static:
+            continue
+        rb = chunk.to_record_batch()
+        if ent.startswith("/series/") and "Scalars:scalars" in rb.schema.names:
+            col = rb.column("Scalars:scalars")
+            flat = col.flatten()
+            if len(flat) == len(col) and col.null_count == 0:
+                vals = flat.to_numpy(zero_copy_only=False).astype(np.float64)
+            else:
+                vals = np.array([x[0] if x else np.nan for x in col.to_pylist()], dtype=np.float64)
+            parts.setdefault(ent.rsplit("/", 1)[-1], []).append((_index_ns(rb.column(TIMELINE)), vals))
+        elif ent == "/world/centerbody" and TIMELINE in rb.schema.names:
+            frame_times.update(_index_ns(rb.column(TIMELINE)).tolist())
+    series, last = {}, {}
+    all_times: set[int] = set()
+    for key, chunks in parts.items():
+        tn = np.concatenate([c[0] for c in chunks])
+        vals = np.concatenate([c[1] for c in chunks])
+        order = np.argsort(tn, kind="stable")
+        tn, vals = tn[order], vals[order]
+        all_times.update(tn.tolist())
+        series[key] = (tn / _NS, vals)
+        last[key] = float(vals[-1])
+    return RecordingSummary(
+        entity_paths=tuple(sorted(entities)), n_times=len(all_times), last=last, series=series,
+        n_frames=len(frame_times), timelines=tuple(sorted(timelines)),
+        application_id=store.application_id, recording_id=store.recording_id, recording_name=name,
+        has_blueprint=bool(reader.blueprints()), blueprint_views=_blueprint_views(reader))
+
+
+def _canonical(value):
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _canonical(v) for k, v in value.items()}
+    if isinstance(value, bytes):
+        return value.hex()
+    return value
+
+
+def content_digest(path) -> str:
+    """SHA-256 of what a recording holds, independent of the SDK's row/chunk ids and chunking.
+
+    Covers every row of the data store (entity, static or not, time indexes, component values),
+    the application id and the blueprint's view layout (class, origin, name); not the recording
+    id, which each run has of its own. Two runs that log the same thing give the same digest even
+    though their files differ byte for byte.
+    """
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+    reader = RrdReader(os.fspath(path))
+    lines = []
+    for store in reader.recordings():
+        lines.append(json.dumps(["store", store.application_id]))
+        for chunk in reader.stream(store=store):
+            rb = chunk.to_record_batch()
+            cols = {}
+            for name in rb.schema.names:
+                if name == "rerun.controls.RowId":
+                    continue
+                col = rb.column(name)
+                if pa.types.is_timestamp(col.type) or pa.types.is_duration(col.type):
+                    col = col.cast(pa.int64())
+                cols[name] = col.to_pylist()
+            for i in range(rb.num_rows):
+                row = {k: v[i] for k, v in cols.items() if v[i] is not None}
+                lines.append(json.dumps([chunk.entity_path, chunk.is_static, _canonical(row)], sort_keys=True))
+    lines.append(json.dumps(["blueprint", _blueprint_views(reader)]))
+    h = hashlib.sha256()
+    for line in sorted(lines):
+        h.update(line.encode())
+        h.update(b"\n")
+    return h.hexdigest()
+
+
+__all__ = ["RecordingSummary", "content_digest", "read_recording"]
