@@ -12,8 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import units
-from .params import Params
+from samara_mj.core import units
+from samara_mj.core.lunar import lunar_state
+from samara_mj.core.params import Params
+from samara_mj.sim.drop import DropOptions, DropResult, run_drop
+from samara_mj.steady import SteadyResult, steady_state
 
 QUANTITIES = ("sink_rate", "spin_rate", "cone_angle")
 
@@ -39,8 +42,6 @@ def scan_pattern(p: Params, steady, *, cant: float = 0.0,
                  altitudes=(30.48, 91.44, 304.8)) -> ScanPattern:
     """Scan pattern of a steady state for a boresight down the centerbody axis, canted by `cant`
     (rad, about x1 toward +y1); altitudes in m (default 100, 300, 1000 ft)."""
-    from .steady.lunar import lunar_state
-
     x1, R1, _, _, x2, *_ = lunar_state(np.ascontiguousarray(steady.q), p.body_mass, p.tip_mass)
     axis = -(math.cos(cant) * R1[:, 2] + math.sin(cant) * R1[:, 1])
     half = math.acos(max(-1.0, min(1.0, -axis[2])))
@@ -56,40 +57,6 @@ def scan_pattern(p: Params, steady, *, cant: float = 0.0,
     return ScanPattern(steady.sink_rate / hz, hz, half, cant, tuple(radii), tuple(speeds))
 
 
-def _finite(x: float) -> float | None:
-    """x, or None where it is not finite (a boresight that never meets the ground)."""
-    return float(x) if math.isfinite(x) else None
-
-
-def scan_dict(s: ScanPattern) -> dict:
-    return {
-        "advance_per_revolution_ft": _finite(units.m_to_ft(s.advance_per_revolution)),
-        "scan_rate_hz": _finite(s.scan_rate),
-        "half_angle_deg": _finite(units.rad_to_deg(s.half_angle)),
-        "cant_deg": _finite(units.rad_to_deg(s.cant)),
-        "radius_ft_at_altitude_ft": {f"{units.m_to_ft(h):.0f}": _finite(units.m_to_ft(r))
-                                     for h, r in s.radius_at},
-        "spot_speed_ft_s_at_altitude_ft": {f"{units.m_to_ft(h):.0f}": _finite(units.m_to_ft(v))
-                                           for h, v in s.spot_speed_at},
-    }
-
-
-def stability_dict(st) -> dict:
-    modes = []
-    for m in st.modes:
-        modes.append({
-            "label": m.label,
-            "multiplier_abs": abs(m.multiplier),
-            "multiplier_arg_rad": math.atan2(m.multiplier.imag, m.multiplier.real),
-            "decay_rate_1_s": m.decay_rate,
-            "decay_time_s": m.decay_time if math.isfinite(m.decay_time) else None,
-            "frequency_hz": m.frequency,
-            "period_s": m.period if math.isfinite(m.period) else None,
-        })
-    return {"stable": st.stable, "message": st.message, "revolution_period_s": st.revolution_period,
-            "least_damped": modes[0], "modes": modes}
-
-
 def relative_differences(results: dict) -> dict:
     """Relative differences of sink, spin and cone of each method against the paper's."""
     ref = results["paper"]
@@ -101,11 +68,10 @@ def relative_differences(results: dict) -> dict:
     return out
 
 
-def validate_steady(p: Params, steady, *, revolutions: int = 20) -> dict:
+def validate_steady(p: Params, steady, *, revolutions: int = 20, tolerance: float = 1e-4) -> dict:
     """Simulate `revolutions` from the steady state: the largest relative drift of the
-    revolution means of sink, spin and cone from the steady values."""
-    from .sim.drop import DropOptions, run_drop
-
+    revolution means of sink, spin and cone from the steady values, and whether that drift is
+    within `tolerance` ("steady") or not ("drifting")."""
     span = (revolutions + 1) * 2 * math.pi / steady.spin_rate  # the first is not whole
     opts = DropOptions(duration=span + 1e-6, min_time=2 * span, window_time=span)
     r = run_drop(p, opts, start_q=steady.q, progress=False)
@@ -113,4 +79,54 @@ def validate_steady(p: Params, steady, *, revolutions: int = 20) -> dict:
     for _, sink, spin, cone in r.revolutions:
         for q, v in zip(QUANTITIES, (sink, spin, cone)):
             drift[q] = max(drift[q], abs(v - getattr(steady, q)) / abs(getattr(steady, q)))
-    return {"revolutions": len(r.revolutions), "max_rel_drift": drift, "status": r.status}
+    worst = max(drift.values()) if r.revolutions else math.inf
+    status = ("steady" if worst <= tolerance else "drifting") if r.status.value in (
+        "converged", "not_steady") else r.status.value
+    return {"revolutions": len(r.revolutions), "max_rel_drift": drift, "tolerance": tolerance,
+            "status": status}
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The three ways to the steady state of one configuration, side by side.
+
+    paper, mujoco : SteadyResults of the two Newton methods (each from its own cold start);
+    transient : the DropResult; rel_diff : relative differences of sink, spin and cone of mujoco
+    and transient against paper; validation : :func:`validate_steady` of the MuJoCo solution (None
+    when it did not converge); scan : its ScanPattern (or None).
+    """
+
+    name: str
+    paper: SteadyResult
+    mujoco: SteadyResult
+    transient: DropResult
+    rel_diff: dict
+    validation: dict | None
+    scan: ScanPattern | None
+
+    @property
+    def converged(self) -> bool:
+        return self.paper.converged and self.mujoco.converged and self.transient.converged
+
+    @property
+    def max_rel_diff(self) -> float | None:
+        return max((v for d in self.rel_diff.values() for v in d.values()), default=None)
+
+
+def compare(p: Params, options: DropOptions = DropOptions(), *, recorder=None, progress=None,
+            cant: float = 0.0) -> Comparison:
+    """Solve `p` by the paper's iteration and by the MuJoCo Newton, drop it, and check the
+    MuJoCo solution by simulation; cant : the sensor boresight's cant, rad."""
+    paper = steady_state(p, method="paper")
+    mujoco_ = steady_state(p, method="mujoco")
+    transient = run_drop(p, options, recorder=recorder, progress=progress)
+    diffs = relative_differences({"paper": paper, "mujoco": mujoco_, "transient": transient})
+    validation = scan = None
+    if mujoco_.converged:
+        validation = validate_steady(p, mujoco_)
+        scan = scan_pattern(p, mujoco_, cant=cant)
+    return Comparison(p.name, paper, mujoco_, transient, diffs, validation, scan)
+
+
+__all__ = ["Comparison", "QUANTITIES", "ScanPattern", "compare", "relative_differences",
+           "scan_pattern", "validate_steady"]

@@ -6,11 +6,12 @@ survive, see the paper's note). The ranges are ours, chosen as a reader of the p
 (the values of Table 1 and the captions inside them) and written into every CSV header and plot
 title: tip-mass c.g. 15-45 % chord, span 4-12 in, tip mass 1-6 % of the centerbody mass.
 
-Every curve is a continuation (:mod:`samara_mj.steady.sweep`) that starts with a cold steady solve
-at the model's nominal value (Table 1 / the caption) and walks outward both ways, so that it
-follows the branch of solutions the nominal configuration is on; points where that branch ends
-and no other is found are marked, not dropped. The nine sweeps run together on local processes
-(or a Dask cluster), and give the same numbers either way.
+Every curve is a continuation (:mod:`samara_mj.studies.sweep`) that starts with a cold steady
+solve at the model's nominal value (Table 1 / the caption) and walks outward both ways, so that it
+follows the branch of solutions the nominal configuration is on; where that branch ends, the cold
+search finds the stable state a release reaches (a jump, drawn unjoined); points with no steady
+state are marked, not dropped. The stability of every point is computed and shown. The nine
+sweeps run together on local processes (or a Dask cluster), and give the same numbers either way.
 
 Reproduce with ``samara figures --out DIR`` (or :func:`figures`).
 """
@@ -21,6 +22,12 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
+
+from samara_mj.core.config import axis_label
+from samara_mj.core.files import write_set
+from samara_mj.studies.sweep import execute, plan
+from samara_mj.studies.sweep.plot import plot_png
+from samara_mj.studies.sweep.write import csv_text, json_text
 
 #: Table 1 centerbody mass of the 5 lb model, lbm (the captions give tip masses as % of it)
 M1_5LB = 4.63
@@ -49,8 +56,8 @@ class FigureSpec:
 
     @property
     def title(self) -> str:
-        return (f"Fig. {self.number} ({self.caption}): {self.key} {self.start:g} to {self.stop:g}"
-                f" ({self.n} points; range ours), continuation from {self.nominal:g}")
+        return (f"Fig. {self.number} ({self.caption}): {axis_label(self.key)} {self.start:g} to "
+                f"{self.stop:g} ({self.n} points; range ours), continuation from {self.nominal:g}")
 
 
 CG = ("wing.tip_cg_pct_chord", 15.0, 45.0, 31)
@@ -86,35 +93,30 @@ FIGURES: tuple[FigureSpec, ...] = (
 
 
 def plans(specs: Sequence[FigureSpec] = FIGURES, *, method: str = "paper"):
-    """The sweeps of the figures (internal plans, validated)."""
-    from .sweep import _plan
-
-    return [_plan(s.source, list(s.overrides), [(s.key, s.start, s.stop, s.n)], method=method,
-                  title=s.title, start_value=s.nominal) for s in specs]
+    """The sweeps of the figures (validated plans; stability at every point)."""
+    return [plan(s.source, list(s.overrides), [(s.key, s.start, s.stop, s.n)], method=method,
+                 title=s.title, start_value=s.nominal, stability="all") for s in specs]
 
 
 def figures(out_dir, *, workers: int | None = None, dask_address=None, progress=None,
             method: str = "paper", specs: Sequence[FigureSpec] = FIGURES) -> list[Path]:
-    """Compute the nine figures and write figNN.csv, figNN.png (and figNN.json) and index.html
-    under out_dir. Returns the paths written (CSV and PNG of each figure, then the index)."""
-    from .sweep import _execute, plot, write_csv, write_json
-
+    """Compute the nine figures and write figNN.csv, figNN.png, figNN.json and index.html under
+    out_dir, as one set (all or none). Returns the paths written (CSV and PNG of each figure,
+    then the index)."""
+    results = execute(plans(specs, method=method), workers=workers, dask_address=dask_address,
+                      progress=progress, label="figures")
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    results = _execute(plans(specs, method=method), workers=workers, dask_address=dask_address,
-                       progress=progress, label="figures")
-    written: list[Path] = []
+    files = []
     for spec, res in zip(specs, results):
-        written.append(write_csv(res, out / f"{spec.stem}.csv"))
-        written.append(plot(res, out / f"{spec.stem}.png"))
-        write_json(res, out / f"{spec.stem}.json")
-    written.append(_write_index(out, specs, results))
-    return written
+        files.append((out / f"{spec.stem}.csv", csv_text(res)))
+        files.append((out / f"{spec.stem}.png", lambda p, r=res: plot_png(r, p)))
+        files.append((out / f"{spec.stem}.json", json_text(res)))
+    files.append((out / "index.html", _index_html(specs, results)))
+    written = write_set(files, flag="--out")
+    return [w for w, (path, _) in zip(written, files) if path.suffix in (".csv", ".png")] + [written[-1]]
 
 
-def _write_index(out: Path, specs, results) -> Path:
-    from .sweep import _atomic_write
-
+def _index_html(specs, results) -> str:
     e = html.escape
     parts = ["<!doctype html>", "<html><head><meta charset='utf-8'>",
              "<title>samara_mj: computed curves of Crimi's Figs. 6-14</title>",
@@ -124,35 +126,22 @@ def _write_index(out: Path, specs, results) -> Path:
              "<h1>Computed steady descent, the paper's Figs. 6-14</h1>",
              "<p>Sink rate, spin rate and cone angle against the parameter each caption varies, "
              "computed by the paper's iteration (continuation from the nominal value both ways). "
-             "The ranges are ours (the paper's plots did not survive). Filled markers: low-alpha "
-             "branch; open: stalled branch (tip angle of attack above 15 deg); red crosses: no "
-             "steady state found (kept in the CSV as converged=false). Reproduce with "
+             "The ranges are ours (the paper's plots did not survive). Circles: low-alpha "
+             "branch; squares: stalled branch (tip angle of attack above 15 deg); open markers: "
+             "unstable; red crosses: no steady state found (kept in the CSV as converged=false); "
+             "a jump to another branch is not joined. Reproduce with "
              "<code>samara figures --out DIR</code>.</p>"]
     for spec, res in zip(specs, results):
         parts.append(
             f"<figure><a href='{spec.stem}.png'><img src='{spec.stem}.png' alt='Fig. {spec.number}'>"
             f"</a><figcaption><b>Fig. {spec.number}</b>: {e(spec.caption)}. Varied "
-            f"<code>{e(spec.key)}</code> {spec.start:g}-{spec.stop:g} ({spec.n} points); "
+            f"{e(axis_label(spec.key))} (<code>{e(spec.key)}</code>) {spec.start:g}-{spec.stop:g} "
+            f"({spec.n} points); "
             f"{e(spec.note)}. {res.n_points - res.n_failed} of {res.n_points} converged. "
             f"<a href='{spec.stem}.csv'>CSV</a> · <a href='{spec.stem}.json'>JSON</a>"
             "</figcaption></figure>")
     parts.append("</body></html>")
-    text = "\n".join(parts) + "\n"
-    return _atomic_write(out / "index.html", lambda p: p.write_text(text, encoding="utf-8"))
-
-
-def main(argv=None) -> int:  # python -m samara_mj.steady.figures [DIR]
-    import sys
-
-    args = list(sys.argv[1:] if argv is None else argv)
-    out = args[0] if args else os.path.join("figures")
-    for p in figures(out):
-        print(p)
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    return "\n".join(parts) + "\n"
 
 
 __all__ = ["FIGURES", "FigureSpec", "figures", "plans"]

@@ -1,0 +1,12 @@
+"""Design mode: the wing (span, tip mass, tip-mass c.g.) that gives a wanted steady descent, by
+Newton over the steady solver (:mod:`.newton`) or the paper's matrices of solutions
+(:mod:`.matrix`); what they share is in :mod:`.common`."""
+from __future__ import annotations
+
+from .common import (CONE_ATOL_DEG, DEFAULT_BOUNDS, SINK_SPIN_RTOL, VARIABLES, DesignResult,
+                     Targets, lift_capacity, meets)
+from .matrix import design_by_matrix
+from .newton import design
+
+__all__ = ["CONE_ATOL_DEG", "DEFAULT_BOUNDS", "DesignResult", "SINK_SPIN_RTOL", "Targets",
+           "VARIABLES", "design", "design_by_matrix", "lift_capacity", "meets"]

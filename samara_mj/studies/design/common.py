@@ -1,0 +1,366 @@
+"""What both design approaches share: targets, the wing variables and their bounds, the steady
+solves of trial wings (on Params), the lift-capacity bound, and the result record.
+
+The design finds ``wing.span_in``, ``wing.tip_mass_lbm`` and ``wing.tip_cg_pct_chord`` (any of
+them may be held fixed or given tighter bounds) such that the steady lunar rotation a release
+reaches has the wanted sink, spin and cone. Internally the descent is SI; the wing variables stay
+in the configuration's units, the form a designer gives and reads them in, and every trial wing
+becomes Params by :func:`samara_mj.core.config.update_params`.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from samara_mj.core import units
+from samara_mj.core.config import (WING_SOLUTION_KEYS, ConfigError, axis_label, load_config,
+                                   to_params, update_params)
+from samara_mj.core.params import Params
+from samara_mj.core.status import Status
+from samara_mj.core.tables import samara_section, cylinder_coefficients
+from samara_mj.steady import SteadyResult, steady_state
+
+#: the three wing keys the design finds, in this order
+VARIABLES = WING_SOLUTION_KEYS
+#: bounds that keep the wing physical (config units)
+DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
+    "wing.span_in": (2.0, 40.0),
+    "wing.tip_mass_lbm": (0.005, 2.0),
+    "wing.tip_cg_pct_chord": (0.0, 100.0),
+}
+#: a design is accepted when the cold check meets the targets within these
+SINK_SPIN_RTOL = 0.005
+CONE_ATOL_DEG = 0.2
+#: the cone miss is scaled by max(target, this), deg
+CONE_SCALE_MIN_DEG = 5.0
+#: scaled miss of a trial wing with no lunar rotation
+FAILED_MISS = 1e3
+SPAN_UNIT, CG_UNIT = 2.0, 10.0  # scaling of the unknowns: 2 in, a factor e of tip mass, 10 %
+
+
+@dataclass(frozen=True)
+class Targets:
+    """The wanted descent, SI: sink (m/s), spin (rad/s), cone (rad)."""
+
+    sink: float
+    spin: float
+    cone: float
+
+    @classmethod
+    def from_user(cls, sink_ft_s, spin_hz, cone_deg) -> "Targets":
+        """Targets in the paper's units, checked (ValueError naming the flag)."""
+        vals = {}
+        for flag, v in (("--sink", sink_ft_s), ("--spin", spin_hz), ("--cone", cone_deg)):
+            try:
+                x = float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f"{flag}: expected a number, got {v!r}") from None
+            if not math.isfinite(x):
+                raise ValueError(f"{flag}: must be finite, got {v!r}")
+            vals[flag] = x
+        if not 0.1 <= vals["--sink"] <= 1e4:
+            raise ValueError(f"--sink: must be within [0.1, 1e4] ft/s, got {vals['--sink']:g}")
+        if not 0.01 <= vals["--spin"] <= 1e4:
+            raise ValueError(f"--spin: must be within [0.01, 1e4] Hz, got {vals['--spin']:g}")
+        if not 0.0 < vals["--cone"] < 90.0:
+            raise ValueError(f"--cone: must be within (0, 90) deg, got {vals['--cone']:g}")
+        return cls(units.ft_s_to_m_s(vals["--sink"]), units.hz_to_rad_s(vals["--spin"]),
+                   units.deg_to_rad(vals["--cone"]))
+
+    def user(self) -> dict[str, float]:
+        return {"sink_rate_ft_s": units.m_s_to_ft_s(self.sink),
+                "spin_rate_hz": units.rad_s_to_hz(self.spin),
+                "cone_angle_deg": units.rad_to_deg(self.cone)}
+
+
+def scaled_miss(r: SteadyResult | None, t: Targets) -> np.ndarray:
+    """Misses (3,) of a steady state against the targets: sink and spin relative, the cone over
+    max(target, 5 deg); FAILED_MISS where there is no lunar rotation."""
+    if r is None or not r.converged:
+        return np.full(3, FAILED_MISS)
+    cone_scale = max(abs(t.cone), math.radians(CONE_SCALE_MIN_DEG))
+    return np.array([(r.sink_rate - t.sink) / t.sink, (r.spin_rate - t.spin) / t.spin,
+                     (r.cone_angle - t.cone) / cone_scale])
+
+
+def meets(r: SteadyResult | None, t: Targets, *, rtol: float = SINK_SPIN_RTOL,
+          cone_atol_deg: float = CONE_ATOL_DEG) -> bool:
+    """Whether a steady state meets the targets within rtol (sink, spin) and the cone tolerance."""
+    if r is None or not r.converged:
+        return False
+    return (abs(r.sink_rate - t.sink) <= rtol * t.sink and abs(r.spin_rate - t.spin) <= rtol * t.spin
+            and abs(r.cone_angle - t.cone) <= math.radians(cone_atol_deg))
+
+
+# --- variables, bounds, constraints -----------------------------------------------------------
+@dataclass(frozen=True)
+class Space:
+    """The wing variables: bounds (config units) and the values held fixed."""
+
+    bounds: dict[str, tuple[float, float]]
+    fixed: dict[str, float]
+
+    @property
+    def free(self) -> tuple[str, ...]:
+        return tuple(k for k in VARIABLES if k not in self.fixed)
+
+    def to_z(self, x: Mapping[str, float]) -> np.ndarray:
+        """Scaled coordinates of the free variables."""
+        return np.array([_scale(k, x[k]) for k in self.free])
+
+    def to_x(self, z) -> dict[str, float]:
+        """The whole wing (config units) from the free variables' scaled coordinates."""
+        out = dict(self.fixed)
+        for k, v in zip(self.free, z):
+            out[k] = _unscale(k, float(v))
+        return {k: out[k] for k in VARIABLES}
+
+    def z_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.array([_scale(k, self.bounds[k][0]) for k in self.free])
+        hi = np.array([_scale(k, self.bounds[k][1]) for k in self.free])
+        return lo, hi
+
+
+def _scale(key: str, v: float) -> float:
+    if key == "wing.span_in":
+        return v / SPAN_UNIT
+    if key == "wing.tip_mass_lbm":
+        return math.log(v)
+    return v / CG_UNIT
+
+
+def _unscale(key: str, z: float) -> float:
+    if key == "wing.span_in":
+        return z * SPAN_UNIT
+    if key == "wing.tip_mass_lbm":
+        return math.exp(z)
+    return z * CG_UNIT
+
+
+def space(bounds=None, fixed: Mapping[str, float] | None = None) -> Space:
+    """The variables' bounds (DEFAULT_BOUNDS narrowed by `bounds`: {key: (lo, hi)}) and the fixed
+    values ({key: value}); ValueError naming the key on a bad one."""
+    out = dict(DEFAULT_BOUNDS)
+    for k, v in dict(bounds or {}).items():
+        if k not in out:
+            raise ValueError(f"--bound {k}: not a design variable (one of {', '.join(VARIABLES)})")
+        lo, hi = (float(v[0]), float(v[1]))
+        dlo, dhi = DEFAULT_BOUNDS[k]
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"--bound {k}: expected finite LO < HI, got {lo:g}:{hi:g}")
+        if lo < dlo or hi > dhi:
+            raise ValueError(f"--bound {k}: must lie within [{dlo:g}, {dhi:g}] "
+                             f"({axis_label(k)}), got {lo:g}:{hi:g}")
+        out[k] = (lo, hi)
+    fix = {}
+    for k, v in dict(fixed or {}).items():
+        if k not in out:
+            raise ValueError(f"--fix {k}: not a design variable (one of {', '.join(VARIABLES)})")
+        x = float(v)
+        lo, hi = DEFAULT_BOUNDS[k]
+        if not (math.isfinite(x) and lo <= x <= hi):
+            raise ValueError(f"--fix {k}: must lie within [{lo:g}, {hi:g}] ({axis_label(k)}), "
+                             f"got {x:g}")
+        fix[k] = x
+    if len(fix) == len(VARIABLES):
+        raise ValueError("--fix: at least one of span, tip mass and tip c.g. must be free")
+    return Space(out, fix)
+
+
+# --- the configuration and its trial wings ------------------------------------------------------
+def base_params(source, overrides: Sequence[str] = ()) -> Params:
+    """Params of the configuration with a placeholder wing (10 in, 0.1 lbm, 25 %) where it has
+    none: the centerbody, chord and air the design works with."""
+    cfg = load_config(source, overrides, require_wing=False, fill_derived=False)
+    for k, v in zip(VARIABLES, (10.0, 0.1, 25.0)):
+        cfg["wing"].setdefault(k.partition(".")[2], v)
+    return to_params(cfg, source=str(source))
+
+
+class Evaluator:
+    """Steady solves of trial wings (config units), each warm-started from the nearest solution
+    of its own run, counted."""
+
+    def __init__(self, base: Params, method: str):
+        self.base, self.method = base, method
+        self.solved: list[tuple[np.ndarray, SteadyResult]] = []
+        self.solves = 0
+
+    def params(self, wing: Mapping[str, float]) -> Params | None:
+        try:
+            return update_params(self.base, dict(wing))
+        except ConfigError:  # a trial outside what the configuration allows: no lunar rotation
+            return None
+
+    def solve(self, wing: Mapping[str, float], *, start="nearest", cold: bool = False
+              ) -> SteadyResult | None:
+        """The steady state of a trial wing (None where the wing is not a valid configuration).
+
+        start : "nearest" (the nearest solution so far), None (cold) or a SteadyResult / q.
+        cold : a cold solve: every branch with its stability, the state a release reaches."""
+        p = self.params(wing)
+        if p is None:
+            return None
+        z = np.array([_scale(k, wing[k]) for k in VARIABLES])
+        if cold:
+            s = None
+        elif isinstance(start, str):
+            s = self.nearest(z)
+        else:
+            s = start
+        r = steady_state(p, method=self.method, start=s, with_stability=cold or None)
+        self.solves += 1
+        if r.converged:
+            self.solved.append((z, r))
+        return r
+
+    def nearest(self, z):
+        if not self.solved:
+            return None
+        d = [float(np.sum((zz - z) ** 2)) for zz, _ in self.solved]
+        return self.solved[int(np.argmin(d))][1]
+
+
+# --- lift capacity -------------------------------------------------------------------------------
+def lift_capacity(p: Params, t: Targets, span: float) -> tuple[float, float, float]:
+    """(the most weight, N, a wing of this span (m) could carry at the target sink and spin; its
+    wing part; the centerbody's drag part): every strip at the section's largest force
+    coefficient in the air speed it sees with no in-flow, plus the centerbody's axial drag."""
+    table, _ = samara_section(p.section_table)
+    c_max = float(np.max(np.hypot(table[0], table[1])))
+    n = 200
+    eta = (np.arange(n) + 0.5) * span / n
+    r = p.root_y + eta
+    v2 = (t.spin * r) ** 2 + t.sink**2
+    wing = float(np.sum(0.5 * p.air_density * v2 * p.chord * c_max * (span / n)))
+    cd_axial, _ = cylinder_coefficients(p.body_height / p.body_diameter)
+    body = 0.5 * p.air_density * t.sink**2 * 0.25 * math.pi * p.body_diameter**2 * cd_axial
+    return wing + body, wing, body
+
+
+def capacity_check(base: Params, t: Targets, sp: Space) -> str | None:
+    """None when the targets are within the lift-capacity bound, else a message saying by how
+    much they are not (the largest span and the smallest tip mass allowed)."""
+    span_in = sp.fixed.get("wing.span_in", sp.bounds["wing.span_in"][1])
+    mass_lbm = sp.fixed.get("wing.tip_mass_lbm", sp.bounds["wing.tip_mass_lbm"][0])
+    p = update_params(base, {"wing.span_in": span_in, "wing.tip_mass_lbm": mass_lbm})
+    most, wing, body = lift_capacity(p, t, p.span)
+    if p.weight <= most:
+        return None
+    u = t.user()
+    return (f"beyond the lift capacity: at {u['sink_rate_ft_s']:g} ft/s and {u['spin_rate_hz']:g} "
+            f"Hz a wing of {span_in:g} in (the largest allowed) carries at most "
+            f"{units.n_to_lbf(most):.3g} lbf ({units.n_to_lbf(wing):.3g} lbf with every strip at the "
+            f"section's largest force coefficient and no in-flow, plus {units.n_to_lbf(body):.3g} "
+            f"lbf of centerbody drag), and the vehicle weighs {units.n_to_lbf(p.weight):.3g} lbf "
+            f"(short by {units.n_to_lbf(p.weight - most):.3g} lbf)")
+
+
+# --- the result ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DesignResult:
+    """Outcome of a design (config units for the wing; SI in `achieved`).
+
+    converged : the targets met, checked with a cold steady solve of the wing (the stable state a
+    release reaches). status : CONVERGED, UNREACHABLE (the nearest achievable descent is in
+    ``nearest``), UNSTABLE (met only by an unstable state), OTHER_BRANCH (met by continuation, but
+    a release reaches another state), INACCURATE (a matrix design outside the tolerances), FAILED.
+    wing : {key: value} of the design (None unless converged). achieved : the SteadyResult of the
+    wing's cold check (None unless converged). nearest : for a design that is no answer, the wing
+    and the descent it came nearest to (config and paper units). iterations : Newton iterations
+    or matrix levels; steady_solves : steady solves in all; wall_s. targets : Targets. miss :
+    scaled misses of the wing returned or the nearest. active_bounds : the bounds that stopped an
+    unreachable design. fixed : the variables held. alternatives : other wings that also give
+    the targets (config units). lift_capacity_lbf : the bound at the largest span allowed.
+    """
+
+    converged: bool
+    status: Status
+    message: str
+    wing: dict | None
+    achieved: SteadyResult | None
+    iterations: int
+    steady_solves: int
+    wall_s: float
+    name: str = ""
+    method: str = "paper"
+    approach: str = "newton"
+    targets: Targets | None = None
+    miss: tuple = ()
+    active_bounds: tuple[str, ...] = ()
+    fixed: dict = field(default_factory=dict)
+    nearest: dict | None = None
+    alternatives: tuple[dict, ...] = ()
+    lift_capacity_lbf: float | None = None
+
+
+def nearest_dict(wing: Mapping[str, float], r: SteadyResult | None) -> dict[str, Any]:
+    """A wing and the descent it gives, in config and paper units (for ``nearest``)."""
+    d: dict[str, Any] = {k.partition(".")[2]: float(v) for k, v in wing.items()}
+    ok = r is not None and r.converged
+    d.update(sink_rate_ft_s=units.m_s_to_ft_s(r.sink_rate) if ok else None,
+             spin_rate_hz=units.rad_s_to_hz(r.spin_rate) if ok else None,
+             cone_angle_deg=units.rad_to_deg(r.cone_angle) if ok else None,
+             branch=r.branch if ok else None, stable=r.stable if ok else None)
+    return d
+
+
+def finish(ev: Evaluator, wing: Mapping[str, float], t: Targets, *, name: str, method: str,
+           approach: str, iterations: int, t0: float, reference: SteadyResult | None,
+           sp: Space, capacity: float | None) -> DesignResult:
+    """Check a wing that met the targets (by continuation: `reference`) with a cold steady solve,
+    and build the result."""
+    cold = ev.solve(wing, cold=True)
+    common = dict(iterations=iterations, steady_solves=ev.solves, name=name, method=method,
+                  approach=approach, targets=t, fixed=dict(sp.fixed), lift_capacity_lbf=capacity)
+    if meets(cold, t):
+        return DesignResult(True, Status.CONVERGED, "targets met; checked by a cold steady solve "
+                            "of the wing (the stable state a release reaches)", dict(wing), cold,
+                            wall_s=time.perf_counter() - t0, miss=tuple(scaled_miss(cold, t)),
+                            **common)
+    if cold is not None and cold.status is Status.UNSTABLE:
+        meet = [b for b in cold.branches if meets(b, t)]
+        why = ("the state that gives the targets is unstable: "
+               + (meet[0].stability.least_damped.describe() if meet and meet[0].stability
+                  else cold.message))
+        return DesignResult(False, Status.UNSTABLE, why, None, None,
+                            wall_s=time.perf_counter() - t0,
+                            miss=tuple(scaled_miss(reference, t)),
+                            nearest=nearest_dict(wing, meet[0] if meet else reference), **common)
+    got = nearest_dict(wing, cold)
+    what = (f"sink {got['sink_rate_ft_s']:.4g} ft/s, spin {got['spin_rate_hz']:.4g} Hz, cone "
+            f"{got['cone_angle_deg']:.4g} deg" if got["sink_rate_ft_s"] is not None else
+            "no stable lunar rotation")
+    return DesignResult(False, Status.OTHER_BRANCH, "the targets are met by continuation on the "
+                        f"{reference.branch if reference else '?'} branch, but a release of this "
+                        f"wing reaches another state ({what})", None, None,
+                        wall_s=time.perf_counter() - t0, miss=tuple(scaled_miss(reference, t)),
+                        nearest=nearest_dict(wing, reference), **common)
+
+
+def pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: float
+         ) -> DesignResult:
+    """The design with the smallest span; the other distinct ones become its alternatives."""
+    import dataclasses
+
+    order = sorted(found, key=lambda r: r.wing["wing.span_in"])
+    distinct: list[DesignResult] = []
+    for r in order:
+        if all(max(abs(r.wing[k] / o.wing[k] - 1) if k != "wing.tip_cg_pct_chord" else
+                   abs(r.wing[k] - o.wing[k]) / 100 for k in VARIABLES) > 1e-4 for o in distinct):
+            distinct.append(r)
+    alts = tuple(nearest_dict(r.wing, r.achieved) for r in distinct[1:])
+    msg = distinct[0].message + (
+        f"; {len(alts)} other wing(s) also give the targets (see alternatives): the smallest span "
+        "is returned" if alts else "")
+    return dataclasses.replace(distinct[0], alternatives=alts, message=msg, iterations=iterations,
+                               steady_solves=solves, wall_s=time.perf_counter() - t0)
+
+
+__all__ = ["CONE_ATOL_DEG", "DEFAULT_BOUNDS", "DesignResult", "Evaluator", "SINK_SPIN_RTOL",
+           "Space", "Targets", "VARIABLES", "base_params", "capacity_check", "finish",
+           "lift_capacity", "meets", "nearest_dict", "pick", "scaled_miss", "space"]

@@ -1,0 +1,280 @@
+"""The direct design: Newton on the three targets over the steady solver.
+
+The unknowns are the free wing variables, scaled (span / 2 in, ln of the tip mass, c.g. / 10 %
+chord); the misses are relative (sink and spin to their targets, the cone to max(target, 5 deg));
+the Jacobian is a forward difference of steady solves, each warm-started from the nearest
+solution of the run; bounds keep the wing physical. The iteration is SciPy's bounded
+trust-region Gauss-Newton (``least_squares``, method "trf"): with three free variables and a root
+it is Newton's method with a step limit; with fewer free variables (some held fixed), or where
+the targets cannot be met, it stops at the least-squares minimum of the scaled miss inside the
+bounds, the nearest achievable descent, with the bounds that stopped it. The initial guesses come
+from a coarse matrix of solutions over the free variables (the paper's way, coarsely): the best
+few matrix points in turn, the best of each branch first.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from scipy import optimize
+
+from samara_mj.core.status import Status
+from samara_mj.studies.sweep import execute, plan
+
+from .common import (FAILED_MISS, VARIABLES, DesignResult, Evaluator, Space, Targets,
+                     base_params, capacity_check, finish, meets, nearest_dict, pick,
+                     scaled_miss, space)
+
+#: the Newton stops when every scaled miss is below this (far inside the acceptance)
+MISS_TOL = 1e-6
+#: the coarse matrix behind the initial guesses: points along span, tip mass, c.g.
+COARSE = {"wing.span_in": 4, "wing.tip_mass_lbm": 3, "wing.tip_cg_pct_chord": 4}
+#: tip mass of the matrices, as fractions of the centerbody mass (Table 1: 1-5 %)
+MASS_FRACTIONS = (0.008, 0.06)
+#: tip-mass c.g. of the matrices, % chord
+CG_RANGE = (10.0, 40.0)
+#: thrust coefficients T / (rho/2 V^2 pi R^2) bounding the matrix spans (Table-1 solutions 0.1-0.4)
+THRUST_COEFFICIENTS = (0.6, 0.08)
+
+
+def matrix_ranges(p, t: Targets, sp: Space) -> dict[str, tuple[float, float]]:
+    """Ranges of the matrices of the free variables: spans from an actuator disc at the target
+    sink with thrust coefficients THRUST_COEFFICIENTS, tip mass MASS_FRACTIONS of the
+    centerbody, c.g. CG_RANGE; all clipped to the bounds."""
+    from samara_mj.core import units
+
+    spans = []
+    for ct in THRUST_COEFFICIENTS:
+        radius = math.sqrt(2.0 * p.weight / (p.air_density * math.pi * ct * t.sink * t.sink))
+        spans.append(units.m_to_in(radius - p.root_y))
+    m1 = units.kg_to_lbm(p.body_mass)
+    wanted = {
+        "wing.span_in": (spans[0], spans[1]),
+        "wing.tip_mass_lbm": (MASS_FRACTIONS[0] * m1, MASS_FRACTIONS[1] * m1),
+        "wing.tip_cg_pct_chord": CG_RANGE,
+    }
+    out = {}
+    for k in sp.free:
+        a, b = wanted[k]
+        lo, hi = sp.bounds[k]
+        a, b = min(max(a, lo), hi), min(max(b, lo), hi)
+        if b - a < 0.05 * (hi - lo) and k != "wing.tip_cg_pct_chord":
+            # the estimate lies outside the bounds: the end of the bounds it points to
+            a, b = (max(lo, hi / 2.0), hi) if a >= hi else (lo, min(hi, 2.0 * lo))
+        elif b - a < 0.05 * (hi - lo):
+            a, b = lo, hi
+        out[k] = (a, b)
+    return out
+
+
+def axis(key: str, lo: float, hi: float, n: int) -> np.ndarray:
+    """n matrix values of `key` in [lo, hi]: geometric for span and tip mass, linear for c.g."""
+    if n == 1:
+        return np.array([math.sqrt(lo * hi) if key != "wing.tip_cg_pct_chord" else 0.5 * (lo + hi)])
+    if key == "wing.tip_cg_pct_chord":
+        return np.linspace(lo, hi, n)
+    return np.geomspace(lo, hi, n)
+
+
+def matrix(source, overrides, sp: Space, axes: Mapping[str, np.ndarray], method: str, *,
+           workers, progress, start=None, chunk_points: int = 100):
+    """A SweepResult over the free variables (the fixed ones as overrides; no stability)."""
+    fixed = [f"{k}={v!r}" for k, v in sp.fixed.items()]
+    vary = [(k, tuple(float(x) for x in axes[k])) for k in sp.free]
+    last = sp.free[-1]
+    mid = float(axes[last][len(axes[last]) // 2])
+    pl = plan(source, list(overrides or ()) + fixed, vary, method=method,
+              title="design matrix", start_value=mid, start=start, chunk_points=chunk_points,
+              stability="none")
+    return execute([pl], workers=workers, progress=progress, label="design matrix")[0]
+
+
+def candidates(res, t: Targets, n: int) -> list[int]:
+    """Up to n converged matrix points to start from, best (smallest miss) first, the best of
+    each branch of solutions before the second best of any (the targets may be met on either)."""
+    miss = np.array([scaled_miss(pt.result, t) for pt in res.points])
+    order = [int(i) for i in np.argsort(np.sum(miss**2, axis=1), kind="stable")
+             if res.points[i].result.converged]
+    firsts, seen = [], set()
+    for i in order:
+        if res.points[i].result.branch not in seen:
+            seen.add(res.points[i].result.branch)
+            firsts.append(i)
+    rest = [i for i in order if i not in firsts]
+    return (firsts + rest)[:n]
+
+
+def _newton(ev: Evaluator, sp: Space, z0, q0, t: Targets, *, h: float = 1e-4,
+            max_nfev: int = 30) -> dict:
+    """Bounded trust-region Newton (least_squares 'trf') on the scaled misses from z0.
+
+    Every steady solve is warm-started from the nearest solution of this run, and the run stays
+    on the branch of solutions of its start: a solve that lands on the other branch (past a
+    fold of this one) counts as a failed one, so that the iteration goes around the fold.
+    """
+    lo, hi = sp.z_bounds()
+    cache: dict[tuple, tuple[np.ndarray, Any]] = {}
+    mine: list[tuple[np.ndarray, Any]] = []
+    state = {"q": q0, "branch": None}
+
+    def evaluate(z):
+        key = tuple(np.round(z, 15))
+        if key in cache:
+            return cache[key]
+        wing = sp.to_x(z)
+        if state["q"] is not None:
+            start, state["q"] = state["q"], None
+        elif mine:
+            start = mine[int(np.argmin([float(np.sum((zz - z) ** 2)) for zz, _ in mine]))][1]
+        else:
+            start = "nearest"
+        r = ev.solve(wing, start=start)
+        if r is not None and r.converged:
+            if state["branch"] is None:
+                state["branch"] = r.branch
+            if r.branch == state["branch"]:
+                mine.append((np.array(z, dtype=float), r))
+            else:
+                r = None  # the other branch: no derivative across the fold
+        m = scaled_miss(r, t)
+        cache[key] = (m, r)
+        return m, r
+
+    def jac(z):
+        f0, r0 = evaluate(z)
+        J = np.zeros((3, z.size))
+        for j in range(z.size):
+            for sgn in (1.0, -1.0):
+                step = sgn * h
+                if not (lo[j] <= z[j] + step <= hi[j]):
+                    continue
+                zz = z.copy()
+                zz[j] += step
+                fj, rj = evaluate(zz)
+                if rj is None or (r0 is not None and np.max(np.abs(fj - f0)) > 0.05):
+                    continue
+                J[:, j] = (fj - f0) / step
+                break
+        return J
+
+    # in coordinates relative to the start, so that the first trust region is one unit of the
+    # scaled unknowns (2 in of span, a factor e of tip mass, 10 % chord), not |z0|
+    sol = optimize.least_squares(lambda w: evaluate(z0 + w)[0], np.zeros(z0.size),
+                                 jac=lambda w: jac(z0 + w), bounds=(lo - z0, hi - z0),
+                                 method="trf", x_scale=1.0, ftol=1e-14, xtol=1e-12, gtol=1e-14,
+                                 max_nfev=max_nfev)
+    z = z0 + sol.x
+    m, r = evaluate(z)
+    return {"z": z, "miss": m, "result": r, "cost": float(np.sum(m**2)),
+            "iterations": int(sol.njev or 0), "active_mask": sol.active_mask}
+
+
+def _active(sp: Space, z, mask) -> tuple[str, ...]:
+    lo, hi = sp.z_bounds()
+    out = []
+    for i, k in enumerate(sp.free):
+        at_lo = mask[i] < 0 or abs(z[i] - lo[i]) <= 1e-7 * max(1.0, abs(lo[i]))
+        at_hi = mask[i] > 0 or abs(z[i] - hi[i]) <= 1e-7 * max(1.0, abs(hi[i]))
+        if at_lo or at_hi:
+            b = sp.bounds[k][0 if at_lo else 1]
+            out.append(f"{k} {'lower' if at_lo else 'upper'} bound {b:.6g}")
+    return tuple(out)
+
+
+def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: float,
+           cone_deg: float, method: str = "paper", start=None, bounds=None, fixed=None,
+           workers: int = 1, progress=False, max_starts: int = 4) -> DesignResult:
+    """The wing whose steady descent has the targets (direct Newton).
+
+    source, overrides : the configuration (its wing keys, if any, are ignored: the design finds
+    them). sink_ft_s, spin_hz, cone_deg : targets. method : steady solver. start : an initial
+    guess {key: value} of the free variables (default: the best points of a coarse matrix).
+    bounds : {key: (lo, hi)} narrowing DEFAULT_BOUNDS. fixed : {key: value} held fixed.
+    workers : for the coarse matrix. max_starts : matrix points tried. Where more than one wing
+    gives the targets, the one with the smallest span is returned, the others listed in
+    ``alternatives``.
+
+    Raises ConfigError / ValueError on bad input; every other outcome is a DesignResult.
+    """
+    t0 = time.perf_counter()
+    t = Targets.from_user(sink_ft_s, spin_hz, cone_deg)
+    sp = space(bounds, fixed)
+    base = base_params(source, overrides)
+    name = base.name
+    ev = Evaluator(base, method)
+    common = dict(name=name, method=method, approach="newton", targets=t, fixed=dict(sp.fixed))
+    beyond = capacity_check(base, t, sp)
+    if beyond is not None:
+        return DesignResult(False, Status.UNREACHABLE, f"targets unreachable: {beyond}", None,
+                            None, 0, 0, time.perf_counter() - t0, **common)
+    lo, hi = sp.z_bounds()
+    starts: list[tuple[np.ndarray, Any]] = []
+    extra = 0
+    if start is not None:
+        guess = {**sp.fixed, **{k: float(v) for k, v in dict(start).items() if k in sp.free}}
+        missing = [k for k in sp.free if k not in guess]
+        if missing:
+            raise ValueError(f"start: give {', '.join(missing)}")
+        starts.append((np.clip(sp.to_z(guess), lo, hi), None))
+    else:
+        ranges = matrix_ranges(base, t, sp)
+        axes = {k: axis(k, *ranges[k], COARSE[k]) for k in sp.free}
+        res = matrix(source, overrides, sp, axes, method, workers=workers, progress=progress)
+        extra = res.n_points
+        for i in candidates(res, t, max(1, max_starts)):
+            wing = {**sp.fixed, **{k: res.value(i, k) for k in sp.free}}
+            starts.append((sp.to_z(wing), res.points[i].result))
+        if not starts:
+            return DesignResult(False, Status.FAILED, "no point of the coarse matrix of "
+                                "solutions converged; give a start", None, None, 0, extra,
+                                time.perf_counter() - t0, **common)
+    best, other, found, iterations = None, None, [], 0
+    for z0, q0 in starts:
+        z0 = np.clip(z0, lo + 1e-12 * np.abs(lo), hi - 1e-12 * np.abs(hi))
+        ev.solved = []  # warm starts from this run's own solutions only (one branch)
+        run = _newton(ev, sp, z0, q0, t)
+        iterations += run["iterations"]
+        if np.max(np.abs(run["miss"])) <= MISS_TOL:
+            res_ = finish(ev, sp.to_x(run["z"]), t, name=name, method=method, approach="newton",
+                          iterations=iterations, t0=t0, reference=run["result"], sp=sp,
+                          capacity=None)
+            if res_.converged:
+                found.append(res_)
+            else:
+                other = other or res_
+            continue
+        if best is None or run["cost"] < best["cost"]:
+            best = run
+    ev.solves += extra
+    if found:
+        return pick(found, iterations=iterations, solves=ev.solves, t0=t0)
+    if other is not None:
+        import dataclasses
+
+        return dataclasses.replace(other, steady_solves=ev.solves, iterations=iterations,
+                                   wall_s=time.perf_counter() - t0)
+    wing = sp.to_x(best["z"])
+    if best["result"] is None or not best["result"].converged:
+        return DesignResult(False, Status.FAILED, "no lunar rotation found along the way to the "
+                            "targets", None, None, iterations, ev.solves,
+                            time.perf_counter() - t0, nearest=nearest_dict(wing, None), **common)
+    active = _active(sp, best["z"], best["active_mask"])
+    r = best["result"]
+    near = nearest_dict(wing, r)
+    stopped = ("stopped by " + "; ".join(active)) if active else (
+        "no bound active: a local minimum of the miss" + (" with fixed " + ", ".join(sp.fixed)
+                                                           if sp.fixed else ""))
+    miss = best["miss"]
+    msg = (f"targets unreachable; nearest achievable descent: sink {near['sink_rate_ft_s']:.4g} "
+           f"ft/s ({miss[0]:+.1%}), spin {near['spin_rate_hz']:.4g} Hz ({miss[1]:+.1%}), cone "
+           f"{near['cone_angle_deg']:.4g} deg at span {wing['wing.span_in']:.4g} in, tip mass "
+           f"{wing['wing.tip_mass_lbm']:.4g} lbm, c.g. {wing['wing.tip_cg_pct_chord']:.4g} % "
+           f"chord; {stopped}")
+    return DesignResult(False, Status.UNREACHABLE, msg, None, None, iterations, ev.solves,
+                        time.perf_counter() - t0, miss=tuple(float(x) for x in miss),
+                        active_bounds=active, nearest=near, **common)
+
+
+__all__ = ["COARSE", "MISS_TOL", "axis", "candidates", "design", "matrix", "matrix_ranges"]

@@ -1,0 +1,121 @@
+"""The picture of a sweep: sink, spin and cone against the last varied key.
+
+One curve per combination of the other keys. Filled markers: stable (or stability not computed),
+open markers: unstable; circles the low-alpha branch, squares the stalled one. A curve is never
+drawn across a jump to another branch or across a failed point (red cross on the axis).
+"""
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+
+from samara_mj.core import units
+from samara_mj.core.config import axis_label
+
+from .run import SweepResult
+
+#: the descent characteristics plotted: (SI attribute, conversion, axis label)
+PLOTTED = (("sink_rate", units.m_s_to_ft_s, "sink rate, ft/s"),
+           ("spin_rate", units.rad_s_to_hz, "spin rate, Hz"),
+           ("cone_angle", units.rad_to_deg, "cone angle, deg"))
+
+
+def _segments(x, y, ok, broken):
+    """Pieces of a curve that do not cross a failed point or a jump (broken[k]: no line between
+    points k and k + 1)."""
+    start = 0
+    for i in range(1, len(x) + 1):
+        if i == len(x) or not ok[i] or not ok[i - 1] or broken[i - 1]:
+            if i - start > 1 and ok[start]:
+                yield x[start:i], y[start:i]
+            start = i
+
+
+def _broken(result: SweepResult, curves: int) -> np.ndarray:
+    """(curves, n - 1) bool: the links of each curve that a jump breaks."""
+    n = result.shape[-1]
+    out = np.zeros((curves, max(0, n - 1)), dtype=bool)
+    for pt in result.points:
+        if not pt.jump or pt.neighbour is None:
+            continue
+        c, k = divmod(pt.index, n)
+        c2, k2 = divmod(pt.neighbour, n)
+        if c == c2 and abs(k - k2) == 1:
+            out[c, min(k, k2)] = True
+    return out
+
+
+def figure(result: SweepResult, *, title: str | None = None):
+    """A matplotlib Figure of the sweep (no pyplot: no global state, any thread)."""
+    from matplotlib import colormaps
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.transforms import blended_transform_factory
+
+    x = np.asarray(result.values[-1], dtype=float)
+    curves = int(np.prod(result.shape[:-1], dtype=np.int64)) if len(result.shape) > 1 else 1
+    pts = [pt.result for pt in result.points]
+    stalled = np.array([r.branch == "stalled" for r in pts]).reshape(curves, -1)
+    unstable = np.array([r.stable is False for r in pts]).reshape(curves, -1)
+    ok = result.converged.reshape(curves, -1)
+    broken = _broken(result, curves)
+    fig = Figure(figsize=(7.5, 8.8))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 1, sharex=True)
+    cmap = colormaps["viridis"]
+    outer = list(np.ndindex(*result.shape[:-1])) if len(result.shape) > 1 else [()]
+    for ax, (attr, conv, label) in zip(axes, PLOTTED):
+        y = conv(result.column(attr)).reshape(curves, -1)
+        for c, idx in enumerate(outer):
+            colour = "C0" if curves == 1 else cmap(c / max(1, curves - 1))
+            name = ", ".join(f"{axis_label(k)} {result.values[d][i]:g}" for d, (k, i) in
+                             enumerate(zip(result.keys[:-1], idx))) or None
+            first = True
+            for xs, ys in _segments(x, y[c], ok[c], broken[c]):
+                ax.plot(xs, ys, "-", color=colour, lw=1.5,
+                        label=name if (first and curves <= 8) else None)
+                first = False
+            for sel, marker, fill in ((~stalled[c] & ~unstable[c], "o", True),
+                                      (stalled[c] & ~unstable[c], "s", True),
+                                      (~stalled[c] & unstable[c], "o", False),
+                                      (stalled[c] & unstable[c], "s", False)):
+                sel = sel & ok[c]
+                if sel.any():
+                    ax.plot(x[sel], y[c][sel], marker, color=colour, ms=4.0,
+                            mfc=colour if fill else "white")
+            bad = ~ok[c]
+            if bad.any():
+                tr = blended_transform_factory(ax.transData, ax.transAxes)
+                ax.plot(x[bad], np.full(bad.sum(), 0.04), "x", color="red", ms=7, mew=2,
+                        transform=tr, clip_on=False)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    if 1 < curves <= 8:
+        axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    elif curves > 8:
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+
+        vals = result.values[-2]
+        sm = ScalarMappable(norm=Normalize(vmin=min(vals), vmax=max(vals)), cmap=cmap)
+        fig.colorbar(sm, ax=list(axes), label=axis_label(result.keys[-2]), fraction=0.04,
+                     pad=0.02)
+    axes[-1].set_xlabel(axis_label(result.keys[-1]))
+    note = ("circles: low-alpha branch, squares: stalled; open: unstable"
+            + ("" if result.stability == "all" else
+               f" (stability computed at {'no point' if result.stability == 'none' else 'cold starts and jumps'})")
+            + (f"; red x: not converged ({result.n_failed} of {result.n_points})"
+               if result.n_failed else ""))
+    head = textwrap.fill(title or result.title, 90)
+    fig.suptitle(f"{head}\n{result.method} method; {note}", fontsize=8.5)
+    fig.tight_layout(rect=(0, 0, 0.82 if 1 < curves <= 8 else 1, 0.95))
+    return fig
+
+
+def plot_png(result: SweepResult, path, *, title: str | None = None) -> None:
+    """Write the sweep's figure to `path` as PNG."""
+    figure(result, title=title).savefig(path, format="png", dpi=110)
+
+
+__all__ = ["PLOTTED", "figure", "plot_png"]
