@@ -1,11 +1,17 @@
-"""Shared fixtures: configurations in SI and solved steady states (cached per session)."""
+"""Shared fixtures: configurations in SI and solved steady states (cached per session).
+
+Markers: ``slow`` (long drops, many solves; still run in CI), ``gl`` (needs an OpenGL backend:
+skipped with the reason where there is none).
+"""
 from __future__ import annotations
 
 import functools
 
 import pytest
 
-from samara_mj.config import load_params
+from samara_mj.core.config import load_params
+from samara_mj.core.status import Status
+from samara_mj.steady import steady_state
 
 TABLE1 = ("model-1.5lb", "model-5lb", "model-8lb", "model-17lb")
 
@@ -17,11 +23,17 @@ def params(name: str, *overrides: str):
 
 
 @functools.lru_cache(maxsize=None)
-def steady(name: str, *overrides: str, method: str = "paper"):
-    """Converged steady state of a built-in (cached; fails the test if it does not converge)."""
-    from samara_mj.steady import steady_state
+def answer(name: str, *overrides: str, method: str = "paper"):
+    """What `samara steady` answers for a built-in with overrides (cached)."""
+    return steady_state(params(name, *overrides), method=method)
 
-    r = steady_state(params(name, *overrides), method=method)
+
+def steady(name: str, *overrides: str, method: str = "paper"):
+    """A solved steady state of a built-in: the answer, or, where only unstable states exist,
+    the first of them (fails the test when there is none)."""
+    r = answer(name, *overrides, method=method)
+    if r.status is Status.UNSTABLE:
+        return r.branches[0]
     assert r.converged, f"{name} {overrides}: {r.message}"
     return r
 

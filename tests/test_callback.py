@@ -7,10 +7,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from samara_mj import aero, cords
-from samara_mj import model as mjmodel
-from samara_mj.sim import callback
-from samara_mj.steady.lunar import lunar_state
+from samara_mj.core import aero, cords
+from samara_mj.core.lunar import lunar_state
+from samara_mj.mj import callback, structs
+from samara_mj.mj import model as mjmodel
+from samara_mj.mj.state import cord_tensions, set_lunar_state
+from samara_mj.mj.userdata import N_USERDATA, U
 from samara_mj.steady.mujoco_newton import MujocoSystem
 
 from .conftest import params, steady
@@ -35,7 +37,7 @@ def test_mujoco_tendons_pull_like_the_paper_cords(p5, s5):
     q = _perturbed(s5)
     system = MujocoSystem(p5)
     system.forward(q, aero_scale=0.0)
-    mj_t = mjmodel.cord_tensions(system.model, system.data)
+    mj_t = cord_tensions(system.model, system.data)
     x1, R1, _, _, x2, R2, _, _ = _state(p5, q)
     roots, tips, rest = cords.pack(p5)
     out, ten = np.zeros(12), np.zeros(4)
@@ -66,24 +68,38 @@ def test_mujoco_residual_is_zero_at_the_paper_solution(p5, s5):
     assert np.max(np.abs(system.residual(s5.q))) < 1e-9
 
 
-def test_callback_leaves_other_models_alone_and_is_restored(p5):
+@pytest.mark.parametrize("room", ["none", "enough"])
+def test_callback_leaves_other_models_alone_and_is_restored(room):
+    # a model without our userdata, and one with room for it but without the marker: the
+    # callback runs (it is installed) and leaves both untouched
+    size = f"<size nuserdata='{N_USERDATA}'/>" if room == "enough" else ""
     other = mujoco.MjModel.from_xml_string(
-        "<mujoco><option gravity='0 0 -9.81'/><worldbody><body><freejoint/><geom size='.1'/>"
-        "</body></worldbody></mujoco>")
+        f"<mujoco>{size}<option gravity='0 0 -9.81'/><worldbody><body><freejoint/>"
+        "<geom size='.1'/></body></worldbody></mujoco>")
     od = mujoco.MjData(other)
-    sentinel = callback.callback_pointer()
+    if room == "enough":
+        od.userdata[:] = 1.0  # anything but the marker
     before = mujoco.get_mjcb_passive()
     with callback.installed():
-        assert mujoco.get_mjcb_passive() is not None
+        assert mujoco.get_mjcb_passive() is not None and mujoco.get_mjcb_passive() is not before
         mujoco.mj_forward(other, od)
-        assert np.all(od.qfrc_passive == 0.0)  # no marker in its data: untouched
+        assert np.all(od.qfrc_passive == 0.0)  # untouched
+        if room == "enough":
+            assert np.all(od.userdata == 1.0)
     assert mujoco.get_mjcb_passive() is before
-    assert sentinel is not None
+
+
+def test_callback_finds_the_data_fields_where_mujoco_puts_them():
+    # the struct offsets come from mujoco.introspect and are checked on a live model
+    off = structs.checked_offsets()
+    assert off["data.qpos"] < off["data.qvel"] and off["model.nuserdata"] > 0
+    m = mjmodel.build_model(params("model-5lb"))
+    assert m.nuserdata == N_USERDATA and U.MAGIC == 0
 
 
 def test_two_simulations_in_one_process_keep_their_own_aerodynamics(p5):
     pa = p5
-    pb = params("model-8lb")
+    pb = params("model-8lb")  # its steady state is unstable, but a steady state all the same
     sa, sb = MujocoSystem(pa), MujocoSystem(pb)
     qa, qb = steady("model-5lb").q, steady("model-8lb").q
     ra = sa.residual(qa)
@@ -98,8 +114,6 @@ def test_held_aerodynamics_equal_the_staged_ones_in_steady_rotation(p5, s5):
     # 50 RK4 steps from the steady state with the kernel held over the stages, and with it
     # evaluated at every stage: the body-axes loads change only with the wing's small vibration,
     # so the states agree to 1e-5 relative (4e-6 measured), far below the drop's 0.5 % target
-    from samara_mj.steady.mujoco_newton import set_lunar_state
-
     results = []
     for hold in (False, True):
         m = mjmodel.build_model(p5, timestep=2e-4)
@@ -114,7 +128,7 @@ def test_held_aerodynamics_equal_the_staged_ones_in_steady_rotation(p5, s5):
 
 
 def test_mujoco_newton_agrees_with_the_paper_iteration_from_its_own_start():
-    # DESIGN section 5: relative difference <= 1e-6 in sink, spin and cone
+    # docs/design.md targets: relative difference <= 1e-6 in sink, spin and cone
     a = steady("model-5lb")
     b = steady("model-5lb", method="mujoco")
     for f in ("sink_rate", "spin_rate", "cone_angle"):

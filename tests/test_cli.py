@@ -15,8 +15,11 @@ from pathlib import Path
 
 import pytest
 
+import dataclasses
+
 from samara_mj import cli
-from samara_mj.config import dump_toml, load_config
+from samara_mj.core.config import dump_toml, load_config
+from samara_mj.core.status import Status
 from samara_mj.steady import Q_NAMES
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -26,8 +29,8 @@ STEADY_KEYS = ("converged", "sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg", 
 NUMBER_KEYS = ("sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg", "flap_angle_deg",
                "tip_twist_deg")
 
-DESIGN_A_WING = ("--set", "wing.span_in=10", "--set", "wing.tip_mass_lbm=0.1",
-                 "--set", "wing.tip_cg_pct_chord=25")
+DESIGN_A_WING = ("--set", "wing.span_in=10", "--set", "wing.tip_mass_lbm=0.15",
+                 "--set", "wing.tip_cg_pct_chord=20")
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -237,14 +240,16 @@ def test_design_a_with_a_wing(capsys):
 
 def test_not_converged_exit_1_null_numbers(capsys, monkeypatch):
     """A solve that stops short: exit 1, JSON with converged false and null sink, no fake numbers."""
-    import samara_mj.steady as steady
+    import samara_mj.cli.steady as command
 
-    real = steady.steady_state
+    real = command.steady_state
 
-    def starved(p, **kw):  # an unreachable tolerance and three iterations: cannot converge
-        return real(p, **kw, tol=1e-30, max_iter=3)
+    def starved(p, **kw):  # the solve's numbers are there, but it did not finish
+        r = real(p, **kw)
+        return dataclasses.replace(r, converged=False, status=Status.MAX_ITERATIONS,
+                                   message="no convergence in 3 iterations")
 
-    monkeypatch.setattr(steady, "steady_state", starved)
+    monkeypatch.setattr(command, "steady_state", starved)
     code, out, err = run(capsys, "steady", "model-5lb", "--json")
     assert code == EXIT_FAILED
     d = json.loads(out)  # strict JSON (no NaN / Infinity tokens)
@@ -258,12 +263,12 @@ def test_not_converged_exit_1_null_numbers(capsys, monkeypatch):
 
 
 def test_internal_error_is_one_line(capsys, monkeypatch):
-    import samara_mj.steady as steady
+    import samara_mj.cli.steady as command
 
     def broken(p, **kw):
         raise RuntimeError("boom\nsecond line")
 
-    monkeypatch.setattr(steady, "steady_state", broken)
+    monkeypatch.setattr(command, "steady_state", broken)
     monkeypatch.delenv("SAMARA_DEBUG", raising=False)
     code, out, err = run(capsys, "steady", "model-5lb", "--json")
     assert code == EXIT_FAILED

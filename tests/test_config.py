@@ -1,6 +1,8 @@
 """Units, the built-in configurations, ``--set`` overrides and the refusal of bad input."""
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from decimal import Decimal, localcontext
 
@@ -9,8 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from samara_mj import units
-from samara_mj.config import (
+from samara_mj.core import units
+from samara_mj.core.config import (
+    TIP_INERTIA_FACTOR, axis_label, config_value, update_params,
     BUILTIN_NAMES,
     DEFAULTS,
     DERIVED,
@@ -23,7 +26,7 @@ from samara_mj.config import (
     load_params,
     to_params,
 )
-from samara_mj.params import Params
+from samara_mj.core.params import Params
 
 # --- units ------------------------------------------------------------------------------------
 
@@ -47,7 +50,7 @@ def test_quotient_constants_correctly_rounded():
         lbf, ft = Decimal("4.4482216152605"), Decimal("0.3048")
         slug, slug_ft3 = float(lbf / ft), float(lbf / ft**4)
     assert units.slug_to_kg(1.0) == slug
-    assert units.lb_ft_to_n_m(1.0) == slug
+    assert units.lbf_per_ft_to_n_per_m(1.0) == slug
     assert units.slug_ft3_to_kg_m3(1.0) == slug_ft3
     # ... and the published values 14.593902937206364 and 515.3788183931961 to rel 1e-15.
     assert units.SLUG == pytest.approx(14.593902937206364, rel=1e-15)
@@ -72,7 +75,7 @@ def test_known_values():
     assert units.ft_s_to_m_s(100.0) == pytest.approx(30.48, rel=1e-15)
     assert units.hz_to_rad_s(25.0) == pytest.approx(50 * math.pi, rel=1e-15)
     # 1e4 lbf/ft = 145939.03 N/m, rel 1e-12.
-    assert units.lb_ft_to_n_m(1.0e4) == pytest.approx(145939.02937206364, rel=1e-12)
+    assert units.lbf_per_ft_to_n_per_m(1.0e4) == pytest.approx(145939.02937206364, rel=1e-12)
     assert units.n_to_lbf(4.4482216152605) == pytest.approx(1.0, rel=1e-15)
 
 
@@ -87,9 +90,9 @@ PAIRS = [
     (units.deg_to_rad, units.rad_to_deg),
     (units.lb_in2_to_kg_m2, units.kg_m2_to_lb_in2),
     (units.lbf_to_n, units.n_to_lbf),
-    (units.lb_ft_to_n_m, units.n_m_to_lb_ft),
+    (units.lbf_per_ft_to_n_per_m, units.n_per_m_to_lbf_per_ft),
     (units.slug_ft3_to_kg_m3, units.kg_m3_to_slug_ft3),
-    (units.lbf_ft_to_n_m_torque, units.n_m_to_lbf_ft_torque),
+    (units.lbf_ft_to_n_m, units.n_m_to_lbf_ft),
 ]
 
 
@@ -154,12 +157,15 @@ def test_builtin_models_load_and_convert(name):
     assert p.root_y == pytest.approx(d / 2 * 0.0254, **r)
     assert p.root_z == pytest.approx(h / 2 * 0.0254, **r)
     kg_m2 = 0.45359237 * 0.0254**2
-    assert p.tip_inertia_transverse == pytest.approx(m2 * chord**2 / 12 * kg_m2, rel=1e-14)
+    # default: the tip weight as two end masses, k = 3 times a uniform rod's m2 c^2 / 12
+    # (config.TIP_INERTIA_FACTOR, the calibration of docs/validation.md)
+    assert TIP_INERTIA_FACTOR == 3.0
+    assert p.tip_inertia_transverse == pytest.approx(3 * m2 * chord**2 / 12 * kg_m2, rel=1e-14)
     # default: a thin rod, one thousandth of the transverse inertia (config.DEFAULTS)
-    assert p.tip_inertia_axial == pytest.approx(m2 * chord**2 / 12 / 1000 * kg_m2, rel=1e-14)
+    assert p.tip_inertia_axial == pytest.approx(3 * m2 * chord**2 / 12 / 1000 * kg_m2, rel=1e-14)
     assert p.cord_stiffness == pytest.approx(1e4 * 4.4482216152605 / 0.3048, **r)
     assert p.strips == 24 and isinstance(p.strips, int)
-    assert (p.section_table, p.kinematics, p.centre_of_pressure) == ("tn3361", "exact", "table")
+    assert (p.section_table, p.kinematics, p.centre_of_pressure) == ("tn3361", "paper", "table")
     assert p.air_density == pytest.approx(1.225, rel=1e-5)  # rel 1e-5: 0.0023769 is rounded
     assert p.gravity == pytest.approx(32.174 * 0.3048, **r)
 
@@ -235,13 +241,13 @@ def test_fabric_mass_half_to_tip():
     cfg = load_config("model-5lb", ["model.fabric_mass_lbm=0.02"])
     p = to_params(cfg)
     assert p.tip_mass == pytest.approx((0.1065 + 0.01) * 0.45359237, rel=1e-15)
-    assert cfg["model"]["tip_rod_inertia_lb_in2"] == pytest.approx(0.1165 * 16 / 12, rel=1e-15)
+    assert cfg["model"]["tip_rod_inertia_lb_in2"] == pytest.approx(3 * 0.1165 * 16 / 12, rel=1e-14)
 
 
 def test_derived_defaults_follow_overrides():
     cfg = load_config("model-5lb", ["centerbody.diameter_in=4", "wing.tip_mass_lbm=0.2"])
     assert cfg["model"]["root_y_in"] == 2.0
-    assert cfg["model"]["tip_rod_inertia_lb_in2"] == pytest.approx(0.2 * 16 / 12, rel=1e-15)
+    assert cfg["model"]["tip_rod_inertia_lb_in2"] == pytest.approx(3 * 0.2 * 16 / 12, rel=1e-14)
 
 
 def test_fill_derived_false_recomputes_in_to_params():
@@ -250,7 +256,7 @@ def test_fill_derived_false_recomputes_in_to_params():
     cfg["wing"]["tip_mass_lbm"] = 0.3
     p = to_params(cfg)
     assert p.tip_inertia_transverse == pytest.approx(
-        0.3 * 16 / 12 * 0.45359237 * 0.0254**2, rel=1e-14)
+        3 * 0.3 * 16 / 12 * 0.45359237 * 0.0254**2, rel=1e-14)
 
 
 def test_name_defaults_to_file_stem(tmp_path):
@@ -459,3 +465,45 @@ def test_config_error_pickles():
 
     e = pickle.loads(pickle.dumps(ConfigError("wing.span_in: bad", key="wing.span_in", source="x")))
     assert (str(e), e.key, e.source) == ("wing.span_in: bad", "wing.span_in", "x")
+
+
+# --- changing keys on Params (what sweeps, design and dispersion do) ---------------------------
+
+def test_update_params_equals_loading_with_the_override():
+    base = load_params("model-5lb")
+    for key, value in (("wing.span_in", 9.25), ("wing.tip_mass_lbm", 0.2),
+                       ("wing.tip_cg_pct_chord", 31.0), ("centerbody.diameter_in", 4.5),
+                       ("model.fabric_mass_lbm", 0.01), ("air.density_slug_ft3", 0.002)):
+        direct = load_params("model-5lb", [f"{key}={value!r}"])
+        changed = update_params(base, {key: value})
+        for f in dataclasses.fields(Params):
+            a, b = getattr(changed, f.name), getattr(direct, f.name)
+            if isinstance(a, float):
+                # the derived inertias go through the same SI arithmetic: to the last ulps
+                assert a == pytest.approx(b, rel=1e-15, abs=0.0), (key, f.name)
+            else:
+                assert a == b, (key, f.name)
+
+
+def test_update_params_recomputes_derived_values_unless_given():
+    p = load_params("model-5lb", ["model.tip_rod_inertia_lb_in2=0.5"])
+    q = update_params(p, {"wing.tip_mass_lbm": 0.3, "centerbody.diameter_in": 4.0})
+    assert config_value(q, "model.tip_rod_inertia_lb_in2") == pytest.approx(0.5, rel=1e-15)
+    assert config_value(q, "model.root_y_in") == pytest.approx(2.0, rel=1e-15)
+    assert config_value(q, "wing.tip_mass_lbm") == pytest.approx(0.3, rel=1e-15)
+
+
+def test_update_params_checks_like_a_file():
+    base = load_params("model-5lb")
+    with pytest.raises(ConfigError, match=r"wing.tip_cg_pct_chord: must be within \[0, 100\]"):
+        update_params(base, {"wing.tip_cg_pct_chord": -8.0})
+    with pytest.raises(ConfigError, match="model.root_y_in"):
+        update_params(base, {"centerbody.diameter_in": 1.0, "model.root_y_in": 2.0})
+    with pytest.raises(ConfigError, match="unknown key 'wing.spam_in'"):
+        update_params(base, {"wing.spam_in": 1.0})
+
+
+def test_axis_labels_are_words_with_units():
+    assert axis_label("wing.span_in") == "span, in"
+    assert axis_label("wing.tip_cg_pct_chord") == "tip-mass c.g., % chord"
+    assert axis_label("wing.tip_mass_lbm") == "tip mass, lbm"

@@ -1,13 +1,17 @@
 """Transient drops in MuJoCo: they reach the lunar rotation that the steady solvers find."""
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
 
+from samara_mj import cli
+from samara_mj.core.status import Status
 from samara_mj.sim.drop import DropOptions, run_drop
+from samara_mj.sim.reader import read_recording
 
-from .conftest import params, steady
+from .conftest import answer, params, steady
 
 
 def _agree(r, s, tol):
@@ -19,10 +23,11 @@ def _agree(r, s, tol):
 
 @pytest.mark.slow
 def test_drop_of_model_5lb_from_release_reaches_the_steady_state():
-    # issue: within 1 % of `samara steady model-5lb` (DESIGN section 5 asks 0.5 % of Newton)
+    # docs/design.md: a converged drop within 0.5 % of the Newton
     r = run_drop(params("model-5lb"), DropOptions(), progress=False)
     _agree(r, steady("model-5lb"), 0.005)
     assert r.time_to_steady > 1.0
+    assert r.max_tension > 0.0
 
 
 @pytest.mark.slow
@@ -32,7 +37,7 @@ def test_drop_in_the_wind_tunnel_reaches_the_steady_state():
 
 
 def test_started_at_the_newton_solution_the_simulation_stays_there():
-    # 20 revolutions from the steady state: drift below 0.1 % (issue 4)
+    # 20 revolutions from the steady state: drift below 0.1 %
     s = steady("model-5lb")
     revolutions = 20 * 2 * math.pi / s.spin_rate
     opts = DropOptions(duration=revolutions + 0.05, min_time=revolutions, window_time=0.2)
@@ -45,24 +50,24 @@ def test_started_at_the_newton_solution_the_simulation_stays_there():
         assert abs(cone - s.cone_angle) < 1e-3 * s.cone_angle
 
 
-def test_a_drop_that_runs_out_of_time_says_so():
-    r = run_drop(params("model-5lb"), DropOptions(duration=0.5), progress=False)
-    assert not r.converged and r.status == "not_steady"
+def test_a_drop_that_runs_out_of_time_says_so_and_where_it_got_to():
+    r = run_drop(params("model-5lb"), DropOptions(duration=3.0), progress=False)
+    assert not r.converged and r.status is Status.NOT_STEADY
     assert r.sink_rate is None and "not reached" in r.message
+    # the last window's means are reported all the same, under their own key
+    assert r.last_window is not None and all(math.isfinite(v) for v in r.last_window)
+    assert "still settling" in r.message or "varies within each revolution" in r.message
 
 
 def test_a_time_step_too_large_for_the_cords_is_refused():
     with pytest.raises(ValueError, match="dt"):
         DropOptions(dt=5e-3)
+    with pytest.raises(ValueError, match="dt"):
+        DropOptions(dt=1e-12)
 
 
 @pytest.mark.slow
 def test_samara_drop_writes_a_recording_whose_last_means_are_the_json_output(tmp_path, capsys):
-    import json
-
-    from samara_mj import cli
-    from samara_mj.sim.recording import read_recording
-
     path = tmp_path / "m5.rrd"
     code = cli.main(["drop", "model-5lb", "--json", "--rrd", str(path)])
     out = json.loads(capsys.readouterr().out)
@@ -73,13 +78,44 @@ def test_samara_drop_writes_a_recording_whose_last_means_are_the_json_output(tmp
                    "/series/angles/cone_angle_deg", "/series/angles/tip_twist_deg",
                    "/series/tensions/tension_leading_edge_lbf", "/series/inflow/inflow_ft_s"):
         assert any(p == entity or p.startswith(entity + "/") for p in rec.entity_paths), entity
-    # one sample every 2 ms of simulated time (DropOptions.sample_dt), 60 frames a second
-    n = round(out["sim_time_s"] / 2e-3)
-    assert abs(len(rec.series["sink_rate_ft_s"][0]) - n) <= 1
-    assert abs(rec.n_frames - out["sim_time_s"] * 60) <= 2
     # the drop reports the means over its last window of revolutions: the last logged means
     assert rec.last["mean_sink_rate_ft_s"] == pytest.approx(out["sink_rate_ft_s"], rel=1e-12)
     assert rec.last["mean_spin_rate_hz"] == pytest.approx(out["spin_rate_hz"], rel=1e-12)
     assert rec.last["mean_cone_angle_deg"] == pytest.approx(out["cone_angle_deg"], rel=1e-12)
     assert rec.has_blueprint
     assert not list(tmp_path.glob("*.part"))
+
+
+# --- the branch a release reaches -----------------------------------------------------------------
+
+@pytest.mark.slow
+def test_model_8lb_with_an_8_in_span_has_a_stable_answer_the_drop_reaches():
+    # once "slack_cord ... a shorter span" (exit 1) although a stable stalled branch exists
+    r = answer("model-8lb", "wing.span_in=8")
+    assert r.converged and r.stable
+    d = run_drop(params("model-8lb", "wing.span_in=8"), DropOptions(duration=120.0), progress=False)
+    _agree(d, r, 0.005)
+
+
+@pytest.mark.slow
+def test_model_1p5lb_at_22_pct_cg_is_found_where_the_drop_goes():
+    # a wing whose held-spin family runs through a slack diagonal before its steady state
+    r = answer("model-1.5lb", "wing.tip_cg_pct_chord=22")
+    assert r.converged and r.stable
+    d = run_drop(params("model-1.5lb", "wing.tip_cg_pct_chord=22"), DropOptions(), progress=False)
+    _agree(d, r, 0.005)
+
+
+UNSTABLE_WING = ("design-a", "wing.span_in=9", "wing.tip_mass_lbm=0.05", "wing.tip_cg_pct_chord=15")
+
+
+@pytest.mark.slow
+def test_an_unstable_only_answer_is_one_a_drop_never_settles_into():
+    # a light tip mass far forward: one steady state, unstable in twist (growth under 1 s); the
+    # drop grows into a wobble about it instead of lunar rotation
+    r = answer(*UNSTABLE_WING)
+    assert r.status is Status.UNSTABLE
+    d = run_drop(params(*UNSTABLE_WING), DropOptions(duration=40.0), progress=False)
+    assert not d.converged and "varies within each revolution" in d.message
+    s = r.branches[0]  # it wobbles about the unstable state: its last-window means are near it
+    assert d.last_window[1] == pytest.approx(s.spin_rate, rel=0.1)

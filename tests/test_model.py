@@ -1,4 +1,4 @@
-"""Tests of the MuJoCo model builder (samara_mj.model): parameters, conventions, conservation laws,
+"""Tests of the MuJoCo model builder (samara_mj.mj.model): parameters, conventions, conservation laws,
 cord stiffness and the saved MJCF."""
 from __future__ import annotations
 
@@ -8,8 +8,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from samara_mj import geometry, model as M
-from samara_mj.params import Params
+from samara_mj.core import geometry
+from samara_mj.core.config import load_params
+from samara_mj.core.params import Params
+from samara_mj.mj import model as M
+from samara_mj.mj import state as MS
 
 LBM = 0.45359237  # kg
 IN = 0.0254  # m
@@ -57,7 +60,7 @@ def place(m, d, p, *, R=np.eye(3), tip_offset=np.zeros(3), v=np.zeros(3), w_body
     tp = R @ (tp + tip_offset)
     Rt = R @ tr
     w = R @ np.asarray(w_body, float)
-    M.set_state(
+    MS.set_state(
         m, d,
         body_pos=np.zeros(3), body_quat=M.quat_from_matrix(R),
         body_linvel_world=v, body_angvel_body=w_body,
@@ -87,7 +90,7 @@ def spinning_state(m, d, p, *, stretch_factor=1.5):
 
 def mech_energy(m, d) -> float:
     """Kinetic + cord spring energy, J (needs positions computed)."""
-    return M.kinetic_energy(m, d) + M.cord_energy(m, d)
+    return MS.kinetic_energy(m, d) + MS.cord_energy(m, d)
 
 
 # --------------------------------------------------------------------------- parameters
@@ -96,7 +99,7 @@ def mech_energy(m, d) -> float:
 def test_mass_and_inertia_exact():
     p = params_5lb()
     m = M.build_model(p)
-    cb, tip = M.body_ids(m)
+    cb, tip = MS.body_ids(m)
     # exact: the builder sets mass and inertia explicitly (rel 1e-12)
     assert m.body_mass[cb] == pytest.approx(p.body_mass, rel=1e-12)
     assert m.body_mass[tip] == pytest.approx(p.tip_mass, rel=1e-12)
@@ -129,8 +132,8 @@ def test_options():
 def test_tendons_match_geometry():
     p = params_5lb()
     m = M.build_model(p)
-    ids = M.tendon_ids(m)
-    assert M.cord_names(m) == geometry.CORD_NAMES and len(ids) == 4
+    ids = MS.tendon_ids(m)
+    assert MS.cord_names(m) == geometry.CORD_NAMES and len(ids) == 4
     L0 = geometry.cord_rest_lengths(p)
     # exact copies (rel 1e-12)
     np.testing.assert_allclose(m.tendon_lengthspring[ids, 1], L0, rtol=1e-12)
@@ -145,7 +148,7 @@ def test_tendons_match_geometry():
         assert m.tendon_num[t] == 2
         assert list(m.wrap_objid[adr : adr + 2]) == [site(M.ROOT_SITE_NAMES[i_root]), site(M.TIP_SITE_NAMES[i_tip])]
     # site positions in the body frames (rel 1e-12)
-    cb, tip = M.body_ids(m)
+    cb, tip = MS.body_ids(m)
     np.testing.assert_allclose(m.site_pos[[site(n) for n in M.ROOT_SITE_NAMES]], geometry.root_sites(p), rtol=1e-12)
     np.testing.assert_allclose(m.site_pos[[site(n) for n in M.TIP_SITE_NAMES]], geometry.tip_sites(p), rtol=1e-12)
     assert all(m.site_bodyid[site(n)] == cb for n in M.ROOT_SITE_NAMES)
@@ -158,16 +161,16 @@ def test_unloaded_pose_zero_force():
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)  # default qpos: centerbody upright at the origin, tip unloaded
     # lengths equal the rest lengths to round-off (abs 1e-14 m)
-    np.testing.assert_allclose(d.ten_length[M.tendon_ids(m)], geometry.cord_rest_lengths(p), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(d.ten_length[MS.tendon_ids(m)], geometry.cord_rest_lengths(p), rtol=0, atol=1e-14)
     # round-off stretch of 1e-14 m gives < 1e-9 N
-    np.testing.assert_allclose(M.cord_tensions(m, d), 0.0, atol=1e-9)
+    np.testing.assert_allclose(MS.cord_tensions(m, d), 0.0, atol=1e-9)
     np.testing.assert_allclose(d.qfrc_passive, 0.0, atol=1e-9)
 
 
 def test_cords_subset():
     p = params_5lb()
     m = M.build_model(p, cords=("trailing_edge", "leading_edge"))
-    assert M.cord_names(m) == ("leading_edge", "trailing_edge") and m.ntendon == 2
+    assert MS.cord_names(m) == ("leading_edge", "trailing_edge") and m.ntendon == 2
 
 
 # --------------------------------------------------------------------------- conventions
@@ -187,12 +190,12 @@ def test_free_joint_state_convention():
         tip_pos=np.array([0.0, 0.3, 0.1]), tip_quat=M.quat_from_matrix(Rt),
         tip_linvel_world=np.array([-1.0, 0.5, 0.0]), tip_angvel_body=np.array([4.0, -5.0, 6.0]),
     )
-    M.set_state(m, d, **st)
+    MS.set_state(m, d, **st)
     mujoco.mj_forward(m, d)
-    got = M.get_state(m, d)
+    got = MS.get_state(m, d)
     for k, v in st.items():
         np.testing.assert_allclose(got[k], v, rtol=0, atol=1e-15)  # stored as given (abs 1e-15)
-    for b, Rb, vk, wk in zip(M.body_ids(m), (R, Rt), ("body_linvel_world", "tip_linvel_world"),
+    for b, Rb, vk, wk in zip(MS.body_ids(m), (R, Rt), ("body_linvel_world", "tip_linvel_world"),
                              ("body_angvel_body", "tip_angvel_body")):
         np.testing.assert_allclose(d.xmat[b].reshape(3, 3), Rb, atol=1e-15)  # quaternion round trip
         vel = np.zeros(6)
@@ -212,10 +215,10 @@ def test_energy_helpers_match_mujoco():
     m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
     d = mujoco.MjData(m)
     spinning_state(m, d, p)
-    assert M.cord_energy(m, d) > 0.0
+    assert MS.cord_energy(m, d) > 0.0
     # MuJoCo's own energy (potential = tendon springs with dead band here; kinetic), rel 1e-12
-    assert M.cord_energy(m, d) == pytest.approx(d.energy[0], rel=1e-12)
-    assert M.kinetic_energy(m, d) == pytest.approx(d.energy[1], rel=1e-12)
+    assert MS.cord_energy(m, d) == pytest.approx(d.energy[0], rel=1e-12)
+    assert MS.kinetic_energy(m, d) == pytest.approx(d.energy[1], rel=1e-12)
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -228,13 +231,13 @@ def test_free_fall_of_the_system_cm(tip_offset):
     m = M.build_model(p)
     d = mujoco.MjData(m)
     place(m, d, p, R=geometry.euler_zxz(0.2, 0.5, -0.3), tip_offset=tip_offset, v=np.array([0.5, 0.0, -1.0]))
-    cb, tip = M.body_ids(m)
+    cb, tip = MS.body_ids(m)
     a = [d.qacc[m.jnt_dofadr[m.body_jntadr[b]] :][:3] for b in (cb, tip)]
     a_cm = (p.body_mass * a[0] + p.tip_mass * a[1]) / p.total_mass
     # rel 1e-9 of g
     np.testing.assert_allclose(a_cm, [0.0, 0.0, -p.gravity], rtol=0, atol=1e-9 * p.gravity)
     if np.any(tip_offset):
-        assert M.cord_tensions(m, d).max() > 10.0  # the stretched case really pulls
+        assert MS.cord_tensions(m, d).max() > 10.0  # the stretched case really pulls
 
 
 def test_slack_cords_pull_nothing():
@@ -244,8 +247,8 @@ def test_slack_cords_pull_nothing():
     # tip 0.3 chord closer to the root than unloaded, pitched: every cord shorter than its rest length
     place(m, d, p, tip_offset=np.array([0.01, -0.3 * p.chord, 0.005]), v=np.array([1.0, -2.0, 0.5]))
     L0 = geometry.cord_rest_lengths(p)
-    assert np.all(d.ten_length[M.tendon_ids(m)] < L0)
-    np.testing.assert_array_equal(M.cord_tensions(m, d), 0.0)  # exact zero in the dead band
+    assert np.all(d.ten_length[MS.tendon_ids(m)] < L0)
+    np.testing.assert_array_equal(MS.cord_tensions(m, d), 0.0)  # exact zero in the dead band
     np.testing.assert_array_equal(d.qfrc_passive, 0.0)
     expect = np.zeros(m.nv)
     expect[2] = expect[8] = -p.gravity  # pure gravity on both free joints (no rotation)
@@ -257,7 +260,7 @@ def _run_conservation(p, dt, t_end=0.2):
     m.opt.gravity[:] = 0.0
     d = mujoco.MjData(m)
     spinning_state(m, d, p)
-    p0, h0 = M.momenta(m, d)
+    p0, h0 = MS.momenta(m, d)
     e0 = mech_energy(m, d)
     e_err = 0.0
     for i in range(int(round(t_end / dt))):
@@ -265,7 +268,7 @@ def _run_conservation(p, dt, t_end=0.2):
         if i % 10 == 9:
             mujoco.mj_fwdPosition(m, d)
             e_err = max(e_err, abs(mech_energy(m, d) - e0) / e0)
-    p1, h1 = M.momenta(m, d)
+    p1, h1 = MS.momenta(m, d)
     return rel(p1, p0), rel(h1, h0), e_err
 
 
@@ -326,7 +329,7 @@ def test_cord_frequency_two_mass_oscillator(cords):
     u_eq = 1e-4  # m
     force = k_eff * u_eq
     place(m, d, p, tip_offset=np.array([0.0, 1.5 * u_eq, 0.0]))  # amplitude 0.5 u_eq about u_eq
-    cb, tip = M.body_ids(m)
+    cb, tip = MS.body_ids(m)
     d.xfrc_applied[cb, 1] = -force
     d.xfrc_applied[tip, 1] = force
     y0 = geometry.unloaded_tip_pose(p)[0][1] + u_eq
@@ -336,7 +339,7 @@ def test_cord_frequency_two_mass_oscillator(cords):
     for i in range(n):
         mujoco.mj_step(m, d)
         x[i + 1] = d.xpos[tip, 1] - d.xpos[cb, 1] - y0
-    assert np.all(M.cord_tensions(m, d) > 0.0)
+    assert np.all(MS.cord_tensions(m, d) > 0.0)
     t = np.arange(n + 1) * m.opt.timestep
     i = np.nonzero((x[:-1] > 0) != (x[1:] > 0))[0]
     tz = t[i] - x[i] * (t[i + 1] - t[i]) / (x[i + 1] - x[i])  # linear interpolation
@@ -364,13 +367,12 @@ def test_steps_without_warnings():
 
 
 def test_saved_mjcf_is_current():
-    from samara_mj.config import load_params  # may not exist yet in a partial tree
 
     for name in M.MJCF_BUILTINS:
         path = REPO / "mjcf" / f"{name}.xml"
-        assert path.exists(), f"{path} missing: run python -m samara_mj.model"
+        assert path.exists(), f"{path} missing: run python -m samara_mj.mj.model"
         p = load_params(name)
-        assert path.read_text() == M.mjcf_xml(p), f"{path} is stale: run python -m samara_mj.model"
+        assert path.read_text() == M.mjcf_xml(p), f"{path} is stale: run python -m samara_mj.mj.model"
         mf = mujoco.MjModel.from_xml_path(str(path))
         mb = M.build_model(p)
         assert (mf.nbody, mf.ntendon, mf.nsite, mf.nq) == (mb.nbody, mb.ntendon, mb.nsite, mb.nq)

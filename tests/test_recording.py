@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from samara_mj.sim import recording
-from samara_mj.sim.recording import (DropRecorder, _RingPolyline, _quats_xyzw, content_digest,
-                                     default_path, read_recording)
+from samara_mj.sim.reader import content_digest, read_recording
+from samara_mj.sim.recording import DropRecorder, _RingPolyline, _quats_xyzw, default_path
 
 DT = 1e-3
 DURATION = 3.0

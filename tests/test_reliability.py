@@ -37,13 +37,14 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from samara_mj import cli
-from samara_mj.config import KEYS, dump_toml, load_config
+from samara_mj.core.config import KEYS, dump_toml, load_config
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 STEADY_NUMBERS = ("sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg", "flap_angle_deg",
                   "tip_twist_deg", "tip_alpha_deg", "inflow_ft_s", "thrust_lbf")
-STEADY_FAILURES = ("no_start", "max_iterations", "stalled", "singular", "slack_cord", "no_spin")
+STEADY_FAILURES = ("no_start", "max_iterations", "stalled", "singular", "slack_cord", "no_spin",
+                   "unstable")
 DROP_NUMBERS = ("time_to_steady_s", "sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg")
 SAMPLE_DT = 2e-3  # s between a drop's series samples (DropOptions.sample_dt)
 
@@ -161,15 +162,11 @@ BAD_INPUT = [
     ("drop-duration-no-value", ["drop", "model-5lb", "--duration"], ["--duration"]),
     ("drop-spin-negative", ["drop", "model-5lb", "--spin=-2"], ["--spin"]),
     ("drop-sink-nan", ["drop", "model-5lb", "--sink", "nan"], ["--sink"]),
-    ("drop-rrd-missing-directory", ["drop", "model-5lb", "--rrd", "{tmp}/nodir/x.rrd"],
-     ["--rrd", "{tmp}/nodir", "does not exist"]),
     ("drop-rrd-is-a-directory", ["drop", "model-5lb", "--rrd", "{tmp}/outdir"],
      ["--rrd", "{tmp}/outdir", "directory"]),
     ("drop-rrd-under-a-file", ["drop", "model-5lb", "--rrd", "{tmp}/broken.toml/x.rrd"],
      ["--rrd", "not a directory"]),
     # samara mjcf
-    ("mjcf-out-missing-directory", ["mjcf", "model-5lb", "-o", "{tmp}/nodir/m.xml"],
-     ["-o", "{tmp}/nodir/m.xml"]),
     ("mjcf-out-is-a-directory", ["mjcf", "model-5lb", "-o", "{tmp}/outdir"],
      ["-o", "{tmp}/outdir"]),
     ("mjcf-unknown-table-set", ["mjcf", "model-5lb", "--set", "wingz.span_in=1"],
@@ -186,7 +183,7 @@ BAD_INPUT = [
      ["wing.span_in", "number"]),
     ("mjcf-design-b-without-wing", ["mjcf", "design-b"], ["design-b", "wing.span_in"]),
     ("mjcf-missing-file", ["mjcf", "{tmp}/nowhere.toml"], ["nowhere.toml", "not found"]),
-    ("mjcf-tip-too-light-for-mujoco", ["mjcf", "model-5lb", "--set", "wing.tip_mass_lbm=1e-9"],
+    ("mjcf-tip-too-light-for-mujoco", ["mjcf", "model-5lb", "--set", "wing.tip_mass_lbm=1e-20"],
      ["MuJoCo"]),
     # samara compare
     ("compare-cant-text", ["compare", "model-5lb", "--cant", "abc"], ["--cant", "abc"]),
@@ -378,7 +375,7 @@ def test_every_numeric_key_is_thrown_at():
 def test_time_step_too_large_for_the_cords_is_caught_with_time_and_advice(capfd, tmp_path,
                                                                            monkeypatch):
     """model-1.5lb's stiffest cord mode is 1.3 kHz: at dt = 9e-4 s omega dt = 7.4 > 2.8 (RK4)."""
-    from samara_mj.sim.recording import read_recording
+    from samara_mj.sim.reader import read_recording
 
     monkeypatch.chdir(tmp_path)
     code, out, err = run(capfd, "drop", "model-1.5lb", "--dt", "9e-4", "--duration", "5",
@@ -413,7 +410,7 @@ def test_time_step_too_large_for_the_cords_is_caught_with_time_and_advice(capfd,
 def test_a_state_that_mujoco_resets_ends_the_drop(tmp_path, monkeypatch):
     """A state so far off that MuJoCo resets it (time back to 0) must end the run, not loop."""
     monkeypatch.chdir(tmp_path)  # where MuJoCo, left to itself, would write MUJOCO_LOG.TXT
-    from samara_mj.config import load_params
+    from samara_mj.core.config import load_params
     from samara_mj.sim.drop import DropOptions, run_drop
 
     # a 1e12 in body with the wing root at its rim, built past the configuration's checks
@@ -531,7 +528,7 @@ def test_a_boresight_that_misses_the_ground_is_not_infinity(capsys, tmp_path, mo
 
 def test_ctrl_c_during_a_drop_keeps_a_readable_recording(tmp_path):
     """SIGINT to a real `samara drop`: exit 130, one line saying when, the recording complete."""
-    from samara_mj.sim.recording import read_recording
+    from samara_mj.sim.reader import read_recording
 
     samara = _samara()
     # compile (or load) the numba kernels first, so that the signal lands in the simulation
@@ -580,11 +577,11 @@ def test_ctrl_c_during_a_drop_keeps_a_readable_recording(tmp_path):
 
 def test_a_fault_in_the_middle_of_a_recording_keeps_what_ran(capsys, tmp_path, monkeypatch):
     import samara_mj.sim.drop as drop
-    from samara_mj.sim.recording import read_recording
+    from samara_mj.sim.reader import read_recording
 
     real, frames = drop._log_frame, []
 
-    def failing(recorder, t, *args):
+    def failing(recorder, t, *args):  # the 30th scene frame fails
         frames.append(t)
         if len(frames) == 30:
             raise RuntimeError("a fault\nin the middle")
@@ -612,7 +609,9 @@ def test_mjcf_output_is_written_whole_with_ordinary_permissions(capsys, tmp_path
     try:
         code, out, err = run(capsys, "mjcf", "model-5lb", "-o", str(target), "--json")
         assert code == EXIT_OK and err == ""
-        assert strict_json(out) == {"path": str(target), "bytes": len(xml.encode())}
+        summary = strict_json(out)
+        assert summary["path"] == str(target) and summary["bytes"] == len(xml.encode())
+        assert summary["ntendon"] == 4 and summary["timestep_s"] > 0
         assert target.read_text(encoding="utf-8") == xml
         # as any file the user writes: 0666 less the umask (a temporary file's 0600 is not kept)
         assert stat.S_IMODE(target.stat().st_mode) == 0o644
@@ -629,22 +628,29 @@ def test_mjcf_output_is_written_whole_with_ordinary_permissions(capsys, tmp_path
 
 def _flat(d, prefix=""):
     out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
+    items = d.items() if isinstance(d, dict) else enumerate(d)
+    for k, v in items:
+        if isinstance(v, (dict, list)):
             out.update(_flat(v, f"{prefix}{k}."))
         else:
             out[f"{prefix}{k}"] = v
     return out
 
 
+#: the keys that are times (their last component), the only ones two runs may differ in
+TIMES = {"wall_s", "stability_wall_s", "realtime_factor", "cpu_s"}
+
+
 def _differing(a: dict, b: dict) -> set[str]:
+    """The keys whose values differ between two runs, times left out."""
     fa, fb = _flat(a), _flat(b)
     assert fa.keys() == fb.keys()
-    return {k for k in fa if fa[k] != fb[k] or type(fa[k]) is not type(fb[k])}
+    return {k for k in fa if (fa[k] != fb[k] or type(fa[k]) is not type(fb[k]))
+            and k.rpartition(".")[2] not in TIMES}
 
 
-STEADY_TIMING = {"wall_s"}
-DROP_TIMING = {"wall_s", "realtime_factor"}
+STEADY_TIMING: set = set()
+DROP_TIMING: set = set()
 
 
 @pytest.mark.parametrize("method", ["paper", "mujoco"])
@@ -661,7 +667,7 @@ def test_steady_json_is_the_same_run_after_run(capsys, method):
 
 
 def test_drop_json_and_recording_are_the_same_run_after_run(capsys, tmp_path, monkeypatch):
-    from samara_mj.sim.recording import content_digest
+    from samara_mj.sim.reader import content_digest
 
     results = []
     for name in ("a", "b"):
@@ -686,8 +692,7 @@ def test_mjcf_and_compare_are_the_same_run_after_run(capsys, tmp_path, monkeypat
     a, b = run(capsys, *argv), run(capsys, *argv)
     assert a[0] == b[0] == EXIT_FAILED and a[2] == b[2] == ""
     differ = _differing(strict_json(a[1]), strict_json(b[1]))
-    timing = {f"{m}.wall_s" for m in ("paper", "mujoco", "transient")} | {"transient.realtime_factor"}
-    assert differ <= timing, differ - timing
+    assert differ == set(), differ
 
 
 # --- 6. safety --------------------------------------------------------------------------------
@@ -729,7 +734,7 @@ def test_a_python_file_is_not_run_as_a_configuration(capsys, tmp_path):
 
 
 def test_paths_with_shell_metacharacters_are_just_paths(capsys, tmp_path, monkeypatch):
-    from samara_mj.sim.recording import read_recording
+    from samara_mj.sim.reader import read_recording
 
     monkeypatch.chdir(tmp_path)
     cfg_path = tmp_path / "a;b$(x).toml"
@@ -764,7 +769,7 @@ def _package_sources() -> list[Path]:
     for name in ("samara_mj", "samara_mj.sim", "samara_mj.steady"):
         spec = importlib.util.find_spec(name)
         for folder in spec.submodule_search_locations:
-            files.extend(sorted(Path(folder).glob("*.py")))
+            files.extend(sorted(Path(folder).rglob("*.py")))
     return files
 
 
