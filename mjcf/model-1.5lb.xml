@@ -5,7 +5,7 @@
     <flag contact="disable"/>
   </option>
 
-  <size nuserdata="1149"/>
+  <size nuserdata="1148"/>
 
   <statistic extent="0.42418" center="0 0.106045 0"/>
 
@@ -18,7 +18,7 @@
       <site name="root_te" size="0.001016" pos="0.0254 0.03175 0.033655" rgba="0.9 0.1 0.1 1"/>
     </body>
     <body name="tip" pos="-0.0127 0.21209 0.033655" quat="0.5 0.5 0.5 0.5">
-      <inertial pos="0 0 0" mass="0.0340194" diaginertia="7.31599e-06 7.31599e-06 7.31599e-09"/>
+      <inertial pos="0 0 0" mass="0.0340194" diaginertia="2.1948e-05 2.1948e-05 2.1948e-08"/>
       <joint name="tip_free" type="free"/>
       <geom name="tip_rod" size="0.001524 0.0254" pos="0 0 0.0127" quat="0 1 0 0" type="capsule" contype="0" conaffinity="0" rgba="0.85 0.45 0.15 1" mass="0"/>
       <site name="tip_le" size="0.001016" pos="0 0 -0.0127" rgba="0.9 0.1 0.1 1"/>

@@ -1,0 +1,342 @@
+"""``samara sweep``, ``samara design`` and ``samara figures``.
+
+Exit codes as the rest of the command line: 0 success, 1 not converged (a design that misses its
+targets, a sweep in which no point converged), 2 bad input (one line naming the flag or key).
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+
+from samara_mj.core.config import ConfigError
+from samara_mj.core.files import OutputRefused
+from samara_mj.steady import METHODS
+from samara_mj.studies.design import design, design_by_matrix
+from samara_mj.studies.design.common import VARIABLES
+from samara_mj.studies.figures import figures
+from samara_mj.studies.report import steady_dict
+from samara_mj.studies.sweep import sweep, to_dict, write_all
+from samara_mj.studies.sweep.plan import STABILITY_MODES
+from samara_mj.studies.sweep.run import dask_client
+
+from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, add_json, emit, positive_int)
+
+_EXAMPLE = "e.g. --vary wing.span_in=5:10:11"
+#: a file-name stem: letters, digits, dot, dash, underscore (no folders, no leading dot)
+_STEM = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9._-]{0,120}$")
+
+
+def parse_vary(text: str) -> tuple[str, float, float, int]:
+    """``KEY=START:STOP:N`` -> (key, start, stop, n); BadInput on a malformed item."""
+    key, eq, spec = text.partition("=")
+    parts = spec.split(":")
+    if not eq or not key.strip() or len(parts) != 3:
+        raise BadInput(f"--vary {text!r}: expected KEY=START:STOP:N, {_EXAMPLE}")
+    try:
+        start, stop = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise BadInput(f"--vary {text!r}: START and STOP must be numbers, {_EXAMPLE}") from None
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise BadInput(f"--vary {text!r}: N must be an integer, {_EXAMPLE}") from None
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise BadInput(f"--vary {text!r}: START and STOP must be finite")
+    if not 1 <= n <= 100_000:
+        raise BadInput(f"--vary {text!r}: N must be from 1 to 100000")
+    return key.strip(), start, stop, n
+
+
+def stem_of(text: str, flag: str) -> str:
+    """A safe file-name stem (BadInput for a path, a folder or odd characters)."""
+    if not _STEM.match(text) or text in (".", ".."):
+        raise BadInput(f"{flag}: {text!r} is not a plain file name (letters, digits, '.', '-', "
+                       "'_'; no folders)")
+    return text
+
+
+def safe_stem(name: str) -> str:
+    """A configuration name made a safe file-name stem (a config must not choose where a run
+    writes)."""
+    s = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "sweep"
+    return s[:120]
+
+
+def out_dir(text: str, flag: str = "--out") -> Path:
+    """An output folder that is one or can be made one, writable: checked before the work."""
+    if not text:
+        raise BadInput(f"{flag}: the path is empty")
+    out = Path(text)
+    p = out
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    if p.exists() and not p.is_dir():
+        raise BadInput(f"{flag}: {p} is not a directory")
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise BadInput(f"{flag}: {p} is not writable")
+    return out
+
+
+def _check_dask(args) -> None:
+    if getattr(args, "dask", None) is None:
+        return
+    try:
+        client, _ = dask_client(args.dask)
+    except ValueError as err:
+        raise BadInput(str(err)) from None
+    args.dask = client  # reuse the checked connection
+
+
+def cmd_sweep(args) -> int:
+    vary = [parse_vary(v) for v in args.vary]
+    out = out_dir(args.out)
+    stem = stem_of(args.stem, "--stem") if args.stem else None
+    _check_dask(args)
+    try:
+        result = sweep(args.config, args.overrides, vary, method=args.method,
+                       workers=args.workers, dask_address=args.dask,
+                       start_value=args.start_from, stability=args.stability)
+    except ConfigError:
+        raise
+    except ValueError as err:
+        raise BadInput(str(err)) from None
+    finally:
+        if getattr(args, "dask", None) is not None and not isinstance(args.dask, str):
+            args.dask.close()
+    stem = stem or safe_stem(result.name)
+    try:
+        files = write_all(result, out, stem, inputs=[args.config] if os.path.exists(args.config) else [])
+    except OutputRefused as err:
+        raise BadInput(str(err)) from None
+    payload = {"converged": result.n_failed < result.n_points, "n_points": result.n_points,
+               "n_failed": result.n_failed, "files": {k: str(v) for k, v in files.items()},
+               **to_dict(result)}
+    lines = [result.title, f"  {result.n_points} points, {result.n_points - result.n_failed} "
+             f"converged, {result.n_failed} not ({result.backend}, {result.workers} worker(s), "
+             f"{result.wall_s:.2f} s; stability: {result.stability})"]
+    jumps = [pt for pt in result.points if pt.jump]
+    if jumps:
+        lines.append(f"  {len(jumps)} jump(s) to another branch (not joined in the plot)")
+    failed = [pt for pt in result.points if not pt.result.converged]
+    for pt in failed[:10]:
+        where = ", ".join(f"{k}={result.value(pt.index, k):g}" for k in result.keys)
+        lines.append(f"  not converged at {where}: {pt.result.status.value}")
+    if len(failed) > 10:
+        lines.append(f"  ... and {len(failed) - 10} more (see the CSV)")
+    lines.append("  wrote " + ", ".join(str(v) for v in files.values()))
+    emit(args, payload, "\n".join(lines))
+    return EXIT_OK if result.n_failed < result.n_points else EXIT_FAILED
+
+
+def _pairs(items, flag: str, *, ranged: bool) -> dict:
+    """--fix KEY=VALUE / --bound KEY=LO:HI items as a dict (the wing. prefix optional)."""
+    out = {}
+    for item in items or ():
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if key and "." not in key:
+            key = f"wing.{key}"
+        if not eq or key not in VARIABLES:
+            raise BadInput(f"{flag} {item!r}: expected KEY={'LO:HI' if ranged else 'VALUE'} with "
+                           f"KEY one of {', '.join(VARIABLES)}")
+        try:
+            if ranged:
+                lo, _, hi = value.partition(":")
+                out[key] = (float(lo), float(hi))
+            else:
+                out[key] = float(value)
+        except ValueError:
+            raise BadInput(f"{flag} {item!r}: expected numbers") from None
+    return out
+
+
+def design_dict(r) -> dict:
+    """JSON object of a DesignResult: the keys of docs/design.md (None unless converged), the
+    nearest state of a design that is no answer under its own key."""
+    ok = r.converged
+    wing = r.wing or {}
+    achieved = steady_dict(r.achieved) if r.achieved is not None else None
+    return {
+        "converged": ok, "status": r.status.value, "message": r.message, "name": r.name,
+        "method": r.method, "approach": r.approach,
+        "span_in": wing.get("wing.span_in") if ok else None,
+        "tip_mass_lbm": wing.get("wing.tip_mass_lbm") if ok else None,
+        "tip_cg_pct_chord": wing.get("wing.tip_cg_pct_chord") if ok else None,
+        "sink_rate_ft_s": achieved["sink_rate_ft_s"] if ok else None,
+        "spin_rate_hz": achieved["spin_rate_hz"] if ok else None,
+        "cone_angle_deg": achieved["cone_angle_deg"] if ok else None,
+        "branch": achieved["branch"] if ok else None,
+        "stable": achieved["stable"] if ok else None,
+        "targets": r.targets.user() if r.targets else None,
+        "fixed": {k.partition(".")[2]: v for k, v in r.fixed.items()},
+        "miss": [float(m) for m in r.miss], "active_bounds": list(r.active_bounds),
+        "nearest": r.nearest, "alternatives": list(r.alternatives),
+        "steady": achieved, "iterations": r.iterations, "steady_solves": r.steady_solves,
+        "wall_s": r.wall_s,
+    }
+
+
+def design_text(r) -> str:
+    d = design_dict(r)
+    t = d["targets"] or {}
+    head = (f"{r.name}: design ({r.approach}, {r.method} method) for sink "
+            f"{t.get('sink_rate_ft_s', math.nan):g} ft/s, spin {t.get('spin_rate_hz', math.nan):g} "
+            f"Hz, cone {t.get('cone_angle_deg', math.nan):g} deg"
+            + (f" with {', '.join(f'{k} = {v:g}' for k, v in d['fixed'].items())} fixed"
+               if d["fixed"] else "") + ": "
+            + ("CONVERGED" if r.converged else f"NOT CONVERGED ({r.status.value})"))
+    lines = [head]
+    if r.converged:
+        rows = [("span", d["span_in"], "in"), ("tip mass", d["tip_mass_lbm"], "lbm"),
+                ("tip mass c.g.", d["tip_cg_pct_chord"], "% chord"),
+                ("sink rate", d["sink_rate_ft_s"], "ft/s"), ("spin rate", d["spin_rate_hz"], "Hz"),
+                ("cone angle", d["cone_angle_deg"], "deg")]
+        lines += [f"  {k:<16}{v:>12.4f}  {u}" for k, v, u in rows]
+        lines.append(f"  branch {d['branch']}, "
+                     + (d["steady"]["stability"]["message"] if d["steady"]["stability"] else ""))
+    elif r.nearest:
+        n = r.nearest
+        lines.append(f"  nearest: span {n['span_in']:.4g} in, tip mass {n['tip_mass_lbm']:.4g} lbm, "
+                     f"c.g. {n['tip_cg_pct_chord']:.4g} %"
+                     + (f" -> sink {n['sink_rate_ft_s']:.4g} ft/s, spin {n['spin_rate_hz']:.4g} Hz, "
+                        f"cone {n['cone_angle_deg']:.4g} deg" if n["sink_rate_ft_s"] is not None
+                        else ""))
+    for alt in r.alternatives:
+        lines.append(f"  also: span {alt['span_in']:.4f} in, tip mass {alt['tip_mass_lbm']:.4f} "
+                     f"lbm, c.g. {alt['tip_cg_pct_chord']:.3f} % ({alt['branch']} branch)")
+    lines.append(f"  {r.message}; {r.iterations} iterations, {r.steady_solves} steady solves, "
+                 f"{r.wall_s:.1f} s")
+    return "\n".join(lines)
+
+
+def cmd_design(args) -> int:
+    fixed = _pairs(args.fix, "--fix", ranged=False)
+    bounds = _pairs(args.bound, "--bound", ranged=True)
+    kw = dict(sink_ft_s=args.sink, spin_hz=args.spin, cone_deg=args.cone, method=args.method,
+              bounds=bounds, fixed=fixed)
+    try:
+        if args.approach == "matrix":
+            result = design_by_matrix(args.config, args.overrides, workers=args.workers, **kw)
+            check = None
+        else:
+            result = design(args.config, args.overrides, **kw)
+            check = (design_by_matrix(args.config, args.overrides, workers=args.workers, **kw)
+                     if args.approach == "both" else None)
+    except ConfigError:
+        raise
+    except ValueError as err:
+        raise BadInput(str(err)) from None
+    payload = design_dict(result)
+    text = design_text(result)
+    ok = result.converged
+    if check is not None:
+        agreement = _agreement(result, check)
+        payload["matrix"] = design_dict(check)
+        payload["agreement_max_rel_diff"] = agreement
+        text += "\n" + design_text(check) + (
+            f"\n  direct vs matrix: largest relative difference of the wing {agreement:.2%}"
+            if agreement is not None else "")
+        ok = ok and check.converged
+    emit(args, payload, text)
+    return EXIT_OK if ok else EXIT_FAILED
+
+
+def _agreement(a, b) -> float | None:
+    if not (a.converged and b.converged):
+        return None
+    return max(abs(a.wing[k] / b.wing[k] - 1.0) for k in VARIABLES)
+
+
+def cmd_figures(args) -> int:
+    out = out_dir(args.out)
+    _check_dask(args)
+    try:
+        paths = figures(out, workers=args.workers, dask_address=args.dask, method=args.method)
+    except OutputRefused as err:
+        raise BadInput(str(err)) from None
+    finally:
+        if getattr(args, "dask", None) is not None and not isinstance(args.dask, str):
+            args.dask.close()
+    emit(args, {"converged": True, "out": str(out), "files": [str(p) for p in paths]},
+         "wrote " + "\n      ".join(str(p) for p in paths))
+    return EXIT_OK
+
+
+def _number(flag: str):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise BadInput(f"{flag}: expected a number, got {text!r}") from None
+        if not math.isfinite(v):
+            raise BadInput(f"{flag}: must be finite, got {text!r}")
+        return v
+    return conv
+
+
+def add_parsers(sub) -> None:
+    sw = sub.add_parser("sweep", help="steady states over a grid of parameter values (CSV, JSON, "
+                        "PNG), continuation from point to point")
+    add_config(sw)
+    sw.add_argument("--vary", action="append", required=True, metavar="KEY=START:STOP:N",
+                    help="a key to vary over N evenly spaced values, ends included (repeatable; "
+                         "the last runs fastest), e.g. --vary wing.span_in=5:10:11")
+    sw.add_argument("--method", choices=METHODS, default="paper",
+                    help="the paper's iteration or Newton on MuJoCo's dynamics")
+    sw.add_argument("--stability", choices=STABILITY_MODES, default="auto",
+                    help="where to compute the stability: every point (all; the default up to 200 "
+                         "points), at cold starts and jumps (changes), or nowhere (none)")
+    sw.add_argument("--out", default="sweeps", metavar="DIR",
+                    help="folder for STEM.csv, STEM.json, STEM.png (default ./sweeps, made if missing)")
+    sw.add_argument("--stem", default=None, metavar="NAME",
+                    help="file name stem (default: the configuration name, made file-safe)")
+    sw.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
+                    help="local worker processes (default min(2, CPUs))")
+    sw.add_argument("--dask", default=None, metavar="ADDRESS",
+                    help="run on the Dask distributed scheduler at HOST:PORT instead (it must be "
+                    "trusted like code you run: work and results travel pickled)")
+    sw.add_argument("--from", dest="start_from", type=_number("--from"), default=None,
+                    metavar="VALUE", help="start each chain at this value of the last key and "
+                    "continue both ways (default: its first value)")
+    sw.set_defaults(func=cmd_sweep)
+
+    de = sub.add_parser("design", help="the wing (span, tip mass, tip c.g.) that gives a wanted "
+                        "sink, spin and cone")
+    add_config(de)
+    de.add_argument("--sink", type=_number("--sink"), required=True, metavar="FT_S",
+                    help="sink rate wanted, ft/s")
+    de.add_argument("--spin", type=_number("--spin"), required=True, metavar="HZ",
+                    help="spin rate wanted, Hz")
+    de.add_argument("--cone", type=_number("--cone"), required=True, metavar="DEG",
+                    help="cone angle wanted, deg")
+    de.add_argument("--fix", action="append", metavar="KEY=VALUE",
+                    help="hold a wing variable fixed, e.g. --fix span_in=8 (repeatable; KEY one of "
+                         "span_in, tip_mass_lbm, tip_cg_pct_chord)")
+    de.add_argument("--bound", action="append", metavar="KEY=LO:HI",
+                    help="bound a wing variable, e.g. --bound span_in=5:9 (repeatable)")
+    de.add_argument("--method", choices=METHODS, default="paper",
+                    help="the steady solver of the trial wings")
+    de.add_argument("--approach", choices=("newton", "matrix", "both"), default="newton",
+                    help="Newton over the steady solver (default), the paper's matrix of "
+                    "solutions and interpolation, or both (the matrix as a check)")
+    de.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
+                    help="local worker processes for the matrix of solutions")
+    de.set_defaults(func=cmd_design)
+
+    fi = sub.add_parser("figures", help="the computed curves of the paper's Figs. 6-14 (PNG, CSV, "
+                        "JSON, index.html)")
+    fi.add_argument("--out", default="figures", metavar="DIR",
+                    help="output folder (default ./figures, made if missing)")
+    fi.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
+                    help="local worker processes (default min(2, CPUs))")
+    fi.add_argument("--dask", default=None, metavar="ADDRESS",
+                    help="run on the Dask distributed scheduler at HOST:PORT instead")
+    fi.add_argument("--method", choices=METHODS, default="paper",
+                    help="the paper's iteration or Newton on MuJoCo's dynamics")
+    add_json(fi)
+    fi.set_defaults(func=cmd_figures)
+
+
+__all__ = ["add_parsers", "cmd_design", "cmd_figures", "cmd_sweep", "design_dict", "parse_vary"]
