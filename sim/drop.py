@@ -139,7 +139,12 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
              progress: ProgressArg = None, start_q: np.ndarray | None = None) -> DropResult:
     """Drop configuration `p` and run until lunar rotation or the duration.
 
-    recorder : a :class:`samara_mj.sim.recording.DropRecorder` or None. progress : see
+    recorder : None, or what receives the drop's series and scene (a
+        :class:`samara_mj.sim.recording.DropRecorder`, a :class:`samara_mj.sim.series.SeriesLog`,
+        or several in a :class:`samara_mj.sim.series.Tee`): ``add_sample(t, **values)`` every
+        sample (paper units, the key names the unit), ``frame_due(t, spin)`` and
+        ``log_frame(t, ...)`` for the scene, ``revolution(t, sink=, spin=, cone=)`` (SI) at the end
+        of each whole revolution. progress : see
     :mod:`samara_mj.core.progress` (default a bar when stderr is a terminal). start_q : release at
     this lunar-rotation state (the 11 unknowns) instead of the scenario's, e.g. at a Newton
     solution to check that it is steady.
@@ -213,6 +218,8 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
                     _record(recorder, t, p, data, tensions, sink, spin, cone, options.scan_cant)
                 if done:
                     if recorder is not None:
+                        _, r_sink, r_spin, r_cone = revs.done[-1]
+                        recorder.revolution(t, sink=r_sink, spin=r_spin, cone=r_cone)
                         mean = revs.window_mean(options.window_time)
                         if mean is not None:  # what the steadiness test and the report look at
                             recorder.add_sample(t, mean_sink_rate_ft_s=units.m_s_to_ft_s(mean[0]),
@@ -308,7 +315,7 @@ def _record(recorder, t, p, data, tensions, sink, spin, cone, cant):
     for name, ten in zip(geometry.CORD_NAMES, tensions):
         samples[f"tension_{name}_lbf"] = units.n_to_lbf(ten)
     recorder.add_sample(t, **samples)
-    if recorder.frame_due(t):
+    if recorder.frame_due(t, spin):
         _log_frame(recorder, t, p, data, tensions, cant)
 
 

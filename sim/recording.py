@@ -397,7 +397,10 @@ class DropRecorder:
     def _ns(t: float) -> int:
         return int(round(float(t) * _NS))
 
-    def frame_due(self, t: float) -> bool:
+    def revolution(self, t: float, *, sink: float, spin: float, cone: float) -> None:
+        """The end of a whole revolution (SI means over it)."""
+
+    def frame_due(self, t: float, spin: float | None = None) -> bool:
         """True when sim time t has reached the next display frame.
 
         The first call is due; after a frame at t the next is due at the next multiple of
