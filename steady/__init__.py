@@ -39,10 +39,10 @@ def steady_branches(p: Params, *, method: str = "paper", with_stability: bool = 
     (unless with_stability is False), and the search record (family walked, why it ended)."""
     t0 = time.perf_counter()
     sys_ = _system(p, method)
-    search = branch_search(p, sys_.residual, sys_.raw_residual)
+    search = branch_search(p, sys_)
     states = []
     for q, its in zip(search.roots, search.iterations):
-        r = polish(p, sys_.residual, sys_.raw_residual, method, q, nfev=search.nfev,
+        r = polish(p, sys_, method, q, nfev=search.nfev,
                    iterations=its, t0=t0, message=search.message)
         if r.converged:
             states.append(_with_stability(p, r) if with_stability else r)
@@ -65,7 +65,7 @@ def steady_state(p: Params, *, method: str = "paper", start=None, with_stability
     t0 = time.perf_counter()
     sys_ = _system(p, method)
     if start is not None:
-        warm = warm_solve(p, sys_.residual, sys_.raw_residual, method, start, max_iter=max_iter)
+        warm = warm_solve(p, sys_, method, start, max_iter=max_iter)
         if warm is not None:
             return _with_stability(p, warm) if with_stability else warm
     want = True if with_stability is None else with_stability

@@ -19,6 +19,7 @@ import numpy as np
 from samara_mj.core import aero, cords, geometry
 from samara_mj.core.layout import O, O_SIZE, slots
 from samara_mj.core.lunar import lunar_state
+from samara_mj.core.mat3 import mtv
 from samara_mj.core.params import Params
 
 #: Layout of the packed masses, inertias, gravity and cord stiffness (SI).
@@ -29,19 +30,21 @@ MOMENT_ROWS = np.array([0, 1, 2, 4, 5])
 
 
 @numba.njit(cache=True, error_model="numpy")
-def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on, G, aero_out, tensions):
+def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on, w_guess, G,
+                   aero_out, tensions):
     """Raw residuals G (11,), N and N m, for unknowns q (11,).
 
     prm, table : the kernel inputs (core.aero.pack); masses : (S_SIZE,) in the layout S; roots,
     tips, rest : the cords (core.cords.pack). aero_out (O_SIZE,) and the cord tensions (4,) are
     written as by-products. aero_scale multiplies the aerodynamic loads (1 for the physics; 0
-    switches them off for tests); gravity_on switches gravity.
+    switches them off for tests); gravity_on switches gravity; w_guess : the in-flow to start its
+    solve from (m/s; NaN: none), the same root to solver tolerance either way.
     """
     m1, m2 = masses[S.M1], masses[S.M2]
     x1, R1, v1, w1, x2, R2, v2, w2, a1, a2, spin = lunar_state(q, m1, m2)
     aero_out[:] = 0.0
     if aero_scale != 0.0:
-        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(3), math.nan, aero_out)
+        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(3), w_guess, aero_out)
         aero_out[O.F1:O.M2 + 3] *= aero_scale
     cl = np.zeros(12)
     cords.cord_loads(roots, tips, rest, masses[S.K], x1, R1, x2, R2, cl, tensions)
@@ -53,16 +56,16 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
     F1[2] -= m1 * grav
     F2[2] -= m2 * grav
     # centerbody Euler equations in body axes: 0 = h x w + M (Eqs. 1-3 with h-dot = 0)
-    wb1 = R1.T @ w1
-    mb1 = R1.T @ M1
+    wb1 = mtv(R1, w1)
+    mb1 = mtv(R1, M1)
     h1 = np.array([masses[S.I1] * wb1[0], masses[S.I1 + 1] * wb1[1], masses[S.I1 + 2] * wb1[2]])
     G[0] = h1[1] * wb1[2] - h1[2] * wb1[1] + mb1[0]
     G[1] = h1[2] * wb1[0] - h1[0] * wb1[2] + mb1[1]
     G[2] = h1[0] * wb1[1] - h1[1] * wb1[0] + mb1[2]
     G[3] = F1[2]
     # tip rod Euler equations about its transverse axes x2, y2
-    wb2 = R2.T @ w2
-    mb2 = R2.T @ M2
+    wb2 = mtv(R2, w2)
+    mb2 = mtv(R2, M2)
     h2 = np.array([masses[S.I2] * wb2[0], masses[S.I2 + 1] * wb2[1], masses[S.I2 + 2] * wb2[2]])
     G[4] = h2[1] * wb2[2] - h2[2] * wb2[1] + mb2[0]
     G[5] = h2[2] * wb2[0] - h2[0] * wb2[2] + mb2[1]
@@ -71,6 +74,107 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
     G[8] = F2[2]
     G[9] = F1[0] - m1 * a1[0]
     G[10] = F1[1] - m1 * a1[1]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale):
+    """The scaled residual G / scale (11,) for unknowns q (11,); memory[0] holds the in-flow the
+    solve starts from and is updated to this state's (the next state is usually a neighbour)."""
+    G = np.empty(11)
+    out = np.empty(O_SIZE)
+    ten = np.empty(4)
+    paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, True, memory[0], G, out,
+                   ten)
+    if math.isfinite(out[O.INFLOW]):
+        memory[0] = out[O.INFLOW]
+    return G / scale
+
+
+@numba.njit(cache=True, error_model="numpy")
+def fd_jacobian(q, steps, cols, central, prm, table, masses, roots, tips, rest, scale, memory,
+                aero_scale):
+    """Finite-difference Jacobian (11, len(cols)) of the scaled residual at q, by columns `cols`
+    with steps `steps` (per unknown), central or forward; every perturbed state starts its
+    in-flow from the base state's, so the columns do not depend on their order."""
+    base = scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale)
+    w0 = memory[0]
+    J = np.empty((11, cols.size))
+    x = q.copy()
+    for j in range(cols.size):
+        c = cols[j]
+        h = steps[c]
+        x[c] = q[c] + h
+        memory[0] = w0
+        fp = scaled_residual(x, prm, table, masses, roots, tips, rest, scale, memory, aero_scale)
+        if central:
+            x[c] = q[c] - h
+            memory[0] = w0
+            fm = scaled_residual(x, prm, table, masses, roots, tips, rest, scale, memory,
+                                 aero_scale)
+            for i in range(11):
+                J[i, j] = (fp[i] - fm[i]) / (2.0 * h)
+        else:
+            for i in range(11):
+                J[i, j] = (fp[i] - base[i]) / h
+        x[c] = q[c]
+    memory[0] = w0
+    return J
+
+
+@numba.njit(cache=True, error_model="numpy")
+def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, roots, tips, rest,
+                   scale, memory):
+    """The continuation's corrector, compiled: Newton with Broyden's updates onto the held-spin
+    family from the predicted point up (11,) in the family's coordinates (q = u fscale, with q[2]
+    = exp(u[2])), on the plane through up normal to the tangent t (11,); J (len(rows), 11) the
+    family Jacobian to start from (updated in place). Returns (iterations, u, full residual) with
+    iterations -1 where it failed."""
+    m = rows.size
+    un = up.copy()
+
+    def resid(u):
+        q = u * fscale
+        q[2] = math.exp(min(u[2], 700.0))
+        return scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, 1.0)
+
+    g = resid(un)
+    f = np.empty(m)
+    for i in range(m):
+        f[i] = g[rows[i]]
+    A = np.empty((m + 1, 11))
+    b = np.empty(m + 1)
+    for it in range(max_iter + 1):
+        worst = 0.0
+        for i in range(m):
+            if not math.isfinite(f[i]):
+                return -1, un, g
+            worst = max(worst, abs(f[i]))
+        if worst <= tol:
+            return it, un, g
+        if it == max_iter:
+            return -1, un, g
+        A[:m] = J
+        A[m] = t
+        for i in range(m):
+            b[i] = -f[i]
+        b[m] = -np.dot(t, un - up)
+        du = np.linalg.solve(A, b)
+        for i in range(11):
+            if not math.isfinite(du[i]):
+                return -1, un, g
+        un = un + du
+        g = resid(un)
+        fn = np.empty(m)
+        for i in range(m):
+            fn[i] = g[rows[i]]
+        # Broyden's update of the family Jacobian
+        y = fn - f - J @ du
+        dd = np.dot(du, du)
+        for i in range(m):
+            for j in range(11):
+                J[i, j] += y[i] * du[j] / dd
+        f = fn
+    return -1, un, g
 
 
 @dataclass(frozen=True)
@@ -85,20 +189,41 @@ class PaperSystem:
     tips: np.ndarray
     rest: np.ndarray
     residual_scale: np.ndarray  # (11,) N or N m per unit of scaled residual
+    last_inflow: np.ndarray = None  # (1,) the last in-flow, where the next solve starts
 
     def raw_residual(self, q, *, aero_scale: float = 1.0, gravity_on: bool = True):
         """(G (11,), aero output (O_SIZE,), tensions (4,)) in SI for unknowns q (11,)."""
         G = np.empty(11)
         out = np.empty(O_SIZE)
         ten = np.empty(4)
-        paper_residual(np.ascontiguousarray(q, dtype=float), self.P, self.table, self.masses, self.roots,
-                       self.tips, self.rest, float(aero_scale), gravity_on, G, out, ten)
+        paper_residual(np.ascontiguousarray(q, dtype=float), self.P, self.table, self.masses,
+                       self.roots, self.tips, self.rest, float(aero_scale), gravity_on,
+                       self.last_inflow[0], G, out, ten)
+        if np.isfinite(out[O.INFLOW]):  # the next state is a neighbour: start from this in-flow
+            self.last_inflow[0] = out[O.INFLOW]
         return G, out, ten
 
     def residual(self, q, aero_scale: float = 1.0):
         """Scaled residual (11,): forces over the weight, moments over weight x rotor radius."""
-        G, _, _ = self.raw_residual(q, aero_scale=aero_scale)
-        return G / self.residual_scale
+        return scaled_residual(np.ascontiguousarray(q, dtype=float), self.P, self.table,
+                               self.masses, self.roots, self.tips, self.rest, self.residual_scale,
+                               self.last_inflow, float(aero_scale))
+
+    def correct(self, up, t, J, fscale, rows, tol, max_iter):
+        """The continuation's corrector, compiled (see :func:`family_correct`): (iterations or
+        -1, u, full scaled residual); J is updated in place."""
+        return family_correct(up, t, J, fscale, rows, tol, max_iter, self.P, self.table,
+                              self.masses, self.roots, self.tips, self.rest, self.residual_scale,
+                              self.last_inflow)
+
+    def jacobian(self, q, steps, cols=None, *, central: bool = True, aero_scale: float = 1.0):
+        """Finite-difference Jacobian (11, len(cols)) of :meth:`residual` at q (compiled: one
+        call for all the columns); steps (11,) per unknown; cols default all 11."""
+        cols = np.arange(11) if cols is None else np.asarray(cols, dtype=np.int64)
+        return fd_jacobian(np.ascontiguousarray(q, dtype=float),
+                           np.ascontiguousarray(steps, dtype=float), cols, central, self.P,
+                           self.table, self.masses, self.roots, self.tips, self.rest,
+                           self.residual_scale, self.last_inflow, float(aero_scale))
 
 
 def build(p: Params) -> PaperSystem:
@@ -113,4 +238,4 @@ def build(p: Params) -> PaperSystem:
     masses[S.K] = p.cord_stiffness
     scale = np.full(11, p.weight)
     scale[MOMENT_ROWS] = p.weight * p.rotor_radius
-    return PaperSystem(p, P, table, masses, roots, tips, rest, scale)
+    return PaperSystem(p, P, table, masses, roots, tips, rest, scale, np.array([math.nan]))

@@ -74,6 +74,7 @@ def damped_newton(
     full_step_below: float = 1e-2,
     unknowns: np.ndarray | None = None,
     residuals: np.ndarray | None = None,
+    jacobian: Callable | None = None,
 ) -> NewtonResult:
     """Solve fun(x) = 0 by damped Newton.
 
@@ -83,6 +84,8 @@ def damped_newton(
     tol : convergence when max |residual| <= tol. max_step : largest scaled step (inf-norm).
     full_step_below : scaled step size under which the full Newton step is always taken.
     unknowns, residuals : index arrays to solve a square subsystem (others held fixed / ignored).
+    jacobian : (x, steps, cols) -> the central-difference Jacobian of fun (all rows) by columns
+        cols, where one is faster than calling fun column by column (a compiled system's).
     """
     x = np.array(x0, dtype=float)
     scale = np.asarray(x_scale, dtype=float)
@@ -114,7 +117,13 @@ def damped_newton(
             status, message = Status.CONVERGED, f"converged in {it - 1} iterations"
             it -= 1
             break
-        jac = central_jacobian(f, x, steps, cols)
+        if jacobian is not None:
+            jac = jacobian(x, steps, cols)
+            nfev += 2 * cols.size
+            if rows is not None:
+                jac = jac[rows]
+        else:
+            jac = central_jacobian(f, x, steps, cols)
         try:
             dx = -np.linalg.solve(jac * scale[cols], g) * scale[cols]
         except np.linalg.LinAlgError:

@@ -199,26 +199,46 @@ class _Sub:
     nfev: int
 
 
-def _powell(fun: ResidualFn, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray, *,
+def _powell(system, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray, *,
             maxfev: int = 3000) -> _Sub:
-    """Square subsystem fun(q)[rows] = 0 over q[cols] by MINPACK's hybrid Powell method.
+    """Square subsystem residual(q)[rows] = 0 over q[cols] by MINPACK's hybrid Powell method
+    (with the system's compiled Jacobian where it has one).
 
     Used only to get near the family: the trust region keeps it out of the stalls that the
     tension-only cords and the stalled sections put in a plain Newton's way.
     """
-    scale = x_scale(p)[cols]
+    full = x_scale(p)
+    scale = full[cols]
+    fun = system.residual
+    counted = [0]
 
-    def f(z):
+    def state(z):
         q = q0.copy()
         q[cols] = z * scale
-        r = fun(q)[rows]
+        return q
+
+    def f(z):
+        r = fun(state(z))[rows]
         return r if np.all(np.isfinite(r)) else np.full(rows.size, 1e6)
 
-    sol = optimize.root(f, q0[cols] / scale, method="hybr", options={"xtol": 1e-12, "maxfev": maxfev})
-    q = q0.copy()
-    q[cols] = sol.x * scale
+    jac = None
+    if hasattr(system, "jacobian"):
+        def jac(z):
+            counted[0] += cols.size
+            J = system.jacobian(state(z), 1e-7 * full, cols, central=False)[rows] * scale
+            return J if np.all(np.isfinite(J)) else np.eye(rows.size)
+    sol = optimize.root(f, q0[cols] / scale, method="hybr", jac=jac,
+                        options={"xtol": 1e-12, "maxfev": maxfev})
     ok = bool(np.all(np.isfinite(sol.fun)) and np.max(np.abs(sol.fun)) < 1e-8)
-    return _Sub(q, ok, int(sol.nfev))
+    return _Sub(state(sol.x), ok, int(sol.nfev) + counted[0])
+
+
+def _newton(system, q0, p: Params, **kw):
+    """damped_newton on the system's residual (with its compiled Jacobian where it has one)."""
+    jac = getattr(system, "jacobian", None)
+    wrapped = (lambda x, steps, cols: jac(x, steps, cols, central=True)) if jac else None
+    return damped_newton(system.residual, q0, x_scale=x_scale(p), max_step=2.0, jacobian=wrapped,
+                         **kw)
 
 
 #: trial spins of the first equilibria (multiples of the first-guess spin), and the trial
@@ -227,20 +247,21 @@ SEED_SPINS = (1.0, 0.8, 1.25, 0.6, 1.6, 2.0)
 SEED_SHAPES = ((1.0, 0.0), (1.4, 0.0), (1.0, -10.0), (1.4, -10.0))
 
 
-def equilibria(p: Params, fun: ResidualFn):
+def equilibria(p: Params, system):
     """First equilibria of the wing at held spins (step 1 of the module): for each trial spin,
     the first trial sink and twist whose structure settles and then releases the sink; yields
-    (q or None, evaluations spent)."""
+    (q or None, evaluations spent). (A seed inside the spin range of a family already walked is
+    not skipped: another family may lie at the same spins.)"""
     guess_spin, guess_sink = first_guess_rates(p)
     for f in SEED_SPINS:
         nfev = 0
         found = None
         for g, twist in SEED_SHAPES:
-            r = _powell(fun, start_from(p, spin=f * guess_spin, sink=g * guess_sink,
-                                        twist=math.radians(twist)), p, STRUCTURE, STRUCTURE)
+            r = _powell(system, start_from(p, spin=f * guess_spin, sink=g * guess_sink,
+                                           twist=math.radians(twist)), p, STRUCTURE, STRUCTURE)
             nfev += r.nfev
             if r.converged:
-                r = _powell(fun, r.x, p, NO_SPIN, NO_SPIN)
+                r = _powell(system, r.x, p, NO_SPIN, NO_SPIN)
                 nfev += r.nfev
                 if r.converged:
                     found = r.x
@@ -250,14 +271,13 @@ def equilibria(p: Params, fun: ResidualFn):
 
 def _on_walk(fam: "_Family", q: np.ndarray, walk: list) -> bool:
     """Whether q lies on a family already walked (between two of its points, to 2 %)."""
+    if len(walk) < 2:
+        return False
     u = fam.u(q)
-    for a, b in zip(walk[:-1], walk[1:]):
-        ua, ub = fam.u(a.q), fam.u(b.q)
-        d = ub - ua
-        w = float(np.clip((u - ua) @ d / max(d @ d, 1e-300), 0.0, 1.0))
-        if np.max(np.abs(u - (ua + w * d))) < 0.02:
-            return True
-    return False
+    pts = np.array([fam.u(pt.q) for pt in walk])
+    ua, d = pts[:-1], pts[1:] - pts[:-1]
+    w = np.clip(((u - ua) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0.0, 1.0)
+    return bool(np.min(np.max(np.abs(u - (ua + w[:, None] * d)), axis=1)) < 0.02)
 
 
 # --- the held-spin family, by pseudo-arclength continuation ------------------------------------
@@ -286,8 +306,9 @@ class _Family:
     """Coordinates of the continuation: u = (q / family_scale, with q[2] replaced by
     ln omega_z1)."""
 
-    def __init__(self, p: Params, fun: ResidualFn, evaluate: Evaluate):
-        self.p, self.fun, self.evaluate = p, fun, evaluate
+    def __init__(self, p: Params, system):
+        self.p, self.system = p, system
+        self.fun, self.evaluate = system.residual, system.raw_residual
         self.scale = family_scale(p)
         self.rows = NO_SPIN
         self.nfev = 0
@@ -320,8 +341,17 @@ class _Family:
 
     def jac(self, u, f0=None):
         """DF (10, 11) by forward differences, and F(u) (10,)."""
-        f0 = self.full(u)[self.rows] if f0 is None else f0
         h = 1e-7
+        if hasattr(self.system, "jacobian"):  # compiled: dq/du is the scale, and q2 for ln q2
+            q = self.q(u)
+            dqdu = self.scale.copy()
+            dqdu[2] = q[2]
+            Jq = self.system.jacobian(q, h * dqdu, None, central=False)
+            self.nfev += 12
+            if f0 is None:
+                f0 = self.full(u)[self.rows]
+            return Jq[self.rows] * dqdu, f0
+        f0 = self.full(u)[self.rows] if f0 is None else f0
         J = np.empty((self.rows.size, u.size))
         for j in range(u.size):
             uu = u.copy()
@@ -346,6 +376,12 @@ def _tangent(J: np.ndarray, previous: np.ndarray) -> np.ndarray | None:
 def _correct(fam: _Family, up: np.ndarray, t: np.ndarray, J: np.ndarray):
     """Newton-Broyden corrector onto the family from the predicted point `up`, on the plane
     normal to the tangent t; returns (u, full residual, updated J, iterations) or None."""
+    if hasattr(fam.system, "correct"):  # compiled
+        J = np.ascontiguousarray(J, dtype=float).copy()
+        it, un, g = fam.system.correct(up, np.ascontiguousarray(t), J, fam.scale, fam.rows,
+                                       CORRECTOR_TOL, CORRECTOR_ITERATIONS)
+        fam.nfev += max(it, CORRECTOR_ITERATIONS) + 1
+        return None if it < 0 else (un, g, J, it)
     un = up.copy()
     g = fam.full(un)
     f = g[fam.rows]
@@ -379,7 +415,7 @@ def _across_kink(fam: _Family, u: np.ndarray, t: np.ndarray):
     q = fam.q(u)
     sign = 1.0 if t[2] >= 0.0 else -1.0
     for frac in (0.01, 0.03, 0.06):
-        r = _powell(fam.fun, with_spin(q, spin_of(q) * (1.0 + sign * frac)), fam.p, NO_SPIN,
+        r = _powell(fam.system, with_spin(q, spin_of(q) * (1.0 + sign * frac)), fam.p, NO_SPIN,
                     NO_SPIN, maxfev=600)
         fam.nfev += r.nfev
         if r.converged and r.x[2] > 0.0:
@@ -459,17 +495,19 @@ class BranchSearch:
     iterations: tuple[int, ...] = ()  # of each root's Newton
 
 
-def branch_search(p: Params, fun: ResidualFn, evaluate: Evaluate, *, tol: float = TOLERANCE,
+def branch_search(p: Params, system, *, tol: float = TOLERANCE,
                   max_iter: int = 40) -> BranchSearch:
     """Every steady state on the held-spin families of `p` (steps 1-3 of the module docstring):
     each first equilibrium not on a family already walked starts a walk of its own."""
-    fam = _Family(p, fun, evaluate)
+    evaluate = system.raw_residual
+    fam = _Family(p, system)
     _, guess_sink = first_guess_rates(p)
     spin_range = tuple(r * guess_sink / p.rotor_radius for r in TIP_SPEED_RATIO_RANGE)
     nfev = 0
     walks: list[list[FamilyPoint]] = []
     ends: list[tuple[str, str]] = []
-    for q0, n in equilibria(p, fun):
+
+    for q0, n in equilibria(p, system):
         nfev += n
         if q0 is None or any(_on_walk(fam, q0, w) for w in walks):
             continue
@@ -492,7 +530,7 @@ def branch_search(p: Params, fun: ResidualFn, evaluate: Evaluate, *, tol: float 
             w = a.g3 / (a.g3 - b.g3)
             qs = a.q + w * (b.q - a.q)
             try:
-                r = damped_newton(fun, qs, x_scale=scale, tol=tol, max_iter=max_iter, max_step=2.0)
+                r = _newton(system, qs, p, tol=tol, max_iter=max_iter)
             except FloatingPointError as err:  # the residual is not finite there
                 rejected.append((qs, Status.STALLED, str(err)))
                 continue
@@ -542,7 +580,7 @@ def select(p: Params, states: list[SteadyResult], family: tuple[FamilyPoint, ...
     return min(pool, key=lambda s: abs(s.spin_rate - spin0))
 
 
-def warm_solve(p: Params, fun: ResidualFn, evaluate: Evaluate, method: str, start, *,
+def warm_solve(p: Params, system, method: str, start, *,
                tol: float = TOLERANCE, max_iter: int = 40) -> SteadyResult | None:
     """Newton from a neighbouring solution (a SteadyResult, whose geometry is carried over, or q);
     the checked result, or None when it does not give a valid solution."""
@@ -556,9 +594,10 @@ def warm_solve(p: Params, fun: ResidualFn, evaluate: Evaluate, method: str, star
     if not np.all(np.isfinite(q0)):
         return None
     try:
-        r = damped_newton(fun, q0, x_scale=x_scale(p), tol=tol, max_iter=max_iter, max_step=2.0)
+        r = _newton(system, q0, p, tol=tol, max_iter=max_iter)
     except FloatingPointError:  # the residual is not finite at the start
         return None
+    evaluate = system.raw_residual
     if not r.converged or invalid(p, evaluate, r.x) is not None:
         return None
     res = report(p, method, evaluate, r.x, converged=True, status=Status.CONVERGED,
@@ -567,12 +606,12 @@ def warm_solve(p: Params, fun: ResidualFn, evaluate: Evaluate, method: str, star
     return flag_extension(p, dataclasses.replace(res, warm=True))
 
 
-def polish(p: Params, fun: ResidualFn, evaluate: Evaluate, method: str, q, *, nfev: int,
+def polish(p: Params, system, method: str, q, *, nfev: int,
            iterations: int, t0: float, message: str, tol: float = TOLERANCE) -> SteadyResult:
     """The result of a root found by the branch search (already polished by `iterations` of
     Newton: checked here once more), counted."""
-    r = damped_newton(fun, q, x_scale=x_scale(p), tol=tol, max_iter=4, max_step=2.0)
-    res = report(p, method, evaluate, r.x, converged=r.converged, status=r.status,
+    r = _newton(system, q, p, tol=tol, max_iter=4)
+    res = report(p, method, system.raw_residual, r.x, converged=r.converged, status=r.status,
                  message=message, iterations=iterations + r.iterations, nfev=nfev + r.nfev,
                  residual_norm=r.residual_norm, wall_s=time.perf_counter() - t0, log=r.log)
     return flag_extension(p, res)

@@ -53,11 +53,57 @@ def pack(p: Params) -> tuple[np.ndarray, np.ndarray]:
     return vec, np.ascontiguousarray(table)
 
 
+_TWO_PI = 2.0 * math.pi
+_INV_DEG = 1.0 / _DEG
+# rows of the per-strip scratch of one evaluation
+_VT0, _VN0, _ALPHA0, _VT, _VN, _V, _ALPHA, _CL, _CD, _CM = range(10)
+_SCRATCH_ROWS = 10
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _lookup(alpha, table):
+    """(index, fraction) of alpha (rad) on the 1 deg table, wrapped to [-180, 180) deg by floor
+    (not a float modulo)."""
+    a = alpha + math.pi
+    a -= _TWO_PI * math.floor(a / _TWO_PI)
+    u = a * _INV_DEG
+    i = int(u)
+    if i >= 360:
+        i = 359
+    elif i < 0:
+        i = 0
+    return i, u - i
+
+
 @numba.njit(cache=True, error_model="numpy")
 def section_coefficients(alpha: float, table: np.ndarray) -> tuple[float, float, float]:
     """(cl, cd, cm) of the samara section at alpha (rad), linear in the 1 deg table."""
-    cl, cd, cm, _, _ = _coefficients_and_slopes(alpha, table)
-    return cl, cd, cm
+    i, f = _lookup(alpha, table)
+    return (table[0, i] + f * (table[0, i + 1] - table[0, i]),
+            table[1, i] + f * (table[1, i + 1] - table[1, i]),
+            table[2, i] + f * (table[2, i + 1] - table[2, i]))
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _tmul(R, a0, a1, a2):
+    """R^T a for R (3, 3) and a given by components: a tuple (no BLAS, no allocation)."""
+    return (R[0, 0] * a0 + R[1, 0] * a1 + R[2, 0] * a2,
+            R[0, 1] * a0 + R[1, 1] * a1 + R[2, 1] * a2,
+            R[0, 2] * a0 + R[1, 2] * a1 + R[2, 2] * a2)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _mul(R, a0, a1, a2):
+    """R a for R (3, 3) and a given by components: a tuple."""
+    return (R[0, 0] * a0 + R[0, 1] * a1 + R[0, 2] * a2,
+            R[1, 0] * a0 + R[1, 1] * a1 + R[1, 2] * a2,
+            R[2, 0] * a0 + R[2, 1] * a1 + R[2, 2] * a2)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _crs(a0, a1, a2, b0, b1, b2):
+    """a x b by components."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -66,28 +112,43 @@ def _cross(a, b):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _thrust(w, vt0, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm):
-    """Wing thrust T (N) for in-flow w (m/s), and dT/dw (N s/m).
+def _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k):
+    """Wing thrust T (N) for in-flow w (m/s) and dT/dw (N s/m); the strips' velocities, angles
+    and coefficients at this w are left in the scratch sc (so the loads can reuse them).
 
-    Per-strip kinematics are precomputed by the caller: the section velocities without in-flow
-    (vt0, vn0), the in-flow's share of each (Vt = vt0 - w_t w, Vn = vn0 - w_n w) and the share of
-    the chordwise and normal force along the thrust axis (t_x, t_n). The slope uses the table's
-    piecewise constant derivative, so it is exact away from the 1 deg knots.
+    The in-flow's share of each strip's velocities (Vt = vt0 - w_t w, Vn = vn0 - w_n w) and the
+    share of the chordwise and normal force along the thrust axis (t_x, t_n) are given; k is
+    rho c ds / 2. The slope uses the table's piecewise constant derivative, so it is exact away
+    from the 1 deg knots.
     """
-    n = vt0.size
-    ds = prm[P.SPAN] / n
-    k = 0.5 * prm[P.RHO] * prm[P.CHORD] * ds
+    n = sc.shape[1]
     total = 0.0
     slope = 0.0
     for j in range(n):
-        vt = vt0[j] - w_t * w
-        vn = vn0[j] - w_n * w
+        vt = sc[_VT0, j] - w_t * w
+        vn = sc[_VN0, j] - w_n * w
         v2 = vt * vt + vn * vn
+        sc[_VT, j] = vt
+        sc[_VN, j] = vn
         if v2 <= 0.0:
+            sc[_V, j] = 0.0
+            sc[_CL, j] = sc[_CD, j] = sc[_CM, j] = 0.0
+            sc[_ALPHA, j] = sc[_ALPHA0, j]
             continue
         v = math.sqrt(v2)
-        alpha = alpha0[j] + math.atan2(vn, vt)
-        cl, cd, _, dcl, dcd = _coefficients_and_slopes(alpha, table)
+        alpha = sc[_ALPHA0, j] + math.atan2(vn, vt)
+        i, f = _lookup(alpha, table)
+        dl = table[0, i + 1] - table[0, i]
+        dd = table[1, i + 1] - table[1, i]
+        cl = table[0, i] + f * dl
+        cd = table[1, i] + f * dd
+        sc[_V, j] = v
+        sc[_ALPHA, j] = alpha
+        sc[_CL, j] = cl
+        sc[_CD, j] = cd
+        sc[_CM, j] = table[2, i] + f * (table[2, i + 1] - table[2, i])
+        dcl = dl * _INV_DEG
+        dcd = dd * _INV_DEG
         # chordwise (x1) and normal force per span over q c / v
         fx = -cl * vn + cd * vt
         fn = cl * vt + cd * vn
@@ -101,26 +162,9 @@ def _thrust(w, vt0, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _coefficients_and_slopes(alpha, table):
-    """(cl, cd, cm, dcl/dalpha, dcd/dalpha) at alpha (rad), linear in the 1 deg table."""
-    a = (alpha + math.pi) % (2.0 * math.pi)
-    u = a / _DEG
-    i = int(u)
-    if i >= 360:
-        i = 359
-    f = u - i
-    dl = table[0, i + 1] - table[0, i]
-    dd = table[1, i + 1] - table[1, i]
-    return (table[0, i] + f * dl, table[1, i] + f * dd,
-            table[2, i] + f * (table[2, i + 1] - table[2, i]), dl / _DEG, dd / _DEG)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _inflow_residual(w, vd, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm):
+def _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area):
     """g(w) = w - w_i(V_d, T(w)) and g'(w)."""
-    rho = prm[P.RHO]
-    area = prm[P.DISC_AREA]
-    t, dt = _thrust(w, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm)
+    t, dt = _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k)
     disc = 0.25 * vd * vd - t / (2.0 * rho * area)
     # d w_i / d T on either branch of inflow.induced_velocity (infinite at the seam: no slope)
     dwi = 1.0 / (4.0 * rho * area * math.sqrt(abs(disc))) if disc != 0.0 else math.inf
@@ -128,41 +172,43 @@ def _inflow_residual(w, vd, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def solve_inflow(vd, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm, w_guess):
-    """In-flow w (m/s) with w = w_i(V_d, T(w)), and the number of thrust evaluations.
+def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
+    """In-flow w (m/s) with w = w_i(V_d, T(w)); the number of thrust passes; and whether the
+    scratch holds the pass at the w returned (then the loads reuse it).
 
-    From a finite w_guess (the last value, in a time-stepping run) a safeguarded Newton; from
-    none, or when Newton does not settle, a bracket and Illinois regula falsi. g is increasing in
-    w (more in-flow, less thrust, less in-flow demanded), so the root is unique.
+    From a finite w_guess (the last value) a safeguarded Newton; from none, or when Newton does
+    not settle, a bracket and Illinois regula falsi. g is increasing in w (more in-flow, less
+    thrust, less in-flow demanded), so the root is unique.
     """
-    scale = abs(vd) + math.sqrt(vt[vt.size - 1] * vt[vt.size - 1] + 1.0)
+    n = sc.shape[1]
+    scale = abs(vd) + math.sqrt(sc[_VT0, n - 1] * sc[_VT0, n - 1] + 1.0)
     tol = _INFLOW_TOL * scale
     iters = 0
     if math.isfinite(w_guess):
         w = w_guess
         for _ in range(6):
-            g, dg = _inflow_residual(w, vd, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm)
+            g, dg = _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area)
             iters += 1
             if abs(g) <= tol:
-                return w, iters
+                return w, iters, True
             if not (dg > 0.0 and math.isfinite(dg)):
                 break
             step = g / dg
             w -= step
             # Newton converges quadratically: after a step this small the error is below tol
             if abs(step) <= _NEWTON_ACCEPT * scale:
-                return w, iters
+                return w, iters, False
     wlo = 0.0
-    glo, _ = _inflow_residual(wlo, vd, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm)
+    glo, _ = _inflow_residual(wlo, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area)
     iters += 1
     if glo == 0.0:
-        return 0.0, iters
+        return 0.0, iters, True
     step = max(abs(glo), 1e-3 * scale)
     whi = wlo
     ghi = glo
     for _ in range(200):
         whi = wlo + (step if glo < 0.0 else -step)
-        ghi, _ = _inflow_residual(whi, vd, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm)
+        ghi, _ = _inflow_residual(whi, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area)
         iters += 1
         if (ghi > 0.0) != (glo > 0.0) or ghi == 0.0:
             break
@@ -173,13 +219,13 @@ def solve_inflow(vd, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm, w_guess):
     side = 0
     for _ in range(200):
         if fb == 0.0:
-            return b, iters
+            return b, iters, False
         m = (a * fb - b * fa) / (fb - fa)
-        fm, _ = _inflow_residual(m, vd, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm)
+        fm, _ = _inflow_residual(m, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area)
         iters += 1
         w = m
         if abs(fm) <= tol or abs(b - a) <= tol:
-            break
+            return w, iters, True
         if (fm > 0.0) == (fb > 0.0):
             b, fb = m, fm
             if side == -1:
@@ -190,7 +236,7 @@ def solve_inflow(vd, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm, w_guess):
             if side == 1:
                 fb *= 0.5
             side = 1
-    return w, iters
+    return w, iters, True
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -221,144 +267,148 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     use_cm = prm[P.USE_CM] > 0.5
 
     # centerbody-frame kinematics: velocity relative to the air, angular velocity
-    vb = R1.T @ (v1 - wind)
-    wb = R1.T @ w1
-    u0, v0, w0 = vb[0], vb[1], vb[2]
-    # tip rod relative to the centerbody
-    rt = R1.T @ (x2 - x1)
-    rrel = R1.T @ R2
-    d = rrel[:, 2].copy()  # rod axis, LE end -> TE end
-    rod_mid = rt + (0.5 - pcg) * c * d
-    root_mid = np.array([0.0, yw, zw])
-    dy = rod_mid[1] - yw
-    dz = rod_mid[2] - zw
-    beta = math.atan2(dz, dy)
+    u0, v0, w0 = _tmul(R1, v1[0] - wind[0], v1[1] - wind[1], v1[2] - wind[2])
+    wb0, wb1, wb2 = _tmul(R1, w1[0], w1[1], w1[2])
+    # tip rod relative to the centerbody: its c.m. and its axis (LE end -> TE end)
+    rt0, rt1, rt2 = _tmul(R1, x2[0] - x1[0], x2[1] - x1[1], x2[2] - x1[2])
+    d0, d1, d2 = _tmul(R1, R2[0, 2], R2[1, 2], R2[2, 2])
+    off = (0.5 - pcg) * c
+    rm0, rm1, rm2 = rt0 + off * d0, rt1 + off * d1, rt2 + off * d2  # rod mid-point
+    beta = math.atan2(rm2 - zw, rm1 - yw)
     sb, cbeta = math.sin(beta), math.cos(beta)
-    normal = np.array([0.0, -sb, cbeta])
-    e_span = np.array([0.0, cbeta, sb])
-    tau = math.atan2(-(d[1] * normal[1] + d[2] * normal[2]), d[0])  # leading edge up positive
+    # normal = (0, -sb, cbeta), span direction = (0, cbeta, sb)
+    tau = math.atan2(-(d1 * -sb + d2 * cbeta), d0)  # leading edge up positive
 
-    vt = np.empty(n)
-    vn0 = np.empty(n)
-    alpha0 = np.empty(n)
+    sc = np.empty((_SCRATCH_ROWS, n))
     ds = span / n
     # tip rod mid-point velocity relative to the air, in the centerbody frame, and its part
     # that is not the centerbody's rigid rotation: the wing's own flap, lag and stretch rates
     # (zero in steady lunar rotation, so the steady state is the paper's; in a transient it
     # gives the wing its aerodynamic damping)
-    rm_world = R1 @ (rod_mid - rt)
-    vtip = R1.T @ (v2 - wind + _cross(w2, rm_world))
-    dvtip = vtip - (vb + _cross(wb, rod_mid))
+    a0, a1, a2 = _mul(R1, off * d0, off * d1, off * d2)  # rod mid-point from the tip c.m., world
+    c0, c1, c2 = _crs(w2[0], w2[1], w2[2], a0, a1, a2)
+    vt0, vt1, vt2 = _tmul(R1, v2[0] - wind[0] + c0, v2[1] - wind[1] + c1, v2[2] - wind[2] + c2)
+    r0, r1, r2 = _crs(wb0, wb1, wb2, rm0, rm1, rm2)
+    dv0, dv1, dv2 = vt0 - (u0 + r0), vt1 - (v0 + r1), vt2 - (w0 + r2)
     # the rod's own rotation relative to the centerbody (zero in lunar rotation, where both turn
     # together) seen at the chord point where quasi-steady thin-aerofoil theory puts a pitching
     # section's effective incidence, three-quarter chord from the leading edge: the twist's
     # aerodynamic damping
-    pitch = _cross(R1.T @ (w2 - w1), (prm[P.PITCH_ARM] * c) * d)
-    vtip += pitch
-    dvtip += pitch
-    vroot = vb + _cross(wb, root_mid)
+    e0, e1, e2 = _tmul(R1, w2[0] - w1[0], w2[1] - w1[1], w2[2] - w1[2])
+    arm = prm[P.PITCH_ARM] * c
+    p0, p1, p2 = _crs(e0, e1, e2, arm * d0, arm * d1, arm * d2)
+    vt0, vt1, vt2 = vt0 + p0, vt1 + p1, vt2 + p2
+    dv0, dv1, dv2 = dv0 + p0, dv1 + p1, dv2 + p2
+    q0, q1, q2 = _crs(wb0, wb1, wb2, 0.0, yw, zw)
+    vr0, vr1, vr2 = u0 + q0, v0 + q1, w0 + q2  # root chord mid-point
     for k in range(n):
         eta = (k + 0.5) * ds
         s = eta / span
-        alpha0[k] = eta * tau / span
+        sc[_ALPHA0, k] = eta * tau / span
         if exact:
-            vel = (1.0 - s) * vroot + s * vtip
-            vt[k] = -vel[0]
-            vn0[k] = -(vel[1] * normal[1] + vel[2] * normal[2])
+            sc[_VT0, k] = -((1.0 - s) * vr0 + s * vt0)
+            sc[_VN0, k] = -(((1.0 - s) * vr1 + s * vt1) * -sb + ((1.0 - s) * vr2 + s * vt2) * cbeta)
         else:
             r = yw + eta
-            vt[k] = -u0 + wb[2] * r - wb[1] * zw - s * dvtip[0]
-            vn0[k] = v0 * sb - w0 * cbeta - wb[0] * r - s * (dvtip[1] * normal[1] + dvtip[2] * normal[2])
+            sc[_VT0, k] = -u0 + wb2 * r - wb1 * zw - s * dv0
+            sc[_VN0, k] = v0 * sb - w0 * cbeta - wb0 * r - s * (dv1 * -sb + dv2 * cbeta)
     # The in-flow and the thrust of the momentum formula. paper: as printed, the whole w_i off Vn,
     # the descent speed -W0 and the thrust along z1. exact: the momentum in-flow runs along the
     # spin axis of lunar rotation, the vertical Z; the strips see its chordwise and normal parts,
     # and the descent speed and the thrust are taken along Z too.
     if exact:
-        ez = R1[2, :]  # world Z in centerbody axes
-        w_t = ez[0]
-        w_n = ez[1] * normal[1] + ez[2] * normal[2]
+        ez0, ez1, ez2 = R1[2, 0], R1[2, 1], R1[2, 2]  # world Z in centerbody axes
+        w_t = ez0
+        w_n = ez1 * -sb + ez2 * cbeta
         t_x, t_n = w_t, w_n
-        descent = -(vb[0] * ez[0] + vb[1] * ez[1] + vb[2] * ez[2])
+        descent = -(u0 * ez0 + v0 * ez1 + w0 * ez2)
     else:
         w_t, w_n = 0.0, 1.0
         t_x, t_n = 0.0, cbeta
         descent = -w0
 
-    # in-flow consistent with the thrust
-    wi, iters = solve_inflow(descent, vt, vn0, w_t, w_n, t_x, t_n, alpha0, table, prm, w_guess)
+    # in-flow consistent with the thrust (the pass at the root is reused for the loads)
+    kq = 0.5 * rho * c * ds
+    area = prm[P.DISC_AREA]
+    wi, iters, fresh = solve_inflow(descent, sc, w_t, w_n, t_x, t_n, table, kq, rho, area, w_guess)
+    if not fresh:
+        _thrust_pass(wi, sc, w_t, w_n, t_x, t_n, table, kq)
 
     # strip loads with the converged in-flow, shared between root and tip
-    f_root = np.zeros(3)
-    f_tip = np.zeros(3)
-    m_root = np.zeros(3)
-    m_tip = np.zeros(3)
+    fr0 = fr1 = fr2 = ft0 = ft1 = ft2 = 0.0
+    mr1 = mr2 = mt1 = mt2 = 0.0
     thrust = 0.0
     normal_z1 = 0.0
     for k in range(n):
-        vtk = vt[k] - w_t * wi
-        vn = vn0[k] - w_n * wi
-        v2s = vtk * vtk + vn * vn
-        if v2s <= 0.0:
+        v = sc[_V, k]
+        if v <= 0.0:
             continue
-        v = math.sqrt(v2s)
-        alpha = alpha0[k] + math.atan2(vn, vtk)
-        if k == n - 1:
-            out[O.ALPHA_TIP] = alpha
-            out[O.VT_TIP] = vtk
-            out[O.VN_TIP] = vn
-        if k == 0:
-            out[O.ALPHA_ROOT] = alpha
-        cl, cd, cm = section_coefficients(alpha, table)
-        qc = 0.5 * rho * v2s * c
-        fx = qc * (-cl * vn + cd * vtk) / v * ds  # along e_x = x1
-        fn = qc * (cl * vtk + cd * vn) / v * ds  # along the strip normal
-        fy = fn * normal[1]
-        fz = fn * normal[2]
+        vtk = sc[_VT, k]
+        vn = sc[_VN, k]
+        cl, cd = sc[_CL, k], sc[_CD, k]
+        qcv = 0.5 * rho * v * c * ds  # q c ds / v
+        fx = qcv * (-cl * vn + cd * vtk)  # along e_x = x1
+        fn = qcv * (cl * vtk + cd * vn)  # along the strip normal
+        fy = fn * -sb
+        fz = fn * cbeta
         thrust += t_x * fx + t_n * fn
         normal_z1 += fz
-        s = (k + 0.5) * ds / span
-        f_tip[0] += s * fx
-        f_tip[1] += s * fy
-        f_tip[2] += s * fz
-        f_root[0] += (1.0 - s) * fx
-        f_root[1] += (1.0 - s) * fy
-        f_root[2] += (1.0 - s) * fz
+        s = (k + 0.5) / n
+        ft0 += s * fx
+        ft1 += s * fy
+        ft2 += s * fz
+        fr0 += (1.0 - s) * fx
+        fr1 += (1.0 - s) * fy
+        fr2 += (1.0 - s) * fz
         if use_cm:
-            couple = qc * c * cm * ds  # nose-up couple about the span axis
-            m_tip[1] += s * couple * e_span[1]
-            m_tip[2] += s * couple * e_span[2]
-            m_root[1] += (1.0 - s) * couple * e_span[1]
-            m_root[2] += (1.0 - s) * couple * e_span[2]
+            couple = qcv * v * c * sc[_CM, k]  # nose-up couple about the span axis
+            mt1 += s * couple * cbeta
+            mt2 += s * couple * sb
+            mr1 += (1.0 - s) * couple * cbeta
+            mr2 += (1.0 - s) * couple * sb
+    out[O.ALPHA_TIP] = sc[_ALPHA, n - 1]
+    out[O.VT_TIP] = sc[_VT, n - 1]
+    out[O.VN_TIP] = sc[_VN, n - 1]
+    out[O.ALPHA_ROOT] = sc[_ALPHA, 0]
     # load points: the chord's reference point (x_ref from the LE) at the root and on the tip rod
-    p_root = np.array([-0.5 * c + xref * c, yw, zw])
-    p_tip = rt - pcg * c * d + xref * c * d
-    m_root += _cross(p_root, f_root)
-    m_tip += _cross(p_tip - rt, f_tip)
+    pr0 = -0.5 * c + xref * c
+    lt = (xref - pcg) * c  # the tip's load point from the tip c.m., along the rod
+    a0, a1, a2 = _crs(pr0, yw, zw, fr0, fr1, fr2)
+    mr0, mr1, mr2 = a0, mr1 + a1, mr2 + a2
+    a0, a1, a2 = _crs(lt * d0, lt * d1, lt * d2, ft0, ft1, ft2)
+    mt0, mt1, mt2 = a0, mt1 + a1, mt2 + a2
     # The tip mass is held so that no moment acts on it about its rod axis (the paper's
     # assumption); the couple's part along a swept rod goes to the centerbody through the wing
     # root instead, so that the pair receives the whole aerodynamic moment.
-    along = m_tip[0] * d[0] + m_tip[1] * d[1] + m_tip[2] * d[2]
-    m_tip -= along * d
-    m_root += along * d
+    along = mt0 * d0 + mt1 * d1 + mt2 * d2
+    mt0, mt1, mt2 = mt0 - along * d0, mt1 - along * d1, mt2 - along * d2
+    mr0, mr1, mr2 = mr0 + along * d0, mr1 + along * d1, mr2 + along * d2
 
     # centerbody: axial and crossflow drag at its c.m. (reference area pi D^2 / 4)
     qa = 0.5 * rho * prm[P.BODY_AREA]
     vp = math.sqrt(u0 * u0 + v0 * v0)
-    fbody = np.array([-qa * prm[P.CN_CROSS] * vp * u0, -qa * prm[P.CN_CROSS] * vp * v0,
-                      -qa * prm[P.CD_AXIAL] * w0 * abs(w0)])
+    fb0 = -qa * prm[P.CN_CROSS] * vp * u0
+    fb1 = -qa * prm[P.CN_CROSS] * vp * v0
+    fb2 = -qa * prm[P.CD_AXIAL] * w0 * abs(w0)
 
-    out[O.F1:O.F1 + 3] = R1 @ (f_root + fbody)
-    out[O.M1:O.M1 + 3] = R1 @ m_root
-    out[O.F2:O.F2 + 3] = R1 @ f_tip
-    out[O.M2:O.M2 + 3] = R1 @ m_tip
+    g0, g1, g2 = _mul(R1, fr0 + fb0, fr1 + fb1, fr2 + fb2)
+    out[O.F1], out[O.F1 + 1], out[O.F1 + 2] = g0, g1, g2
+    g0, g1, g2 = _mul(R1, mr0, mr1, mr2)
+    out[O.M1], out[O.M1 + 1], out[O.M1 + 2] = g0, g1, g2
+    g0, g1, g2 = _mul(R1, ft0, ft1, ft2)
+    out[O.F2], out[O.F2 + 1], out[O.F2 + 2] = g0, g1, g2
+    g0, g1, g2 = _mul(R1, mt0, mt1, mt2)
+    out[O.M2], out[O.M2 + 1], out[O.M2 + 2] = g0, g1, g2
     out[O.INFLOW] = wi
     out[O.THRUST] = thrust
     out[O.NORMAL_Z1] = normal_z1
     out[O.FLAP] = beta
     out[O.TWIST] = tau
     out[O.INFLOW_ITER] = iters
-    out[O.BODY_F:O.BODY_F + 3] = R1 @ fbody
-    out[O.WING_F:O.WING_F + 3] = R1 @ (f_root + f_tip)
+    g0, g1, g2 = _mul(R1, fb0, fb1, fb2)
+    out[O.BODY_F], out[O.BODY_F + 1], out[O.BODY_F + 2] = g0, g1, g2
+    g0, g1, g2 = _mul(R1, fr0 + ft0, fr1 + ft1, fr2 + ft2)
+    out[O.WING_F], out[O.WING_F + 1], out[O.WING_F + 2] = g0, g1, g2
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import geometry
 from .geometry import CORD_ROOT, CORD_TIP
+from .mat3 import mv
 from .params import Params
 
 
@@ -34,8 +35,8 @@ def cord_loads(root_sites, tip_sites, rest, stiffness, x1, R1, x2, R2, out, tens
     """
     out[:] = 0.0
     for i in range(4):
-        ra = R1 @ root_sites[CORD_ROOT[i]]
-        rb = R2 @ tip_sites[CORD_TIP[i]]
+        ra = mv(R1, root_sites[CORD_ROOT[i]])
+        rb = mv(R2, tip_sites[CORD_TIP[i]])
         dvec = (x2 + rb) - (x1 + ra)
         length = math.sqrt(dvec[0] ** 2 + dvec[1] ** 2 + dvec[2] ** 2)
         stretch = length - rest[i]

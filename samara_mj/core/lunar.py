@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from . import geometry
+from .mat3 import mm, mv
 from .params import Params
 
 Q_NAMES = (
@@ -60,8 +61,8 @@ def lunar_state(q, m1, m2):
     R1 = rot_zxz(0.0, theta, phi)
     x1 = np.zeros(3)
     rt = np.array([q[4], q[5], q[6]])
-    x2 = R1 @ rt
-    R2 = R1 @ rot_zxz(q[7], q[8], 0.0)
+    x2 = mv(R1, rt)
+    R2 = mm(R1, rot_zxz(q[7], q[8], 0.0))
     cg = (m2 / (m1 + m2)) * x2
     cr = np.array([cg[0] + q[9], cg[1] + q[10], 0.0])
     w = np.array([0.0, 0.0, spin])

@@ -29,9 +29,11 @@ CASES = (
 )
 #: tolerances: the steady state is solved to 1e-10 of the weight (relative 1e-9 leaves room for
 #: round-off of a kernel rewritten for speed, nothing more); the multipliers come from finite
-#: differences of whole revolutions (1e-5, far under any change of verdict)
+#: differences of whole revolutions, and where two modes are nearly degenerate (model-17lb's
+#: pair at |mu| 0.98701 and 0.98670) round-off moves them by ~1e-5: 1e-4, a tenth of the change
+#: that would turn a verdict (a rate of 0.01 1/s is 6e-4 in |mu| over a revolution at 17 Hz)
 TOL = {"sink_rate_ft_s": ("rel", 1e-9), "spin_rate_hz": ("rel", 1e-9),
-       "cone_angle_deg": ("rel", 1e-9), "least_damped_multiplier_abs": ("abs", 1e-5)}
+       "cone_angle_deg": ("rel", 1e-9), "least_damped_multiplier_abs": ("abs", 1e-4)}
 PATH = Path(__file__).with_name("table.json")
 
 
