@@ -24,6 +24,7 @@ from numba.extending import intrinsic
 
 from samara_mj.core import aero
 from samara_mj.core.layout import O, O_SIZE, P_SIZE
+from samara_mj.core.mat3 import mtv, mv
 from samara_mj.core.params import Params
 
 from .structs import checked_offsets
@@ -89,20 +90,20 @@ def apply_aero(qpos, qvel, qfrc, user, time, timestep):
         x2 = qpos[7:10].copy()
         v1 = qvel[0:3].copy()
         v2 = qvel[6:9].copy()
-        w1 = R1 @ qvel[3:6]
-        w2 = R2 @ qvel[9:12]
+        w1 = mv(R1, qvel[3:6])
+        w2 = mv(R2, qvel[9:12])
         wind = user[U.WIND:U.WIND + 3].copy()
         aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, user[U.INFLOW], out)
         user[U.INFLOW] = out[O.INFLOW]
         user[U.CALLS] += 1.0
         user[U.HOLD_TIME] = time
         # body axes: centerbody force and moment in R1, tip force and moment in R2
-        held[0:3] = R1.T @ out[O.F1:O.F1 + 3]
-        held[3:6] = R1.T @ out[O.M1:O.M1 + 3]
-        held[6:9] = R2.T @ out[O.F2:O.F2 + 3]
-        held[9:12] = R2.T @ out[O.M2:O.M2 + 3]
-    f1 = R1 @ held[0:3]
-    f2 = R2 @ held[6:9]
+        held[0:3] = mtv(R1, out[O.F1:O.F1 + 3])
+        held[3:6] = mtv(R1, out[O.M1:O.M1 + 3])
+        held[6:9] = mtv(R2, out[O.F2:O.F2 + 3])
+        held[9:12] = mtv(R2, out[O.M2:O.M2 + 3])
+    f1 = mv(R1, held[0:3])
+    f2 = mv(R2, held[6:9])
     for i in range(3):
         qfrc[i] += scale * f1[i]
         qfrc[3 + i] += scale * held[3 + i]
