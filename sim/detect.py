@@ -1,71 +1,189 @@
 """Lunar-rotation detection: means of sink, spin and cone over whole revolutions of the wing.
 
-A drop feeds :class:`RevolutionMeans` one sample per sample step (time, the wing's azimuth about
-the vertical, sink, spin, cone); a revolution completes each time the azimuth has turned once.
-Lunar rotation is reached when the means over the last window of whole revolutions agree with the
-means over the window before it, and nothing varies within any revolution of the window (a motion
-with steady means that wobbles within each turn is not lunar rotation).
+Every sample step a compiled pass (:func:`advance`) reads each drop's state and updates its row of
+a track array (:data:`K`): the sink, spin and cone of the sample, the wing's azimuth about the
+vertical, the turns since the last whole revolution and the sums and extremes over the current
+revolution, and, in the wind tunnel, the speed controller. One pass serves one drop
+(:func:`samara_mj.sim.drop.run_drop`, a track of one row) and a batch of them
+(:func:`samara_mj.sim.batch.run_batch`, a row each), so a batched drop computes exactly what the
+same drop computes alone.
+
+When a revolution completes, its means go to that drop's :class:`RevolutionMeans`. Lunar rotation
+is reached when the means over the last window of whole revolutions agree with the means over the
+window before it, and nothing varies within any revolution of the window (a motion with steady
+means that wobbles within each turn is not lunar rotation).
 """
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
+
+from samara_mj.core.layout import slots
+from samara_mj.mj.userdata import U
 
 #: largest spin variation within a revolution of lunar rotation, relative
 SPREAD_SPIN = 1e-3
 #: largest cone variation within a revolution, rad
 SPREAD_CONE = math.radians(0.05)
 
+#: PID gains of the tunnel's speed controller: 1/s, 1/s^2, dimensionless
+TUNNEL_KP, TUNNEL_KI, TUNNEL_KD = 6.0, 3.0, 4.0
+
+#: One drop's row of the track array.
+K, K_SIZE = slots("K", (
+    ("M1", 1), ("M2", 1),          # centerbody and tip mass, kg (inputs)
+    ("TUNNEL", 1),                 # 1: the tunnel's controller sets the vertical air speed
+    ("Z_REF", 1),                  # tunnel: the height the controller holds, m
+    ("INTEGRAL", 1),               # tunnel: the controller's integral term, m/s
+    ("AZIMUTH", 1),                # the wing's azimuth at the last sample, rad (NaN: none yet)
+    ("TURNS", 1),                  # turns since the last whole revolution
+    ("SUM_T", 1), ("SUM_SINK", 1), ("SUM_SPIN", 1), ("SUM_CONE", 1),  # over the revolution
+    ("LO_SPIN", 1), ("LO_CONE", 1), ("HI_SPIN", 1), ("HI_CONE", 1),
+    ("SINK", 1), ("SPIN", 1), ("CONE", 1),  # this sample: m/s (through the air), rad/s, rad
+    ("REV", 1),                    # 1: a revolution completed at this sample
+    ("REV_SINK", 1), ("REV_SPIN", 1), ("REV_CONE", 1),  # its means
+    ("REV_DSPIN", 1), ("REV_DCONE", 1),                 # its spreads (max - min)
+    ("BAD", 1),                    # 1: the state is not finite
+))
+
+
+def new_track(masses) -> np.ndarray:
+    """A track (n, K_SIZE) for drops of the given (centerbody, tip) masses, kg, (n, 2)."""
+    masses = np.asarray(masses, dtype=float).reshape(-1, 2)
+    track = np.zeros((masses.shape[0], K_SIZE))
+    track[:, K.M1] = masses[:, 0]
+    track[:, K.M2] = masses[:, 1]
+    track[:, K.AZIMUTH] = math.nan
+    _clear_revolution(track)
+    return track
+
+
+def _clear_revolution(track):
+    track[:, K.LO_SPIN] = track[:, K.LO_CONE] = math.inf
+    track[:, K.HI_SPIN] = track[:, K.HI_CONE] = -math.inf
+
+
+def start_tunnel(track: np.ndarray, row: int, qpos: np.ndarray, upflow: float) -> None:
+    """Put drop `row` under the tunnel's speed controller: it holds the system c.g. at its height
+    in `qpos` (nq,) and starts from the air speed `upflow`, m/s."""
+    m1, m2 = track[row, K.M1], track[row, K.M2]
+    track[row, K.TUNNEL] = 1.0
+    track[row, K.Z_REF] = (m1 * qpos[2] + m2 * qpos[9]) / (m1 + m2)
+    track[row, K.INTEGRAL] = upflow
+
+
+@numba.njit(cache=True, error_model="numpy")
+def advance(qpos, qvel, user, rows, sample_dt, track):
+    """One sample step of the drops `rows` (k,) int64: qpos (n, 14), qvel (n, 12), user (n, nu)
+    are the drops' states (all n rows; only `rows` are read), track (n, K_SIZE) their tracks.
+
+    Sets SINK, SPIN, CONE, REV (and the revolution's means and spreads) and BAD of each row; in
+    the tunnel also the vertical air speed in the userdata. The quantities come straight from
+    the centerbody's quaternion (its axis z1 is the third row of the rotation): the spin is the
+    angular velocity along z1, the cone the angle of z1 from the vertical, the azimuth that of the
+    tip about the centerbody.
+    """
+    two_pi = 2.0 * math.pi
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        q = qpos[i]
+        v = qvel[i]
+        tr = track[i]
+        tr[K.REV] = 0.0
+        s = 0.0
+        for j in range(q.shape[0]):
+            s += q[j] * q[j]
+        for j in range(v.shape[0]):
+            s += v[j] * v[j]
+        if not math.isfinite(s):
+            tr[K.BAD] = 1.0
+            continue
+        w, x, y, z = q[3], q[4], q[5], q[6]
+        n = w * w + x * x + y * y + z * z
+        r20 = 2.0 * (x * z - w * y) / n
+        r21 = 2.0 * (y * z + w * x) / n
+        r22 = 1.0 - 2.0 * (x * x + y * y) / n
+        m1, m2 = tr[K.M1], tr[K.M2]
+        if tr[K.TUNNEL] != 0.0:
+            # PID on the system c.g. (which the cords' vibration does not move): U = U_i - kp e -
+            # kd v_z, U_i' = -ki e; with the drag slope a = 2 g / V the loop s^3 + a (kd + 1) s^2
+            # + a kp s + a ki is stable and settles in a few seconds for a from 0.6 to 1.2 1/s
+            err = (m1 * q[2] + m2 * q[9]) / (m1 + m2) - tr[K.Z_REF]
+            vc = (m1 * v[2] + m2 * v[8]) / (m1 + m2)
+            tr[K.INTEGRAL] -= sample_dt * TUNNEL_KI * err
+            user[i, U.WIND + 2] = tr[K.INTEGRAL] - TUNNEL_KP * err - TUNNEL_KD * vc
+        sink = user[i, U.WIND + 2] - v[2]
+        spin = r20 * v[3] + r21 * v[4] + r22 * v[5]
+        cone = math.acos(max(-1.0, min(1.0, r22)))
+        azimuth = math.atan2(q[8] - q[1], q[7] - q[0])
+        tr[K.SINK], tr[K.SPIN], tr[K.CONE] = sink, spin, cone
+        last = tr[K.AZIMUTH]
+        tr[K.AZIMUTH] = azimuth
+        if math.isnan(last):
+            continue
+        d = azimuth - last + math.pi
+        d -= two_pi * math.floor(d / two_pi)
+        tr[K.TURNS] += (d - math.pi) / two_pi
+        tr[K.SUM_T] += sample_dt
+        tr[K.SUM_SINK] += sink * sample_dt
+        tr[K.SUM_SPIN] += spin * sample_dt
+        tr[K.SUM_CONE] += cone * sample_dt
+        tr[K.LO_SPIN] = min(tr[K.LO_SPIN], spin)
+        tr[K.LO_CONE] = min(tr[K.LO_CONE], cone)
+        tr[K.HI_SPIN] = max(tr[K.HI_SPIN], spin)
+        tr[K.HI_CONE] = max(tr[K.HI_CONE], cone)
+        if abs(tr[K.TURNS]) >= 1.0:
+            tr[K.TURNS] -= 1.0 if tr[K.TURNS] > 0.0 else -1.0
+            span = tr[K.SUM_T]
+            tr[K.REV] = 1.0
+            tr[K.REV_SINK] = tr[K.SUM_SINK] / span
+            tr[K.REV_SPIN] = tr[K.SUM_SPIN] / span
+            tr[K.REV_CONE] = tr[K.SUM_CONE] / span
+            tr[K.REV_DSPIN] = tr[K.HI_SPIN] - tr[K.LO_SPIN]
+            tr[K.REV_DCONE] = tr[K.HI_CONE] - tr[K.LO_CONE]
+            tr[K.SUM_T] = tr[K.SUM_SINK] = tr[K.SUM_SPIN] = tr[K.SUM_CONE] = 0.0
+            tr[K.LO_SPIN] = tr[K.LO_CONE] = math.inf
+            tr[K.HI_SPIN] = tr[K.HI_CONE] = -math.inf
+
 
 class RevolutionMeans:
-    """Means of sink, spin and cone over whole revolutions of the wing's azimuth."""
+    """Means of sink, spin and cone over whole revolutions of the wing's azimuth, one drop."""
 
     def __init__(self):
-        self.last_azimuth = None
-        self.turns = 0.0
-        self.acc = np.zeros(4)  # time, sink*dt, spin*dt, cone*dt
-        self.done: list[tuple[float, float, float, float]] = []
-        self.spread: list[tuple[float, float]] = []  # (spin, cone) max - min within each revolution
-        self._lo = np.full(2, np.inf)
-        self._hi = np.full(2, -np.inf)
+        self.done: list[tuple[float, float, float, float]] = []  # (t_end, sink, spin, cone)
+        self.spread: list[tuple[float, float]] = []  # (spin, cone) max - min within each
+        self._ends: list[float] = []
 
-    def add(self, t, dt, azimuth, sink, spin, cone) -> bool:
-        """Accumulate one sample; True when a revolution completed."""
-        if self.last_azimuth is None:
-            self.last_azimuth = azimuth
-            return False
-        d = (azimuth - self.last_azimuth + math.pi) % (2 * math.pi) - math.pi
-        self.last_azimuth = azimuth
-        self.turns += d / (2 * math.pi)
-        self.acc += (dt, sink * dt, spin * dt, cone * dt)
-        self._lo = np.minimum(self._lo, (spin, cone))
-        self._hi = np.maximum(self._hi, (spin, cone))
-        if abs(self.turns) >= 1.0:
-            self.turns -= math.copysign(1.0, self.turns)
-            span = self.acc[0]
-            self.done.append((t, self.acc[1] / span, self.acc[2] / span, self.acc[3] / span))
-            self.spread.append(tuple(self._hi - self._lo))
-            self.acc[:] = 0.0
-            self._lo[:] = np.inf
-            self._hi[:] = -np.inf
-            return True
-        return False
+    def complete(self, t: float, row: np.ndarray) -> None:
+        """Record the revolution that `row` (a track row, REV set) completed at time t, s."""
+        self.done.append((t, float(row[K.REV_SINK]), float(row[K.REV_SPIN]),
+                          float(row[K.REV_CONE])))
+        self.spread.append((float(row[K.REV_DSPIN]), float(row[K.REV_DCONE])))
+        self._ends.append(t)
+
+    def _count(self, window_time: float) -> int:
+        """Revolutions that ended within `window_time` s of the last one."""
+        ends = self._ends
+        n = 0
+        while n < len(ends) and ends[-1 - n] > ends[-1] - window_time:
+            n += 1
+        return n
 
     def _windows(self, window_time):
         """Means (sink, spin, cone) over the last whole revolutions spanning `window_time` s and
         over as many revolutions before them, or None while there are too few."""
         if not self.done:
             return None
-        ends = np.array([r[0] for r in self.done])
-        n = int(np.count_nonzero(ends > ends[-1] - window_time))
+        n = self._count(window_time)
         if n < 1 or 2 * n + 1 > len(self.done):
             return None
-        rows = np.array(self.done)
-        span = np.diff(ends)  # durations of revolutions 1..; revolution 0 is dropped
-        w_last, w_prev = span[-n:], span[-2 * n:-n]
+        rows = np.array(self.done[-2 * n - 1:])
+        span = np.diff(rows[:, 0])  # durations of the revolutions; the oldest only starts one
+        w_last, w_prev = span[-n:], span[:n]
         m_last = (w_last / w_last.sum()) @ rows[-n:, 1:4]
-        m_prev = (w_prev / w_prev.sum()) @ rows[-2 * n:-n, 1:4]
+        m_prev = (w_prev / w_prev.sum()) @ rows[1:n + 1, 1:4]
         return m_last, m_prev
 
     def window_mean(self, window_time):
@@ -83,8 +201,7 @@ class RevolutionMeans:
         if w is None:
             return None
         m_last, m_prev = w
-        n = int(np.count_nonzero(np.array([r[0] for r in self.done]) > self.done[-1][0] - window_time))
-        spread = np.array(self.spread[-n:])
+        spread = np.array(self.spread[-self._count(window_time):])
         if np.any(spread[:, 0] > SPREAD_SPIN * abs(m_last[1])) or np.any(spread[:, 1] > SPREAD_CONE):
             return None  # steady means, but not a lunar rotation: the motion varies within a turn
         ok = (abs(m_last[0] - m_prev[0]) <= rel_tol * abs(m_last[0])
@@ -107,4 +224,5 @@ class RevolutionMeans:
         return tuple(float(v) for v in (w[0] - w[1]))
 
 
-__all__ = ["RevolutionMeans", "SPREAD_CONE", "SPREAD_SPIN"]
+__all__ = ["K", "K_SIZE", "RevolutionMeans", "SPREAD_CONE", "SPREAD_SPIN", "TUNNEL_KD",
+           "TUNNEL_KI", "TUNNEL_KP", "advance", "new_track", "start_tunnel"]

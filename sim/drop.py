@@ -28,14 +28,12 @@ from samara_mj.core.progress import Progress, ProgressArg
 from samara_mj.core.status import Status
 from samara_mj.mj import callback
 from samara_mj.mj import model as mjmodel
-from samara_mj.mj.state import cord_tensions, set_lunar_state, tendon_ids
+from samara_mj.mj.state import set_lunar_state, tendon_ids
 from samara_mj.mj.stepping import bad_state, blow_up, collect_warnings
 
-from .detect import SPREAD_CONE, SPREAD_SPIN, RevolutionMeans
+from .detect import SPREAD_CONE, SPREAD_SPIN, K, RevolutionMeans, advance, new_track, start_tunnel
 from .scenarios import SCENARIOS, in_tunnel, release
 
-#: PID gains of the tunnel's speed controller: 1/s, 1/s^2, dimensionless
-_TUNNEL_KP, _TUNNEL_KI, _TUNNEL_KD = 6.0, 3.0, 4.0
 #: the largest time step the cords allow (stiffest mode ~1 kHz; RK4 is stable below ~4e-4 s)
 MAX_DT = 1e-3
 #: the default time step, s (docs/performance.md: agreement with the Newton and speed)
@@ -126,13 +124,101 @@ class DropResult:
     final_qvel: np.ndarray | None = field(default=None, repr=False)
 
 
-def _quat_row2(qpos, i: int):
-    """The third row (Z components of the body axes) of the rotation of the quaternion at
-    qpos[i:i+4] (w, x, y, z), without building the matrix."""
-    w, x, y, z = qpos[i], qpos[i + 1], qpos[i + 2], qpos[i + 3]
-    n = w * w + x * x + y * y + z * z
-    return (2.0 * (x * z - w * y) / n, 2.0 * (y * z + w * x) / n,
-            1.0 - 2.0 * (x * x + y * y) / n)
+class Flight:
+    """One drop's setup and bookkeeping between sample steps, shared by :func:`run_drop` and
+    :func:`samara_mj.sim.batch.run_batch` so that a drop computes the same alone or in a batch.
+
+    Builds the model and the release state (:meth:`start` writes it into an MjData), and after
+    each sample step takes the drop's track row (:mod:`samara_mj.sim.detect`): a completed
+    revolution goes to the revolution means and, past ``min_time``, the steadiness test.
+    """
+
+    def __init__(self, p: Params, options: DropOptions, start_q: np.ndarray | None = None):
+        self.p, self.options = p, options
+        self.model = mjmodel.build_model(p, timestep=options.dt, integrator=options.integrator)
+        q0, upflow = release(p, options.scenario, spin=options.spin, sink=options.sink)
+        if start_q is not None:
+            q0 = np.asarray(start_q, dtype=float)
+        self.tunnel = in_tunnel(options.scenario)
+        if self.tunnel and start_q is not None:
+            upflow = -float(q0[3])
+        self.q0, self.upflow = q0, upflow
+        self.substeps = max(1, int(round(options.sample_dt / options.dt)))
+        self.sample_dt = self.substeps * options.dt
+        # the step count bounds the loop even if MuJoCo resets the time (it does on a bad state)
+        self.max_steps = int(math.ceil(options.duration / options.dt - 1e-9)) + self.substeps
+        self.tendons = tendon_ids(self.model)
+        self._stiffness = self.model.tendon_stiffness[self.tendons]
+        self._rest = self.model.tendon_lengthspring[self.tendons, 1]
+        self.revs = RevolutionMeans()
+        self.status, self.message, self.steady = Status.NOT_STEADY, "", None
+        self.steps, self.t, self.t_end, self.max_tension = 0, 0.0, None, 0.0
+
+    def start(self, data: mujoco.MjData, track: np.ndarray, row: int) -> None:
+        """Write the release into `data` (of :attr:`model`) and start track row `row`."""
+        callback.configure(self.model, data, self.p, hold=self.options.aero_hold)
+        set_lunar_state(self.model, data, self.p, self.q0, altitude=self.options.altitude)
+        if self.tunnel:
+            data.qvel[2] = data.qvel[8] = 0.0  # held in the tunnel: the air moves, not the model
+            start_tunnel(track, row, data.qpos, self.upflow)
+        callback.set_wind(data, (0.0, 0.0, self.upflow))
+        mujoco.mj_forward(self.model, data)
+        self.max_tension = float(np.max(self.tensions(data.ten_length)))
+
+    def tensions(self, ten_length: np.ndarray) -> np.ndarray:
+        """Cord tensions (4,), N, from the tendon lengths (ntendon,), m (as MuJoCo's spring)."""
+        return self._stiffness * np.maximum(ten_length[self.tendons] - self._rest, 0.0)
+
+    @property
+    def running(self) -> bool:
+        """Whether the drop still has time and steps left and has not finished."""
+        return (self.status is Status.NOT_STEADY and self.t < self.options.duration - 1e-12
+                and self.steps < self.max_steps)
+
+    def blew_up(self, t_end: float, what: str) -> None:
+        """The state went bad in the sample that started at `t_end` s (or at it, if known)."""
+        self.status, self.t_end = Status.DIVERGED, t_end
+        self.message = (f"the simulation blew up at t = {t_end:.4f} s ({what}); "
+                        + _advice(self.p, self.options))
+
+    def sampled(self, t: float, row: np.ndarray, ten_length: np.ndarray) -> bool:
+        """After a sample step to time t, s (the caller counts the steps), with track row `row`
+        and the tendon lengths: True when a revolution completed."""
+        self.t = t
+        if not row[K.REV]:
+            return False
+        self.revs.complete(t, row)
+        self.max_tension = max(self.max_tension, float(np.max(self.tensions(ten_length))))
+        if t >= self.options.min_time:
+            steady = self.revs.steady(self.options.window_time, self.options.rel_tol,
+                                      self.options.cone_tol)
+            if steady is not None:
+                self.status, self.steady = Status.CONVERGED, steady
+                self.message = f"lunar rotation after {len(self.revs.done)} revolutions"
+        return True
+
+    def result(self, wall: float, qpos: np.ndarray | None, qvel: np.ndarray | None
+               ) -> DropResult:
+        """The drop's result; qpos, qvel : its final state (ignored after a blow-up, where
+        MuJoCo has reset the data)."""
+        options = self.options
+        message = self.message
+        if self.status is Status.NOT_STEADY:
+            message = _why_not_steady(self.revs, options)
+        t_end = self.t if self.t_end is None else self.t_end
+        ok = self.status is Status.CONVERGED
+        bad = self.status is Status.DIVERGED
+        steady = self.steady
+        return DropResult(
+            name=self.p.name, scenario=options.scenario, converged=ok, status=self.status,
+            message=message, time_to_steady=t_end if ok else None,
+            sink_rate=steady[0] if ok else None, spin_rate=steady[1] if ok else None,
+            cone_angle=steady[2] if ok else None, steps=self.steps, sim_time=t_end, wall_s=wall,
+            realtime_factor=t_end / wall if wall > 0 else math.inf, dt=options.dt,
+            last_window=None if bad else self.revs.window_mean(options.window_time),
+            max_tension=self.max_tension, revolutions=tuple(self.revs.done),
+            final_qpos=None if bad or qpos is None else qpos.copy(),
+            final_qvel=None if bad or qvel is None else qvel.copy())
 
 
 def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
@@ -149,114 +235,60 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
     this lunar-rotation state (the 11 unknowns) instead of the scenario's, e.g. at a Newton
     solution to check that it is steady.
     """
-    model = mjmodel.build_model(p, timestep=options.dt, integrator=options.integrator)
+    flight = Flight(p, options, start_q)
+    model = flight.model
     data = mujoco.MjData(model)
-    callback.configure(model, data, p, hold=options.aero_hold)
-    q0, upflow = release(p, options.scenario, spin=options.spin, sink=options.sink)
-    if start_q is not None:
-        q0 = np.asarray(start_q, dtype=float)
-    set_lunar_state(model, data, p, q0, altitude=options.altitude)
-    tunnel = in_tunnel(options.scenario)
-    if tunnel:
-        if start_q is not None:
-            upflow = -float(q0[3])
-        data.qvel[2] = data.qvel[8] = 0.0  # held in the tunnel: the air moves, not the model
-    callback.set_wind(data, (0.0, 0.0, upflow))
-    mujoco.mj_forward(model, data)
-    substeps = max(1, int(round(options.sample_dt / options.dt)))
-    sample_dt = substeps * options.dt
-    revs = RevolutionMeans()
-    m1, m2, mt = p.body_mass, p.tip_mass, p.total_mass
-    z_ref = float((m1 * data.qpos[2] + m2 * data.qpos[9]) / mt)
-    integral = upflow
-    status, message, steady = Status.NOT_STEADY, "", None
-    steps = 0
-    tendons = tendon_ids(model)
-    max_tension = float(np.max(cord_tensions(model, data, tendons)))
-    # the step count bounds the loop even if MuJoCo resets the time (it does on a bad state)
-    max_steps = int(math.ceil(options.duration / options.dt - 1e-9)) + substeps
-    warnings_seen: list[str] = []
+    track = new_track([[p.body_mass, p.tip_mass]])
+    flight.start(data, track, 0)
+    # the data's arrays as the one-row batch that the detection pass takes
     qpos, qvel = data.qpos, data.qvel
-    t = 0.0
-    t_end = None
+    rows = (qpos.reshape(1, -1), qvel.reshape(1, -1), data.userdata.reshape(1, -1))
+    one = np.zeros(1, dtype=np.int64)
+    row = track[0]
+    warnings_seen: list[str] = []
     wall0 = time.perf_counter()
     bar = Progress(options.duration, f"{p.name} drop", unit="s", progress=progress)
     try:
         with callback.installed(), collect_warnings(warnings_seen):
-            while t < options.duration - 1e-12 and steps < max_steps:
-                t_before = t
-                mujoco.mj_step(model, data, nstep=substeps)
-                steps += substeps
+            while flight.running:
+                t_before = flight.t
+                mujoco.mj_step(model, data, nstep=flight.substeps)
+                flight.steps += flight.substeps
                 t = float(data.time)
-                if t < t_before or not math.isfinite(qpos @ qpos + qvel @ qvel) or \
-                        (warnings_seen and bad_state(data)):
-                    status = Status.DIVERGED  # MuJoCo resets the data (and the time) on a bad state
-                    t_end, what = blow_up(warnings_seen, t_before)
-                    message = (f"the simulation blew up at t = {t_end:.4f} s ({what}); "
-                               + _advice(p, options))
+                advance(*rows, one, flight.sample_dt, track)
+                if t < t_before or row[K.BAD] or (warnings_seen and bad_state(data)):
+                    # MuJoCo resets the data (and the time) on a bad state
+                    flight.blew_up(*blow_up(warnings_seen, t_before))
                     break
-                r20, r21, r22 = _quat_row2(qpos, 3)
-                if tunnel:
-                    # the tunnel speed holds the model near its release height (PID on the
-                    # system c.g., which the cords' vibration does not move): U = U_i - kp e -
-                    # kd v_z, U_i' = -ki e; with the drag slope a = 2 g / V the loop s^3 +
-                    # a (kd + 1) s^2 + a kp s + a ki is stable and settles in a few seconds for
-                    # a from 0.6 to 1.2 1/s (sinks 50-100 ft/s)
-                    err = (m1 * qpos[2] + m2 * qpos[9]) / mt - z_ref
-                    vc = (m1 * qvel[2] + m2 * qvel[8]) / mt
-                    integral -= sample_dt * _TUNNEL_KI * err
-                    upflow = integral - _TUNNEL_KP * err - _TUNNEL_KD * vc
-                    callback.set_wind(data, (0.0, 0.0, upflow))
-                sink = upflow - float(qvel[2])
-                spin = r20 * qvel[3] + r21 * qvel[4] + r22 * qvel[5]
-                cone = math.acos(max(-1.0, min(1.0, r22)))
-                azimuth = math.atan2(qpos[8] - qpos[1], qpos[7] - qpos[0])
-                done = revs.add(t, sample_dt, azimuth, sink, spin, cone)
+                done = flight.sampled(t, row, data.ten_length)
                 if recorder is not None:
-                    tensions = cord_tensions(model, data, tendons)
-                    max_tension = max(max_tension, float(np.max(tensions)))
-                    _record(recorder, t, p, data, tensions, sink, spin, cone, options.scan_cant)
+                    _record_sample(recorder, flight, data, row, done)
                 if done:
-                    if recorder is not None:
-                        _, r_sink, r_spin, r_cone = revs.done[-1]
-                        recorder.revolution(t, sink=r_sink, spin=r_spin, cone=r_cone)
-                        mean = revs.window_mean(options.window_time)
-                        if mean is not None:  # what the steadiness test and the report look at
-                            recorder.add_sample(t, mean_sink_rate_ft_s=units.m_s_to_ft_s(mean[0]),
-                                                mean_spin_rate_hz=units.rad_s_to_hz(mean[1]),
-                                                mean_cone_angle_deg=math.degrees(mean[2]))
-                    else:
-                        max_tension = max(max_tension,
-                                          float(np.max(cord_tensions(model, data, tendons))))
-                    if t >= options.min_time:
-                        steady = revs.steady(options.window_time, options.rel_tol,
-                                             options.cone_tol)
-                        if steady is not None:
-                            status = Status.CONVERGED
-                            message = f"lunar rotation after {len(revs.done)} revolutions"
-                            break
-                    bar.set(t, f"{units.rad_s_to_hz(spin):5.1f} Hz {units.m_s_to_ft_s(sink):6.1f} ft/s")
+                    bar.set(t, f"{units.rad_s_to_hz(row[K.SPIN]):5.1f} Hz "
+                               f"{units.m_s_to_ft_s(row[K.SINK]):6.1f} ft/s")
     except KeyboardInterrupt:
-        status, message = Status.INTERRUPTED, f"interrupted at t = {t:.3f} s of simulated time"
-        raise KeyboardInterrupt(message) from None
+        raise KeyboardInterrupt(f"interrupted at t = {flight.t:.3f} s of simulated time") from None
     finally:
         bar.close()
         wall = time.perf_counter() - wall0
-    if status is Status.NOT_STEADY:
-        message = _why_not_steady(revs, options)
-    if t_end is None:
-        t_end = float(data.time)
-    ok = status is Status.CONVERGED
-    bad = status is Status.DIVERGED  # MuJoCo reset the state: there is no final state to give
-    last = revs.window_mean(options.window_time)
-    return DropResult(
-        name=p.name, scenario=options.scenario, converged=ok, status=status, message=message,
-        time_to_steady=t_end if ok else None, sink_rate=steady[0] if ok else None,
-        spin_rate=steady[1] if ok else None, cone_angle=steady[2] if ok else None, steps=steps,
-        sim_time=t_end, wall_s=wall, realtime_factor=t_end / wall if wall > 0 else math.inf,
-        dt=options.dt, last_window=None if bad else last, max_tension=max_tension,
-        revolutions=tuple(revs.done), final_qpos=None if bad else data.qpos.copy(),
-        final_qvel=None if bad else data.qvel.copy())
+    return flight.result(wall, data.qpos, data.qvel)
+
+
+def _record_sample(recorder, flight: Flight, data, row, done: bool) -> None:
+    """The recorder's share of a sample: the series, a frame when due, the revolution's means."""
+    t = flight.t
+    tensions = flight.tensions(data.ten_length)
+    flight.max_tension = max(flight.max_tension, float(np.max(tensions)))
+    _record(recorder, t, flight.p, data, tensions, row[K.SINK], row[K.SPIN], row[K.CONE],
+            flight.options.scan_cant)
+    if done:
+        _, r_sink, r_spin, r_cone = flight.revs.done[-1]
+        recorder.revolution(t, sink=r_sink, spin=r_spin, cone=r_cone)
+        mean = flight.revs.window_mean(flight.options.window_time)
+        if mean is not None:  # what the steadiness test and the report look at
+            recorder.add_sample(t, mean_sink_rate_ft_s=units.m_s_to_ft_s(mean[0]),
+                                mean_spin_rate_hz=units.rad_s_to_hz(mean[1]),
+                                mean_cone_angle_deg=math.degrees(mean[2]))
 
 
 def _advice(p: Params, options: DropOptions) -> str:
@@ -335,4 +367,4 @@ def _log_frame(recorder, t, p, data, tensions, cant):
                        rod_length=p.chord, scan_point=_scan_point(x1, R1, cant))
 
 
-__all__ = ["DEFAULT_DT", "DropOptions", "DropResult", "MAX_DT", "run_drop"]
+__all__ = ["DEFAULT_DT", "DropOptions", "DropResult", "Flight", "MAX_DT", "run_drop"]
