@@ -25,8 +25,12 @@ from samara_mj.core.status import Status
 from samara_mj.mj import callback
 from samara_mj.mj.stepping import BAD_STATE, collect_warnings
 
+from samara_mj.core.wind import W_SIZE
+
+from .air import blow
 from .detect import K, advance, new_track
 from .drop import DropOptions, DropResult, Flight
+from .scenarios import Carrier
 
 
 @dataclass(frozen=True)
@@ -35,12 +39,15 @@ class DropCase:
 
     params : the configuration. options : the drop's options; every case of a batch must share
     ``dt`` and ``sample_dt`` (they are stepped together). start_q : release at this
-    lunar-rotation state (11,) instead of the scenario's.
+    lunar-rotation state (11,) instead of the scenario's. carrier, wind : the carrier's release
+    and the air (see :class:`samara_mj.sim.drop.Flight`).
     """
 
     params: Params
     options: DropOptions = DropOptions()
     start_q: np.ndarray | None = None
+    carrier: Carrier | None = None
+    wind: np.ndarray | None = None
 
 
 _BAD = tuple(int(w) for w in BAD_STATE)
@@ -84,15 +91,19 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
         nthread = default_threads()
     if not (isinstance(nthread, int) and nthread >= 1):
         raise ValueError(f"nthread: must be a whole number >= 1, got {nthread!r}")
-    flights = [Flight(c.params, c.options, c.start_q) for c in cases]
+    flights = [Flight(c.params, c.options, c.start_q, carrier=c.carrier, wind=c.wind)
+               for c in cases]
     n = len(flights)
     batch = Batch(flights[0].model, n, nthread=min(nthread, n), persistent=persistent)
     batch.set_models([f.model for f in flights])
     track = new_track([[c.params.body_mass, c.params.tip_mass] for c in cases])
+    winds = np.zeros((n, W_SIZE))
+    windy = np.array([i for i, f in enumerate(flights) if f.wind is not None], dtype=np.int64)
+    grounded = np.array([f.options.stop_at_ground for f in flights])
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
     for i, f in enumerate(flights):
         data = mujoco.MjData(f.model)
-        f.start(data, track, i)
+        f.start(data, track, i, winds)
         mujoco.mj_getState(f.model, data, batch.state[i], spec)
     qpos, qvel, user = batch.bind("qpos"), batch.bind("qvel"), batch.bind("userdata")
     sim_time, ten_length = batch.bind("time"), batch.bind("ten_length")
@@ -111,27 +122,32 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
         with callback.installed(), collect_warnings(warnings_seen):
             while active.size:
                 before = sim_time[active]
+                if windy.size:
+                    blow(qpos, user, np.intersect1d(windy, active), step_dt, winds)
                 batch.step(active, nstep=substeps)
                 advance(qpos, qvel, user, active, step_dt, track)
                 steps[active] += substeps
                 now = sim_time[active]
                 bad = ((now < before) | (track[active, K.BAD] != 0.0)
                        | (batch.warning[active][:, _BAD, 1].sum(axis=1) > 0))
-                stop = bad | (now >= t_stop[active]) | (steps[active] >= max_steps[active])
-                for k in np.flatnonzero(bad | (track[active, K.REV] != 0.0)):
+                landed = ~bad & grounded[active] & (track[active, K.Z] <= 0.0)
+                stop = bad | landed | (now >= t_stop[active]) | (steps[active] >= max_steps[active])
+                for k in np.flatnonzero(bad | landed | (track[active, K.REV] != 0.0)):
                     i = active[k]
                     f = flights[i]
                     f.steps = int(steps[i])
                     if bad[k]:
                         f.t = float(before[k])
                         f.blew_up(f.t, _what(batch.warning[i]))
+                    elif landed[k]:
+                        f.landed(float(now[k]), track[i])
                     else:
                         f.sampled(float(now[k]), track[i], ten_length[i])
                     stop[k] |= not f.running
                 if stop.any():
                     for i in active[stop]:
                         f = flights[i]
-                        if f.status is not Status.DIVERGED:
+                        if f.status not in (Status.DIVERGED, Status.GROUND):
                             f.t, f.steps = float(sim_time[i]), int(steps[i])
                     left -= int(stop.sum())
                     bar.set(n - left)

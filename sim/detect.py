@@ -40,11 +40,14 @@ K, K_SIZE = slots("K", (
     ("AZIMUTH", 1),                # the wing's azimuth at the last sample, rad (NaN: none yet)
     ("TURNS", 1),                  # turns since the last whole revolution
     ("SUM_T", 1), ("SUM_SINK", 1), ("SUM_SPIN", 1), ("SUM_CONE", 1),  # over the revolution
+    ("SUM_VX", 1), ("SUM_VY", 1),  # the c.g.'s horizontal velocity (ground axes) over it
     ("LO_SPIN", 1), ("LO_CONE", 1), ("HI_SPIN", 1), ("HI_CONE", 1),
     ("SINK", 1), ("SPIN", 1), ("CONE", 1),  # this sample: m/s (through the air), rad/s, rad
     ("REV", 1),                    # 1: a revolution completed at this sample
     ("REV_SINK", 1), ("REV_SPIN", 1), ("REV_CONE", 1),  # its means
     ("REV_DSPIN", 1), ("REV_DCONE", 1),                 # its spreads (max - min)
+    ("REV_VX", 1), ("REV_VY", 1),                       # its mean drift, m/s
+    ("Z", 1),                      # height of the system c.g. at this sample, m
     ("BAD", 1),                    # 1: the state is not finite
 ))
 
@@ -106,14 +109,17 @@ def advance(qpos, qvel, user, rows, sample_dt, track):
         r21 = 2.0 * (y * z + w * x) / n
         r22 = 1.0 - 2.0 * (x * x + y * y) / n
         m1, m2 = tr[K.M1], tr[K.M2]
+        tr[K.Z] = (m1 * q[2] + m2 * q[9]) / (m1 + m2)
         if tr[K.TUNNEL] != 0.0:
             # PID on the system c.g. (which the cords' vibration does not move): U = U_i - kp e -
             # kd v_z, U_i' = -ki e; with the drag slope a = 2 g / V the loop s^3 + a (kd + 1) s^2
             # + a kp s + a ki is stable and settles in a few seconds for a from 0.6 to 1.2 1/s
-            err = (m1 * q[2] + m2 * q[9]) / (m1 + m2) - tr[K.Z_REF]
+            err = tr[K.Z] - tr[K.Z_REF]
             vc = (m1 * v[2] + m2 * v[8]) / (m1 + m2)
             tr[K.INTEGRAL] -= sample_dt * TUNNEL_KI * err
-            user[i, U.WIND + 2] = tr[K.INTEGRAL] - TUNNEL_KP * err - TUNNEL_KD * vc
+            upflow = tr[K.INTEGRAL] - TUNNEL_KP * err - TUNNEL_KD * vc
+            user[i, U.WIND + 2] = upflow
+            user[i, U.WIND + 5] = upflow
         sink = user[i, U.WIND + 2] - v[2]
         spin = r20 * v[3] + r21 * v[4] + r22 * v[5]
         cone = math.acos(max(-1.0, min(1.0, r22)))
@@ -130,6 +136,8 @@ def advance(qpos, qvel, user, rows, sample_dt, track):
         tr[K.SUM_SINK] += sink * sample_dt
         tr[K.SUM_SPIN] += spin * sample_dt
         tr[K.SUM_CONE] += cone * sample_dt
+        tr[K.SUM_VX] += (m1 * v[0] + m2 * v[6]) / (m1 + m2) * sample_dt
+        tr[K.SUM_VY] += (m1 * v[1] + m2 * v[7]) / (m1 + m2) * sample_dt
         tr[K.LO_SPIN] = min(tr[K.LO_SPIN], spin)
         tr[K.LO_CONE] = min(tr[K.LO_CONE], cone)
         tr[K.HI_SPIN] = max(tr[K.HI_SPIN], spin)
@@ -143,7 +151,10 @@ def advance(qpos, qvel, user, rows, sample_dt, track):
             tr[K.REV_CONE] = tr[K.SUM_CONE] / span
             tr[K.REV_DSPIN] = tr[K.HI_SPIN] - tr[K.LO_SPIN]
             tr[K.REV_DCONE] = tr[K.HI_CONE] - tr[K.LO_CONE]
+            tr[K.REV_VX] = tr[K.SUM_VX] / span
+            tr[K.REV_VY] = tr[K.SUM_VY] / span
             tr[K.SUM_T] = tr[K.SUM_SINK] = tr[K.SUM_SPIN] = tr[K.SUM_CONE] = 0.0
+            tr[K.SUM_VX] = tr[K.SUM_VY] = 0.0
             tr[K.LO_SPIN] = tr[K.LO_CONE] = math.inf
             tr[K.HI_SPIN] = tr[K.HI_CONE] = -math.inf
 
@@ -154,6 +165,7 @@ class RevolutionMeans:
     def __init__(self):
         self.done: list[tuple[float, float, float, float]] = []  # (t_end, sink, spin, cone)
         self.spread: list[tuple[float, float]] = []  # (spin, cone) max - min within each
+        self.drift_v: list[tuple[float, float]] = []  # mean horizontal c.g. velocity, m/s
         self._ends: list[float] = []
 
     def complete(self, t: float, row: np.ndarray) -> None:
@@ -161,6 +173,7 @@ class RevolutionMeans:
         self.done.append((t, float(row[K.REV_SINK]), float(row[K.REV_SPIN]),
                           float(row[K.REV_CONE])))
         self.spread.append((float(row[K.REV_DSPIN]), float(row[K.REV_DCONE])))
+        self.drift_v.append((float(row[K.REV_VX]), float(row[K.REV_VY])))
         self._ends.append(t)
 
     def _count(self, window_time: float) -> int:
@@ -186,13 +199,26 @@ class RevolutionMeans:
         m_prev = (w_prev / w_prev.sum()) @ rows[1:n + 1, 1:4]
         return m_last, m_prev
 
+    def window_drift(self, window_time) -> tuple[float, float] | None:
+        """Mean horizontal velocity (vx, vy), m/s, of the c.g. over the last revolutions spanning
+        `window_time` s (weighted as :meth:`window_mean`), or None."""
+        if self._windows(window_time) is None:
+            return None
+        n = self._count(window_time)
+        span = np.diff(np.array(self._ends[-n - 1:]))
+        v = (span / span.sum()) @ np.array(self.drift_v[-n:])
+        return float(v[0]), float(v[1])
+
     def window_mean(self, window_time):
         """Mean (sink, spin, cone) over the last revolutions spanning `window_time` s, or None."""
         w = self._windows(window_time)
         return None if w is None else tuple(float(v) for v in w[0])
 
-    def steady(self, window_time, rel_tol, cone_tol):
-        """The window mean if it agrees with the mean over the window before it, else None.
+    def steady(self, window_time, rel_tol, cone_tol, *, spread_spin=SPREAD_SPIN,
+               spread_cone=SPREAD_CONE):
+        """The window mean if it agrees with the mean over the window before it and no
+        revolution of the window varies by more than `spread_spin` (relative) in spin or
+        `spread_cone` (rad) in cone, else None.
 
         A slow exponential approach with time constant tau leaves an error of about (change
         between windows) x tau / window_time, which the tolerances keep well inside the 0.5 %
@@ -202,7 +228,7 @@ class RevolutionMeans:
             return None
         m_last, m_prev = w
         spread = np.array(self.spread[-self._count(window_time):])
-        if np.any(spread[:, 0] > SPREAD_SPIN * abs(m_last[1])) or np.any(spread[:, 1] > SPREAD_CONE):
+        if np.any(spread[:, 0] > spread_spin * abs(m_last[1])) or np.any(spread[:, 1] > spread_cone):
             return None  # steady means, but not a lunar rotation: the motion varies within a turn
         ok = (abs(m_last[0] - m_prev[0]) <= rel_tol * abs(m_last[0])
               and abs(m_last[1] - m_prev[1]) <= rel_tol * abs(m_last[1])

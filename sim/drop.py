@@ -28,11 +28,13 @@ from samara_mj.core.progress import Progress, ProgressArg
 from samara_mj.core.status import Status
 from samara_mj.mj import callback
 from samara_mj.mj import model as mjmodel
-from samara_mj.mj.state import set_lunar_state, tendon_ids
+from samara_mj.core.wind import W_SIZE
+from samara_mj.mj.state import move_rigidly, set_lunar_state, tendon_ids
 from samara_mj.mj.stepping import bad_state, blow_up, collect_warnings
 
 from .detect import SPREAD_CONE, SPREAD_SPIN, K, RevolutionMeans, advance, new_track, start_tunnel
-from .scenarios import SCENARIOS, in_tunnel, release
+from .air import blow
+from .scenarios import SCENARIOS, Carrier, in_tunnel, release
 
 #: the largest time step the cords allow (stiffest mode ~1 kHz; RK4 is stable below ~4e-4 s)
 MAX_DT = 1e-3
@@ -52,7 +54,10 @@ class DropOptions:
     must agree to these (relative for sink and spin, rad for the cone). window_time : s spanned
     by each window. min_time : s before steadiness may be declared. scan_cant : sensor boresight
     cant from the centerbody axis, rad. aero_hold : the aerodynamics once per step, held over the
-    RK4 stages (off: at every stage, four times the cost).
+    RK4 stages (off: at every stage, four times the cost). spread_spin, spread_cone : the largest
+    variation within each revolution of the window that lunar rotation allows (relative; rad);
+    gusty air needs more than the still-air defaults. stop_at_ground : end the drop when the
+    system c.g. reaches the ground (z = 0, ``altitude`` below the release).
     """
 
     duration: float = 60.0
@@ -69,11 +74,15 @@ class DropOptions:
     min_time: float = 1.0
     scan_cant: float = 0.0
     aero_hold: bool = True
+    spread_spin: float = SPREAD_SPIN
+    spread_cone: float = SPREAD_CONE
+    stop_at_ground: bool = False
 
     def __post_init__(self):
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario: expected one of {SCENARIOS}, got {self.scenario!r}")
-        for name in ("duration", "dt", "sample_dt", "rel_tol", "cone_tol", "window_time"):
+        for name in ("duration", "dt", "sample_dt", "rel_tol", "cone_tol", "window_time",
+                     "spread_spin", "spread_cone"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be a positive finite number, got {v!r}")
@@ -96,11 +105,16 @@ class DropOptions:
 class DropResult:
     """Outcome of a drop (SI). The steady values are None unless converged.
 
-    status : CONVERGED, NOT_STEADY (duration ran out), DIVERGED (the state blew up) or
-    INTERRUPTED. message : one line. time_to_steady : s of simulated time. last_window : the means
+    status : CONVERGED, NOT_STEADY (duration ran out), GROUND (reached the ground first) or
+    DIVERGED (the state blew up). message : one line. reason : why it is not in lunar rotation,
+    one of REASONS ("" when it is). time_to_steady : s of simulated time. last_window : the means
     (sink m/s, spin rad/s, cone rad) over the last window of whole revolutions, whatever the
     status (None before there is one). steps : MuJoCo steps. wall_s : s. realtime_factor :
-    simulated / wall time. revolutions : (t_end, sink, spin, cone) of each whole revolution.
+    simulated / wall time. max_tension : the largest cord tension seen, N (at the ends of
+    revolutions, and every sample when recorded). altitude_lost : m the system c.g. fell from the
+    release to lunar rotation (or to the end of the run). drift_velocity : the mean horizontal
+    velocity (vx, vy) of the c.g. over the last window, m/s. revolutions : (t_end, sink, spin,
+    cone) of each whole revolution.
     """
 
     name: str
@@ -108,6 +122,7 @@ class DropResult:
     converged: bool
     status: Status
     message: str
+    reason: str
     time_to_steady: float | None
     sink_rate: float | None
     spin_rate: float | None
@@ -119,9 +134,14 @@ class DropResult:
     dt: float
     last_window: tuple[float, float, float] | None = None
     max_tension: float = 0.0
+    altitude_lost: float | None = None
+    drift_velocity: tuple[float, float] | None = None
     revolutions: tuple = field(default=(), repr=False)
     final_qpos: np.ndarray | None = field(default=None, repr=False)
     final_qvel: np.ndarray | None = field(default=None, repr=False)
+
+
+_ONE = np.zeros(1, dtype=np.int64)  # the row index of a one-row batch
 
 
 class Flight:
@@ -131,9 +151,14 @@ class Flight:
     Builds the model and the release state (:meth:`start` writes it into an MjData), and after
     each sample step takes the drop's track row (:mod:`samara_mj.sim.detect`): a completed
     revolution goes to the revolution means and, past ``min_time``, the steadiness test.
+
+    carrier : a :class:`samara_mj.sim.scenarios.Carrier` applied on top of the release. wind : a
+    wind row (:func:`samara_mj.core.wind.wind_row`) for the air instead of still air (not in the
+    tunnel scenarios, whose air is the tunnel's).
     """
 
-    def __init__(self, p: Params, options: DropOptions, start_q: np.ndarray | None = None):
+    def __init__(self, p: Params, options: DropOptions, start_q: np.ndarray | None = None, *,
+                 carrier: Carrier | None = None, wind: np.ndarray | None = None):
         self.p, self.options = p, options
         self.model = mjmodel.build_model(p, timestep=options.dt, integrator=options.integrator)
         q0, upflow = release(p, options.scenario, spin=options.spin, sink=options.sink)
@@ -143,6 +168,16 @@ class Flight:
         if self.tunnel and start_q is not None:
             upflow = -float(q0[3])
         self.q0, self.upflow = q0, upflow
+        self.carrier = None if carrier is None or carrier.is_still else carrier
+        if wind is not None:
+            wind = np.array(wind, dtype=float)
+            if wind.shape != (W_SIZE,):
+                raise ValueError(f"wind: expected a wind row ({W_SIZE},), got shape {wind.shape}")
+            if self.tunnel:
+                raise ValueError(f"wind: the {options.scenario} scenario's air is the tunnel's; "
+                                 "a wind needs the still-air release")
+        self.wind = wind
+        self.z0 = math.nan
         self.substeps = max(1, int(round(options.sample_dt / options.dt)))
         self.sample_dt = self.substeps * options.dt
         # the step count bounds the loop even if MuJoCo resets the time (it does on a bad state)
@@ -153,15 +188,28 @@ class Flight:
         self.revs = RevolutionMeans()
         self.status, self.message, self.steady = Status.NOT_STEADY, "", None
         self.steps, self.t, self.t_end, self.max_tension = 0, 0.0, None, 0.0
+        self.z_end = math.nan  # c.g. height at lunar rotation or the ground, m
 
-    def start(self, data: mujoco.MjData, track: np.ndarray, row: int) -> None:
-        """Write the release into `data` (of :attr:`model`) and start track row `row`."""
-        callback.configure(self.model, data, self.p, hold=self.options.aero_hold)
-        set_lunar_state(self.model, data, self.p, self.q0, altitude=self.options.altitude)
+    def start(self, data: mujoco.MjData, track: np.ndarray, row: int,
+              winds: np.ndarray | None = None) -> None:
+        """Write the release into `data` (of :attr:`model`) and start track row `row` (and, for
+        a drop with a wind, row `row` of the winds (n, W_SIZE))."""
+        p = self.p
+        callback.configure(self.model, data, p, hold=self.options.aero_hold)
+        set_lunar_state(self.model, data, p, self.q0, altitude=self.options.altitude)
         if self.tunnel:
             data.qvel[2] = data.qvel[8] = 0.0  # held in the tunnel: the air moves, not the model
             start_tunnel(track, row, data.qpos, self.upflow)
+        if self.carrier is not None:
+            c = self.carrier
+            move_rigidly(self.model, data, p, rotation=c.attitude, velocity=c.velocity,
+                         rates=c.rates)
         callback.set_wind(data, (0.0, 0.0, self.upflow))
+        if self.wind is not None:
+            winds[row] = self.wind
+            blow(data.qpos.reshape(1, -1), data.userdata.reshape(1, -1),
+                 _ONE, 0.0, winds[row:row + 1])
+        self.z0 = float((p.body_mass * data.qpos[2] + p.tip_mass * data.qpos[9]) / p.total_mass)
         mujoco.mj_forward(self.model, data)
         self.max_tension = float(np.max(self.tensions(data.ten_length)))
 
@@ -181,6 +229,14 @@ class Flight:
         self.message = (f"the simulation blew up at t = {t_end:.4f} s ({what}); "
                         + _advice(self.p, self.options))
 
+    def landed(self, t: float, row: np.ndarray) -> None:
+        """The c.g. reached the ground at time t, s, before lunar rotation."""
+        self.t, self.status = t, Status.GROUND
+        self.message = (f"reached the ground after {t:.2f} s, {units.m_to_ft(self.z0 - row[K.Z]):.0f}"
+                        f" ft below the release, before lunar rotation ({len(self.revs.done)} "
+                        "revolutions)")
+        self.z_end = float(row[K.Z])
+
     def sampled(self, t: float, row: np.ndarray, ten_length: np.ndarray) -> bool:
         """After a sample step to time t, s (the caller counts the steps), with track row `row`
         and the tendon lengths: True when a revolution completed."""
@@ -189,12 +245,14 @@ class Flight:
             return False
         self.revs.complete(t, row)
         self.max_tension = max(self.max_tension, float(np.max(self.tensions(ten_length))))
-        if t >= self.options.min_time:
-            steady = self.revs.steady(self.options.window_time, self.options.rel_tol,
-                                      self.options.cone_tol)
+        o = self.options
+        if t >= o.min_time:
+            steady = self.revs.steady(o.window_time, o.rel_tol, o.cone_tol,
+                                      spread_spin=o.spread_spin, spread_cone=o.spread_cone)
             if steady is not None:
                 self.status, self.steady = Status.CONVERGED, steady
                 self.message = f"lunar rotation after {len(self.revs.done)} revolutions"
+                self.z_end = float(row[K.Z])
         return True
 
     def result(self, wall: float, qpos: np.ndarray | None, qvel: np.ndarray | None
@@ -203,26 +261,36 @@ class Flight:
         MuJoCo has reset the data)."""
         options = self.options
         message = self.message
+        p = self.p
+        bad = self.status is Status.DIVERGED
+        z_end = self.z_end
+        if math.isnan(z_end) and not bad and qpos is not None:
+            z_end = float((p.body_mass * qpos[2] + p.tip_mass * qpos[9]) / p.total_mass)
         if self.status is Status.NOT_STEADY:
-            message = _why_not_steady(self.revs, options)
+            reason, message = _why_not_steady(self.revs, options)
+        else:
+            reason = {Status.GROUND: "ground", Status.DIVERGED: "diverged"}.get(self.status, "")
         t_end = self.t if self.t_end is None else self.t_end
         ok = self.status is Status.CONVERGED
-        bad = self.status is Status.DIVERGED
         steady = self.steady
         return DropResult(
             name=self.p.name, scenario=options.scenario, converged=ok, status=self.status,
-            message=message, time_to_steady=t_end if ok else None,
+            message=message, reason=reason, time_to_steady=t_end if ok else None,
             sink_rate=steady[0] if ok else None, spin_rate=steady[1] if ok else None,
             cone_angle=steady[2] if ok else None, steps=self.steps, sim_time=t_end, wall_s=wall,
             realtime_factor=t_end / wall if wall > 0 else math.inf, dt=options.dt,
             last_window=None if bad else self.revs.window_mean(options.window_time),
-            max_tension=self.max_tension, revolutions=tuple(self.revs.done),
+            max_tension=self.max_tension,
+            altitude_lost=None if bad or math.isnan(z_end) else self.z0 - z_end,
+            drift_velocity=None if bad else self.revs.window_drift(options.window_time),
+            revolutions=tuple(self.revs.done),
             final_qpos=None if bad or qpos is None else qpos.copy(),
             final_qvel=None if bad or qvel is None else qvel.copy())
 
 
 def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
-             progress: ProgressArg = None, start_q: np.ndarray | None = None) -> DropResult:
+             progress: ProgressArg = None, start_q: np.ndarray | None = None,
+             carrier: Carrier | None = None, wind: np.ndarray | None = None) -> DropResult:
     """Drop configuration `p` and run until lunar rotation or the duration.
 
     recorder : None, or what receives the drop's series and scene (a
@@ -233,18 +301,19 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
         of each whole revolution. progress : see
     :mod:`samara_mj.core.progress` (default a bar when stderr is a terminal). start_q : release at
     this lunar-rotation state (the 11 unknowns) instead of the scenario's, e.g. at a Newton
-    solution to check that it is steady.
+    solution to check that it is steady. carrier, wind : see :class:`Flight`.
     """
-    flight = Flight(p, options, start_q)
+    flight = Flight(p, options, start_q, carrier=carrier, wind=wind)
     model = flight.model
     data = mujoco.MjData(model)
     track = new_track([[p.body_mass, p.tip_mass]])
-    flight.start(data, track, 0)
+    winds = None if flight.wind is None else np.zeros((1, W_SIZE))
+    flight.start(data, track, 0, winds)
     # the data's arrays as the one-row batch that the detection pass takes
     qpos, qvel = data.qpos, data.qvel
     rows = (qpos.reshape(1, -1), qvel.reshape(1, -1), data.userdata.reshape(1, -1))
-    one = np.zeros(1, dtype=np.int64)
     row = track[0]
+    ground = options.stop_at_ground
     warnings_seen: list[str] = []
     wall0 = time.perf_counter()
     bar = Progress(options.duration, f"{p.name} drop", unit="s", progress=progress)
@@ -252,13 +321,18 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
         with callback.installed(), collect_warnings(warnings_seen):
             while flight.running:
                 t_before = flight.t
+                if winds is not None:
+                    blow(rows[0], rows[2], _ONE, flight.sample_dt, winds)
                 mujoco.mj_step(model, data, nstep=flight.substeps)
                 flight.steps += flight.substeps
                 t = float(data.time)
-                advance(*rows, one, flight.sample_dt, track)
+                advance(*rows, _ONE, flight.sample_dt, track)
                 if t < t_before or row[K.BAD] or (warnings_seen and bad_state(data)):
                     # MuJoCo resets the data (and the time) on a bad state
                     flight.blew_up(*blow_up(warnings_seen, t_before))
+                    break
+                if ground and row[K.Z] <= 0.0:
+                    flight.landed(t, row)
                     break
                 done = flight.sampled(t, row, data.ten_length)
                 if recorder is not None:
@@ -304,24 +378,34 @@ def _advice(p: Params, options: DropOptions) -> str:
     return f"try a smaller --dt than {options.dt:g} s"
 
 
-def _why_not_steady(revs: RevolutionMeans, options: DropOptions) -> str:
-    """Why a drop that ran out of time is not in lunar rotation, in words."""
+#: a wing turning with its centerbody coned beyond this is tumbling, not in lunar rotation, rad
+TUMBLE_CONE = math.radians(60.0)
+#: why a drop is not in lunar rotation, in one word each (DropResult.reason)
+REASONS = ("tumble", "wobble", "settling", "ground", "diverged")
+
+
+def _why_not_steady(revs: RevolutionMeans, options: DropOptions) -> tuple[str, str]:
+    """(reason, words) why a drop that ran out of time is not in lunar rotation."""
     message = f"lunar rotation not reached in {options.duration:g} s ({len(revs.done)} revolutions)"
     if not revs.done:
-        return message + "; the wing did not complete a revolution (a tumble?)"
+        return "tumble", message + "; the wing did not complete a revolution (a tumble?)"
+    if revs.done[-1][3] > TUMBLE_CONE:
+        return "tumble", message + (f"; the centerbody lies {math.degrees(revs.done[-1][3]):.0f} "
+                                    "deg from the vertical: a tumble")
     spin_spread, cone_spread = revs.last_spread()
     spin = abs(revs.done[-1][2])
-    if cone_spread > SPREAD_CONE or spin_spread > SPREAD_SPIN * spin:
-        return message + (f"; the motion varies within each revolution (cone by "
-                          f"{math.degrees(cone_spread):.2f} deg, spin by "
-                          f"{units.rad_s_to_hz(spin_spread):.2f} Hz): a wobble, not lunar rotation")
+    if cone_spread > options.spread_cone or spin_spread > options.spread_spin * spin:
+        return "wobble", message + (f"; the motion varies within each revolution (cone by "
+                                    f"{math.degrees(cone_spread):.2f} deg, spin by "
+                                    f"{units.rad_s_to_hz(spin_spread):.2f} Hz): a wobble, not "
+                                    "lunar rotation")
     drift = revs.drift(options.window_time)
     if drift is not None:
-        return message + (f"; still settling (the window means change by "
-                          f"{units.m_s_to_ft_s(drift[0]):+.3f} ft/s, "
-                          f"{units.rad_s_to_hz(drift[1]):+.4f} Hz, {math.degrees(drift[2]):+.4f} "
-                          "deg per window): try a longer --duration")
-    return message + "; try a longer --duration"
+        return "settling", message + (
+            f"; still settling (the window means change by {units.m_s_to_ft_s(drift[0]):+.3f} "
+            f"ft/s, {units.rad_s_to_hz(drift[1]):+.4f} Hz, {math.degrees(drift[2]):+.4f} deg per "
+            "window): try a longer --duration")
+    return "settling", message + "; try a longer --duration"
 
 
 def _scan_point(x1, R1, cant):
@@ -367,4 +451,5 @@ def _log_frame(recorder, t, p, data, tensions, cant):
                        rod_length=p.chord, scan_point=_scan_point(x1, R1, cant))
 
 
-__all__ = ["DEFAULT_DT", "DropOptions", "DropResult", "Flight", "MAX_DT", "run_drop"]
+__all__ = ["DEFAULT_DT", "DropOptions", "DropResult", "Flight", "MAX_DT", "REASONS", "TUMBLE_CONE",
+           "run_drop"]

@@ -44,7 +44,7 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
     x1, R1, v1, w1, x2, R2, v2, w2, a1, a2, spin = lunar_state(q, m1, m2)
     aero_out[:] = 0.0
     if aero_scale != 0.0:
-        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(3), w_guess, aero_out)
+        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(6), w_guess, aero_out)
         aero_out[O.F1:O.M2 + 3] *= aero_scale
     cl = np.zeros(12)
     cords.cord_loads(roots, tips, rest, masses[S.K], x1, R1, x2, R2, cl, tensions)

@@ -248,7 +248,8 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     R1 : centerbody orientation (3, 3), columns the body axes in world.
     w1 : centerbody angular velocity, world, rad/s, (3,).
     x2, R2, v2, w2 : the same for the tip mass.
-    wind : air velocity at the vehicle, world, m/s, (3,).
+    wind : air velocity, world, m/s, (6,): at the centerbody c.m. [0:3] and at the tip c.m.
+           [3:6] (the wing's strips see the air velocity between them, as they see the motion).
     w_guess : a start for the in-flow (m/s), e.g. the last value; NaN for none. The in-flow
               found is the same root to solver tolerance either way.
     out : (O_SIZE,) written: forces (world, N) and moments about each c.m. (world, N m) at O.F1,
@@ -287,7 +288,7 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     # gives the wing its aerodynamic damping)
     a0, a1, a2 = _mul(R1, off * d0, off * d1, off * d2)  # rod mid-point from the tip c.m., world
     c0, c1, c2 = _crs(w2[0], w2[1], w2[2], a0, a1, a2)
-    vt0, vt1, vt2 = _tmul(R1, v2[0] - wind[0] + c0, v2[1] - wind[1] + c1, v2[2] - wind[2] + c2)
+    vt0, vt1, vt2 = _tmul(R1, v2[0] - wind[3] + c0, v2[1] - wind[4] + c1, v2[2] - wind[5] + c2)
     r0, r1, r2 = _crs(wb0, wb1, wb2, rm0, rm1, rm2)
     dv0, dv1, dv2 = vt0 - (u0 + r0), vt1 - (v0 + r1), vt2 - (w0 + r2)
     # the rod's own rotation relative to the centerbody (zero in lunar rotation, where both turn
@@ -427,9 +428,22 @@ class AeroLoads:
     alpha_root: float  # rad, innermost strip
 
 
+def air_velocity(wind) -> np.ndarray:
+    """The kernel's air velocity (6,), m/s, from one velocity for both bodies (3,) or one each
+    (2, 3) (centerbody, tip), world."""
+    w = np.asarray(wind, dtype=np.float64)
+    if w.shape == (3,):
+        return np.concatenate((w, w))
+    if w.shape in ((2, 3), (6,)):
+        return np.ascontiguousarray(w.reshape(6))
+    raise ValueError(f"wind: expected (3,) or (2, 3) m/s, got shape {w.shape}")
+
+
 def evaluate(p: Params, x1, R1, v1, w1, x2, R2, v2, w2, wind=(0.0, 0.0, 0.0)) -> AeroLoads:
-    """Convenience wrapper of :func:`aero_loads` for one state (slow path: packs every call)."""
+    """Convenience wrapper of :func:`aero_loads` for one state (slow path: packs every call);
+    wind : (3,) for both bodies or (2, 3), m/s (see :func:`air_velocity`)."""
     vec, table = pack(p)
+    wind = air_velocity(wind)
     out = np.zeros(O_SIZE)
     f = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
     aero_loads(vec, table, f(x1), f(R1), f(v1), f(w1), f(x2), f(R2), f(v2), f(w2), f(wind), math.nan, out)

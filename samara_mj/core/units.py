@@ -37,6 +37,8 @@ SLUG_PER_FT3 = 515.3788183931962
 LB_IN2 = LBM * INCH**2
 #: 1 lbf/ft (the cords' "lb/ft" stiffness) in N/m (numerically equal to SLUG).
 LBF_PER_FT = SLUG
+#: 1 knot (international nautical mile, 1852 m, per hour) in m/s (exact quotient 1852 / 3600).
+KNOT = 1852.0 / 3600.0
 #: 1 Hz (revolutions per second) in rad/s.
 HZ = 2.0 * math.pi
 #: 1 deg in rad.
@@ -112,6 +114,11 @@ def ft_s_to_m_s(x: ArrayLike) -> float | np.ndarray:
 def m_s_to_ft_s(x: ArrayLike) -> float | np.ndarray:
     """Speed, m/s -> ft/s."""
     return _unscale(x, FOOT)
+
+
+def kt_to_m_s(x: ArrayLike) -> float | np.ndarray:
+    """Speed, knots -> m/s."""
+    return _scale(x, KNOT)
 
 
 def ft_s2_to_m_s2(x: ArrayLike) -> float | np.ndarray:
@@ -199,10 +206,10 @@ def n_m_to_lbf_ft(x: ArrayLike) -> float | np.ndarray:
 
 __all__ = [
     "LBM", "INCH", "FOOT", "STANDARD_GRAVITY", "LBF", "SLUG", "SLUG_PER_FT3", "LB_IN2",
-    "LBF_PER_FT", "HZ", "DEG",
+    "LBF_PER_FT", "KNOT", "HZ", "DEG",
     "lbm_to_kg", "kg_to_lbm", "slug_to_kg", "kg_to_slug",
     "in_to_m", "m_to_in", "ft_to_m", "m_to_ft",
-    "ft_s_to_m_s", "m_s_to_ft_s", "ft_s2_to_m_s2", "m_s2_to_ft_s2",
+    "ft_s_to_m_s", "m_s_to_ft_s", "kt_to_m_s", "ft_s2_to_m_s2", "m_s2_to_ft_s2",
     "hz_to_rad_s", "rad_s_to_hz", "deg_to_rad", "rad_to_deg",
     "lb_in2_to_kg_m2", "kg_m2_to_lb_in2",
     "lbf_to_n", "n_to_lbf", "lbf_per_ft_to_n_per_m", "n_per_m_to_lbf_per_ft",

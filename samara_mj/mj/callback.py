@@ -92,7 +92,7 @@ def apply_aero(qpos, qvel, qfrc, user, time, timestep):
         v2 = qvel[6:9].copy()
         w1 = mv(R1, qvel[3:6])
         w2 = mv(R2, qvel[9:12])
-        wind = user[U.WIND:U.WIND + 3].copy()
+        wind = user[U.WIND:U.WIND + 6].copy()
         aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, user[U.INFLOW], out)
         user[U.INFLOW] = out[O.INFLOW]
         user[U.CALLS] += 1.0
@@ -161,7 +161,7 @@ def configure(model: mujoco.MjModel, data: mujoco.MjData, params: Params, *,
     u[:] = 0.0
     u[U.PARAMS:U.PARAMS + P_SIZE] = prm
     u[U.TABLE:U.TABLE + N_TABLE] = table.ravel()
-    u[U.WIND:U.WIND + 3] = wind
+    u[U.WIND:U.WIND + 6] = aero.air_velocity(wind)
     u[U.SCALE] = aero_scale
     u[U.INFLOW] = math.nan
     u[U.HOLD] = 1.0 if hold else 0.0
@@ -171,8 +171,9 @@ def configure(model: mujoco.MjModel, data: mujoco.MjData, params: Params, *,
 
 
 def set_wind(data: mujoco.MjData, wind) -> None:
-    """Change the air velocity (world, m/s, (3,)) seen by the callback."""
-    data.userdata[U.WIND:U.WIND + 3] = wind
+    """Change the air velocity seen by the callback: world, m/s, (3,) at both bodies or (2, 3)
+    at the centerbody and at the tip."""
+    data.userdata[U.WIND:U.WIND + 6] = aero.air_velocity(wind)
 
 
 def set_aero_scale(data: mujoco.MjData, scale: float) -> None:

@@ -171,6 +171,31 @@ def set_lunar_state(model, data, p: Params, q: np.ndarray, *, altitude: float = 
     return a1, a2
 
 
+def move_rigidly(model, data, p: Params, *, rotation: np.ndarray | None = None,
+                 velocity=(0.0, 0.0, 0.0), rates=(0.0, 0.0, 0.0)) -> None:
+    """Turn the two bodies as one rigid whole about the system c.g. by `rotation` (3, 3), then
+    add the velocity `velocity` (world, m/s, (3,)) and the rigid rotation `rates` (world, rad/s,
+    (3,)) about the c.g. to their motion (a carrier's release: its speed, the attitude and rates
+    the vehicle leaves it with). The relative motion of the bodies turns with them."""
+    s = get_state(model, data)
+    m1, m2 = p.body_mass, p.tip_mass
+    cg = (m1 * s["body_pos"] + m2 * s["tip_pos"]) / (m1 + m2)
+    Q = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+    if Q.shape != (3, 3) or not np.allclose(Q @ Q.T, np.eye(3), atol=1e-9):
+        raise ValueError("rotation: expected a (3, 3) rotation matrix")
+    v0 = np.asarray(velocity, dtype=float)
+    w0 = np.asarray(rates, dtype=float)
+    new = {}
+    for b in ("body", "tip"):
+        R = Q @ matrix_from_quat(s[f"{b}_quat"])
+        r = Q @ (s[f"{b}_pos"] - cg)
+        new[f"{b}_pos"] = cg + r
+        new[f"{b}_quat"] = quat_from_matrix(R)
+        new[f"{b}_linvel_world"] = Q @ s[f"{b}_linvel_world"] + v0 + np.cross(w0, r)
+        new[f"{b}_angvel_body"] = s[f"{b}_angvel_body"] + R.T @ w0
+    set_state(model, data, **new)
+
+
 # --- reduced coordinates ----------------------------------------------------------------------
 #: coordinate groups of the reduced state and the motion they stand for
 GROUPS = (

@@ -18,7 +18,7 @@ U, N_USERDATA = slots("U", (
     ("MAGIC", 1),        # MAGIC when configured
     ("SCALE", 1),        # factor on the aerodynamic loads (0 switches them off)
     ("INFLOW", 1),       # the last in-flow, m/s (NaN: none), the start of the next solve
-    ("WIND", 3),         # air velocity at the vehicle, world, m/s
+    ("WIND", 6),         # air velocity at the centerbody c.m., then at the tip c.m., world, m/s
     ("CALLS", 1),        # kernel evaluations so far
     ("HOLD", 1),         # 1: evaluate once per step, hold over the Runge-Kutta stages
     ("HOLD_TIME", 1),    # time of the held evaluation, s
