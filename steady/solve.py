@@ -378,8 +378,12 @@ def _correct(fam: _Family, up: np.ndarray, t: np.ndarray, J: np.ndarray):
     normal to the tangent t; returns (u, full residual, updated J, iterations) or None."""
     if hasattr(fam.system, "correct"):  # compiled
         J = np.ascontiguousarray(J, dtype=float).copy()
-        it, un, g = fam.system.correct(up, np.ascontiguousarray(t), J, fam.scale, fam.rows,
-                                       CORRECTOR_TOL, CORRECTOR_ITERATIONS)
+        try:
+            it, un, g = fam.system.correct(up, np.ascontiguousarray(t), J, fam.scale, fam.rows,
+                                           CORRECTOR_TOL, CORRECTOR_ITERATIONS)
+        except np.linalg.LinAlgError:  # a singular corrector matrix: no point on the family here
+            fam.nfev += CORRECTOR_ITERATIONS + 1
+            return None
         fam.nfev += max(it, CORRECTOR_ITERATIONS) + 1
         return None if it < 0 else (un, g, J, it)
     un = up.copy()
@@ -522,7 +526,6 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
                             f"weight carried at any trial spin ({hz} Hz)")
     roots, rejected = [], []
     iterations: dict[int, int] = {}
-    scale = x_scale(p)
     for walk in walks:
         for a, b in zip(walk[:-1], walk[1:]):
             if (a.g3 > 0.0) == (b.g3 > 0.0) or not (a.taut or b.taut):

@@ -485,6 +485,15 @@ def _newton_stalled(real):
     return newton
 
 
+def _newton_singular(real):
+    """The final Newton's Jacobian (given to it, or its own finite differences) is all zero."""
+    def newton(fun, x0, **kw):
+        def zero(x, steps, cols):
+            return np.zeros((11, len(cols)))
+        return real(fun, x0, **{**kw, "jacobian": zero})
+    return newton
+
+
 @pytest.mark.parametrize("status", ["max_iterations", "stalled", "singular"])
 def test_a_newton_that_cannot_finish_says_so(capsys, monkeypatch, status):
     import samara_mj.steady.newton as newton
@@ -495,8 +504,7 @@ def test_a_newton_that_cannot_finish_says_so(capsys, monkeypatch, status):
     elif status == "stalled":
         monkeypatch.setattr(solve, "damped_newton", _newton_stalled(solve.damped_newton))
     else:
-        monkeypatch.setattr(newton, "central_jacobian", lambda f, x, steps, cols=None:
-                            np.zeros((11, len(x) if cols is None else len(cols))))
+        monkeypatch.setattr(solve, "damped_newton", _newton_singular(solve.damped_newton))
     code, out, err = run(capsys, "steady", "model-5lb", "--json")
     assert code == EXIT_FAILED and err == ""
     d = strict_json(out)
@@ -569,7 +577,10 @@ def test_ctrl_c_during_a_drop_keeps_a_readable_recording(tmp_path):
     assert lengths == {len(times)}  # every sampled series up to the same sample
     np.testing.assert_allclose(np.diff(times), SAMPLE_DT, atol=1e-9)  # no gap
     assert all(np.all(np.isfinite(v)) for _, v in s.series.values())
-    assert abs(s.n_frames - 60 * times[-1]) <= 3 and s.has_blueprint
+    # scene frames follow the spin: at least 20 a revolution (24 asked for), 30 to 600 a second
+    t_spin, spin_hz = s.series["spin_rate_hz"]
+    turns = float(np.sum(np.abs(spin_hz[1:]) * np.diff(t_spin)))
+    assert 20 * turns <= s.n_frames <= 600 * times[-1] + 2 and s.has_blueprint
     m = re.search(r"t = ([0-9.]+) s", err)  # the one line says when the run stopped ...
     assert m, err
     assert abs(float(m.group(1)) - times[-1]) <= SAMPLE_DT + 1e-9  # ... which is what it kept

@@ -19,7 +19,7 @@ from samara_mj.studies.figures import figures
 from samara_mj.studies.report import steady_dict
 from samara_mj.studies.sweep import sweep, to_dict, write_all
 from samara_mj.studies.sweep.plan import STABILITY_MODES
-from samara_mj.studies.sweep.run import dask_client
+from samara_mj.studies.parallel import dask_client
 
 from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, add_json, emit, positive_int)
 

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from samara_mj.core import units
 from samara_mj.core.lunar import lunar_state
 from samara_mj.core.params import Params
 from samara_mj.sim.drop import DropOptions, DropResult, run_drop

@@ -18,7 +18,6 @@ Reproduce with ``samara figures --out DIR`` (or :func:`figures`).
 from __future__ import annotations
 
 import html
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence

@@ -23,9 +23,8 @@ from scipy import optimize
 from samara_mj.core.status import Status
 from samara_mj.studies.sweep import execute, plan
 
-from .common import (FAILED_MISS, VARIABLES, DesignResult, Evaluator, Space, Targets,
-                     base_params, capacity_check, finish, meets, nearest_dict, pick,
-                     scaled_miss, space)
+from .common import (DesignResult, Evaluator, Space, Targets, base_params, capacity_check,
+                     finish, nearest_dict, pick, scaled_miss, space)
 
 #: the Newton stops when every scaled miss is below this (far inside the acceptance)
 MISS_TOL = 1e-6

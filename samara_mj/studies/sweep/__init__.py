@@ -4,7 +4,9 @@ local processes or Dask (:mod:`.run`), writing CSV and JSON (:mod:`.write`), the
 from __future__ import annotations
 
 from .plan import CHUNK_POINTS, SweepPlan, grid_values, plan
-from .run import SweepPoint, SweepResult, default_workers, execute
+from samara_mj.studies.parallel import default_workers
+
+from .run import SweepPoint, SweepResult, execute
 from .write import CSV_COLUMNS, TIMING_KEYS, read_csv, rows, to_dict, without_timing, write_all
 
 

@@ -15,13 +15,8 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses
 import math
-import multiprocessing
-import os
-import signal
-import sys
-import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -29,7 +24,9 @@ import numpy as np
 from samara_mj.core.lunar import first_guess_rates, start_from
 from samara_mj.core.progress import Progress, ProgressArg
 from samara_mj.core.status import Status
-from samara_mj.steady import SteadyResult, paper, stability, steady_state
+from samara_mj.steady import SteadyResult, stability, steady_state
+
+from samara_mj.studies.parallel import default_workers, process_pool, run_on_dask, shutdown
 
 from .plan import SweepPlan
 
@@ -38,8 +35,6 @@ from .plan import SweepPlan
 JUMP_FACTOR, JUMP_FLOOR = 5.0, 0.02
 #: a chain's first step (no step before it to compare with) is a jump beyond this change
 FIRST_JUMP = 0.25
-#: how long to wait for a Dask cluster to answer or to have a worker, s
-DASK_TIMEOUT = 20.0
 
 
 @dataclass(frozen=True)
@@ -200,112 +195,6 @@ def _crash(params, method: str, message: str) -> SteadyResult:
                         residual_norm=math.inf, wall_s=0.0, params=params)
 
 
-def default_workers() -> int:
-    """min(2, CPUs): the local default."""
-    return max(1, min(2, os.cpu_count() or 1))
-
-
-def _mp_context():
-    """fork where it is safe (Linux, no other threads: cheap, inherits the compiled kernels),
-    else spawn."""
-    methods = multiprocessing.get_all_start_methods()
-    if sys.platform.startswith("linux") and "fork" in methods and threading.active_count() == 1:
-        return multiprocessing.get_context("fork")
-    return multiprocessing.get_context("spawn")
-
-
-def worker_init() -> None:
-    """In a pool worker: die with the parent (Linux PR_SET_PDEATHSIG), leave SIGINT to the
-    parent (which stops the pool), and take SIGTERM's default."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL("libc.so.6", use_errno=True)
-            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-            if os.getppid() == 1:  # the parent died before prctl took effect
-                os._exit(1)
-        except OSError:  # pragma: no cover - another libc
-            pass
-
-
-def _warm_up(params) -> None:
-    """Compile (or load from numba's cache) the kernels in this process before forking workers,
-    so that they inherit them instead of each loading its own."""
-    try:
-        spin, sink = first_guess_rates(params)
-        paper.system(params).residual(start_from(params, spin=spin, sink=sink))
-    except Exception:  # an optimisation only: the workers compile what they need
-        pass
-
-
-def process_pool(n: int, first_params=None) -> cf.ProcessPoolExecutor:
-    """A pool of n local worker processes that die with this one (every command's pool)."""
-    ctx = _mp_context()
-    if first_params is not None and ctx.get_start_method() == "fork":
-        _warm_up(first_params)
-    return cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=worker_init)
-
-
-def shutdown(pool: cf.ProcessPoolExecutor) -> None:
-    """Stop a pool now: queued work cancelled, workers terminated (on an error or a signal)."""
-    procs = list(getattr(pool, "_processes", {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        if proc.is_alive():
-            proc.terminate()
-    for proc in procs:
-        proc.join(timeout=2)
-        if proc.is_alive():
-            proc.kill()
-
-
-def dask_client(address):
-    """A Dask distributed Client for `address` (or the Client given), checked to answer and to
-    have a worker within DASK_TIMEOUT s; ValueError naming --dask otherwise."""
-    try:
-        from dask.distributed import Client
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise ValueError("--dask needs dask.distributed: pip install 'samara_mj[dask]'") from None
-    if not isinstance(address, str):
-        return address, False
-    text = address.strip()
-    host, _, port = text.rpartition(":") if "://" not in text else text.split("://", 1)[1].rpartition(":")
-    if not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"--dask {address!r}: expected HOST:PORT with a port from 1 to 65535")
-    try:
-        client = Client(text, timeout=f"{DASK_TIMEOUT:g}s")
-    except Exception as err:
-        raise ValueError(f"--dask {address}: cannot reach a Dask scheduler "
-                         f"({type(err).__name__}: {' '.join(str(err).split())[:160]})") from None
-    try:
-        client.wait_for_workers(1, timeout=DASK_TIMEOUT)
-    except Exception:
-        client.close()
-        raise ValueError(f"--dask {address}: the scheduler has no workers (waited "
-                         f"{DASK_TIMEOUT:g} s)") from None
-    return client, True
-
-
-def _run_dask(tasks, address, done) -> int:
-    """Run the tasks on a Dask distributed cluster; returns the number of workers seen."""
-    from dask.distributed import as_completed
-
-    client, own = dask_client(address)
-    try:
-        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        futures = client.map(run_chunk, tasks, pure=False)
-        index = {f.key: k for k, f in enumerate(futures)}
-        for fut in as_completed(futures):
-            done(index[fut.key], fut.result())
-        return n_workers
-    finally:
-        if own:
-            client.close()
-
-
 def execute(plans: Sequence[SweepPlan], *, workers=None, dask_address=None,
             progress: ProgressArg = None, label: str = "sweep") -> list[SweepResult]:
     """Run the chunks of all plans (serially, on local processes or on Dask); one result each."""
@@ -327,7 +216,7 @@ def execute(plans: Sequence[SweepPlan], *, workers=None, dask_address=None,
             bar.advance(len(res), f"{failed[0]} failed")
 
         if dask_address is not None:
-            backend, n_workers = "dask", _run_dask(tasks, dask_address, done)
+            backend, n_workers = "dask", run_on_dask(run_chunk, tasks, dask_address, done)
         else:
             n = default_workers() if workers is None else int(workers)
             if n < 1:
@@ -363,5 +252,4 @@ def execute(plans: Sequence[SweepPlan], *, workers=None, dask_address=None,
     return out
 
 
-__all__ = ["DASK_TIMEOUT", "SweepPoint", "SweepResult", "dask_client", "default_workers",
-           "execute", "process_pool", "run_chunk", "shutdown", "worker_init"]
+__all__ = ["SweepPoint", "SweepResult", "execute", "run_chunk"]
