@@ -13,10 +13,11 @@ import hashlib
 import json
 import math
 import os
+import uuid
 
 import numpy as np
 
-from .recording import TIMELINE
+from .recording import TIMELINE, VEHICLE
 
 _NS = 1_000_000_000
 
@@ -26,9 +27,11 @@ class RecordingSummary:
     """What a recording holds. Times in seconds of sim time, values in the series' units.
 
     entity_paths : every entity of the data (sorted, the SDK's ``/__properties`` left out).
-    n_times : distinct sim-time points of the series; n_frames : of the scene (/world/centerbody).
-    last : series key -> its value at the latest time; series : key -> (times, values) arrays.
+    n_times : distinct sim-time points of the series; n_frames : of the scene (/world/vehicle).
+    last : series key -> its value at the latest time; series : key -> (times, values) arrays
+        (the per-revolution strobe under its ``rev_*`` keys). frame_times : s, the scene frames.
     timelines : the data's timelines; has_blueprint and blueprint_views ((class, origin, name)).
+    blueprint : one :class:`BlueprintView` per view, in layout order (main view first).
     """
     entity_paths: tuple
     n_times: int
@@ -41,6 +44,21 @@ class RecordingSummary:
     recording_name: str | None = None
     has_blueprint: bool = False
     blueprint_views: tuple = ()
+    blueprint: tuple = ()
+    frame_times: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+
+
+@dataclasses.dataclass(frozen=True)
+class BlueprintView:
+    """One view of a recording's blueprint: cls ("3D", "TimeSeries"), origin, name, contents (the
+    entity queries), legend ((corner name, visible) of a plot, or None), eye (the 3D camera's
+    settings by component name, e.g. ``{"position": [...]}``, or None)."""
+    cls: str
+    origin: str
+    name: str
+    contents: tuple = ()
+    legend: tuple | None = None
+    eye: dict | None = None
 
 
 def _index_ns(col) -> np.ndarray:
@@ -48,11 +66,82 @@ def _index_ns(col) -> np.ndarray:
     return col.cast(pa.int64()).to_numpy(zero_copy_only=False)
 
 
+def _latest(rb, col):
+    vals = [x for x in rb.column(col).to_pylist() if x is not None]
+    return vals[-1] if vals else None
+
+
+def _blueprint_layout(reader) -> tuple:
+    """The views of the blueprint as BlueprintView, in the order the containers list them."""
+    import rerun.blueprint as rrb
+    corners = {c.value: c.name for c in rrb.Corner2D}
+    views: dict[str, dict] = {}
+    containers: dict[str, list] = {}
+    root = None
+    for store in reader.blueprints():
+        for chunk in reader.stream(store=store):
+            ent = chunk.entity_path
+            rb = chunk.to_record_batch()
+            names = rb.schema.names
+            if ent == "/viewport" and "ViewportBlueprint:root_container" in names:
+                raw = _latest(rb, "ViewportBlueprint:root_container")
+                while isinstance(raw, list) and len(raw) == 1 and isinstance(raw[0], list):
+                    raw = raw[0]                          # a batch of one 16-byte id
+                if raw is not None and len(raw) == 16:
+                    root = f"container/{uuid.UUID(bytes=bytes(raw))}"
+                continue
+            if ent.startswith("/container/") and "ContainerBlueprint:contents" in names:
+                containers[ent[1:]] = _latest(rb, "ContainerBlueprint:contents") or []
+                continue
+            if not ent.startswith("/view/"):
+                continue
+            parts = ent.split("/")
+            v = views.setdefault(f"view/{parts[2]}", {})
+            if len(parts) == 3:
+                for key, col in (("cls", "ViewBlueprint:class_identifier"),
+                                 ("origin", "ViewBlueprint:space_origin"),
+                                 ("name", "ViewBlueprint:display_name")):
+                    if col in names and _latest(rb, col) is not None:
+                        last = _latest(rb, col)
+                        v[key] = last[0] if isinstance(last, list) else last
+            elif parts[3] == "ViewContents" and "ViewContents:query" in names:
+                v["contents"] = tuple(_latest(rb, "ViewContents:query") or ())
+            elif parts[3] == "PlotLegend":
+                corner = _latest(rb, "PlotLegend:corner") if "PlotLegend:corner" in names else None
+                vis = _latest(rb, "PlotLegend:visible") if "PlotLegend:visible" in names else None
+                corner = corner[0] if isinstance(corner, list) else corner
+                vis = vis[0] if isinstance(vis, list) else vis
+                v["legend"] = (corners.get(corner), vis)
+            elif parts[3] == "EyeControls3D":
+                eye = v.setdefault("eye", {})
+                for col in names:
+                    if col.startswith("EyeControls3D:") and _latest(rb, col) is not None:
+                        val = _latest(rb, col)
+                        eye[col.split(":", 1)[1]] = val[0] if isinstance(val, list) and len(val) == 1 \
+                            and isinstance(val[0], (list, str, int, float)) else val
+    order: list[str] = []
+
+    def walk(node, seen=()):
+        if node in seen:
+            return
+        if node.startswith("view/"):
+            order.append(node)
+        for child in containers.get(node, ()):
+            walk(child, seen + (node,))
+    if root is not None:
+        walk(root)
+    order += sorted(k for k in views if k not in order)
+    return tuple(BlueprintView(cls=views[k].get("cls", ""), origin=views[k].get("origin", ""),
+                               name=views[k].get("name", ""), contents=views[k].get("contents", ()),
+                               legend=views[k].get("legend"), eye=views[k].get("eye"))
+                 for k in order if k in views)
+
+
 def _blueprint_views(reader) -> tuple:
     views: dict[str, dict] = {}
     for store in reader.blueprints():
         for chunk in reader.stream(store=store):
-            if not chunk.entity_path.startswith("/view/") or chunk.entity_path.endswith("ViewContents"):
+            if not chunk.entity_path.startswith("/view/") or chunk.entity_path.count("/") != 2:
                 continue
             rb = chunk.to_record_batch()
             v = views.setdefault(chunk.entity_path, {})
@@ -100,7 +189,8 @@ def read_recording(path) -> RecordingSummary:
             else:
                 vals = np.array([x[0] if x else np.nan for x in col.to_pylist()], dtype=np.float64)
             parts.setdefault(ent.rsplit("/", 1)[-1], []).append((_index_ns(rb.column(TIMELINE)), vals))
-        elif ent == "/world/centerbody" and TIMELINE in rb.schema.names:
+        elif ent in (VEHICLE, "/world/centerbody") and TIMELINE in rb.schema.names:
+            # the vehicle's frame (older recordings: the centerbody's)
             frame_times.update(_index_ns(rb.column(TIMELINE)).tolist())
     series, last = {}, {}
     all_times: set[int] = set()
@@ -116,7 +206,9 @@ def read_recording(path) -> RecordingSummary:
         entity_paths=tuple(sorted(entities)), n_times=len(all_times), last=last, series=series,
         n_frames=len(frame_times), timelines=tuple(sorted(timelines)),
         application_id=store.application_id, recording_id=store.recording_id, recording_name=name,
-        has_blueprint=bool(reader.blueprints()), blueprint_views=_blueprint_views(reader))
+        has_blueprint=bool(reader.blueprints()), blueprint_views=_blueprint_views(reader),
+        blueprint=_blueprint_layout(reader),
+        frame_times=np.array(sorted(frame_times), dtype=np.int64) / _NS)
 
 
 def _canonical(value):
@@ -166,4 +258,4 @@ def content_digest(path) -> str:
     return h.hexdigest()
 
 
-__all__ = ["RecordingSummary", "content_digest", "read_recording"]
+__all__ = ["BlueprintView", "RecordingSummary", "content_digest", "read_recording"]

@@ -14,14 +14,30 @@ user's units, named by their key (``sink_rate_ft_s``, ``spin_rate_hz``, ``cone_a
 Entities::
 
     /world                      view coordinates (right-handed, z up)
-    /world/centerbody           Transform3D per frame; /world/centerbody/body its cylinder (static)
-    /world/tip                  Transform3D per frame; /world/tip/rod its capsule (static)
-    /world/cords                the four cords, LineStrips3D coloured by tension
-    /world/wing                 the wing surface, a two-triangle Mesh3D
+    /world/vehicle              Transform3D per frame: a translation only, to the centerbody c.m.
+                                (a frame that moves with the vehicle but keeps the world's axes)
+    /world/vehicle/centerbody   Transform3D per frame: the centerbody's rotation; ./body its
+                                cylinder (static)
+    /world/vehicle/tip          Transform3D per frame relative to /world/vehicle; ./rod its capsule
+    /world/vehicle/cords        the four cords, LineStrips3D coloured by tension (relative, m)
+    /world/vehicle/wing         the wing surface, a two-triangle Mesh3D (relative, m)
     /world/trail/<slot>         the descent trail (the centerbody path), in segments
     /world/scan/<slot>          the sensor's ground scan (boresight hits on z = 0), in segments
     /world/sensor_ray           the boresight from the centerbody to the ground (empty when it misses)
-    /series/<group>/<key>       Scalars; groups rates, angles, tensions, inflow, other
+    /series/<group>/<key>       Scalars; groups sink, spin, angles, tensions, inflow, other
+    /series/strobe/rev_<key>    one point per whole revolution: the means over it (sink ft/s,
+                                spin Hz, cone deg), drawn as markers on the sink, spin and angle plots
+
+The blueprint (:func:`blueprint`): the main 3D view has its origin on ``/world/vehicle``, so it
+follows the vehicle (body-centred, world axes: the wing is seen spinning and coning in place and
+fills the view); a second 3D view on ``/world`` shows the trail and the scan; sink, spin, the
+angles, the cord tensions and the in-flow each have a time-series plot of their own (one unit per
+plot), legends in the lower right corner.
+
+Frames: the scene is logged at ``frames_per_revolution`` frames per revolution of the spin given to
+:meth:`DropRecorder.frame_due` (24 by default, never fewer than 20 at the fastest spin), at least
+``display_rate_hz`` (the slow start) and at most ``max_frame_rate_hz`` (frames only come at
+samples anyway: every 2 ms in a drop).
 
 The trail and the scan grow: each is a polyline cut into segments of ``_SEGMENT`` display points
 logged on a ring of entity slots, so a frame re-sends only the open segment and the visible line
@@ -51,6 +67,8 @@ from glob import escape as glob_escape
 
 import numpy as np
 
+from samara_mj.core import units
+
 APPLICATION_ID = "samara_mj"
 TIMELINE = "sim_time"
 RECORDINGS_DIR = "recordings"
@@ -59,20 +77,29 @@ _SEGMENT = 100                   # display points per trail/scan segment
 _NS = 1_000_000_000
 _KEY = re.compile(r"^[A-Za-z0-9_]+$")
 
-# series key -> group (the time-series view it is drawn in)
+# series key -> group (the time-series view it is drawn in: one unit per view)
 _GROUP_OF = {
-    "sink_rate_ft_s": "rates", "spin_rate_hz": "rates",
+    "sink_rate_ft_s": "sink", "spin_rate_hz": "spin",
     "cone_angle_deg": "angles", "flap_angle_deg": "angles", "tip_twist_deg": "angles",
     # means over the trailing window of whole revolutions (what a drop reports)
-    "mean_sink_rate_ft_s": "rates", "mean_spin_rate_hz": "rates", "mean_cone_angle_deg": "angles",
+    "mean_sink_rate_ft_s": "sink", "mean_spin_rate_hz": "spin", "mean_cone_angle_deg": "angles",
 }
-_GROUPS = ("rates", "angles", "tensions", "inflow", "other")
+_GROUPS = ("sink", "spin", "angles", "tensions", "inflow", "other")
 _VIEW_NAMES = {
-    "rates": "Sink rate (ft/s), spin rate (Hz)",
+    "sink": "Sink rate (ft/s)",
+    "spin": "Spin rate (Hz)",
     "angles": "Cone, flap, tip twist (deg)",
     "tensions": "Cord tensions (lbf)",
     "inflow": "In-flow (ft/s)",
 }
+#: the per-revolution strobe: key -> (plot group it is drawn on, series name with the unit)
+STROBE = {
+    "rev_sink_rate_ft_s": ("sink", "sink rate per revolution [ft/s]"),
+    "rev_spin_rate_hz": ("spin", "spin rate per revolution [Hz]"),
+    "rev_cone_angle_deg": ("angles", "cone angle per revolution [deg]"),
+}
+#: the entity that moves with the vehicle (the main 3D view's origin)
+VEHICLE = "/world/vehicle"
 _UNITS = (("_ft_s", "ft/s"), ("_m_s", "m/s"), ("_hz", "Hz"), ("_deg", "deg"), ("_rad", "rad"),
           ("_lbf", "lbf"), ("_n", "N"), ("_ft", "ft"), ("_m", "m"), ("_s", "s"))
 _PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
@@ -91,6 +118,8 @@ _HIGH_RGB = np.array([255.0, 40.0, 40.0])
 
 def series_group(key: str) -> str:
     """The time-series view (entity group) a sample key is drawn in."""
+    if key in STROBE:
+        return "strobe"
     if key in _GROUP_OF:
         return _GROUP_OF[key]
     if key.startswith("tension_"):
@@ -101,12 +130,14 @@ def series_group(key: str) -> str:
 
 
 def series_entity(key: str) -> str:
-    """The entity path of a sample key, e.g. ``/series/rates/sink_rate_ft_s``."""
+    """The entity path of a sample key, e.g. ``/series/sink/sink_rate_ft_s``."""
     return f"/series/{series_group(key)}/{key}"
 
 
 def series_label(key: str) -> str:
     """A plot label with the unit, e.g. ``sink rate [ft/s]``."""
+    if key in STROBE:
+        return STROBE[key][1]
     for suffix, unit in _UNITS:
         if key.endswith(suffix) and len(key) > len(suffix):
             return f"{key[:-len(suffix)].replace('_', ' ')} [{unit}]"
@@ -119,14 +150,33 @@ def default_path(name: str) -> pathlib.Path:
     return pathlib.Path(RECORDINGS_DIR) / f"{safe}.rrd"
 
 
-def blueprint():
-    """The layout: the 3D scene on the left, four time-series views stacked on the right."""
+def blueprint(vehicle_size_m: float | None = None):
+    """The layout: the vehicle view (main, body-centred) over the world view (trail and scan) on
+    the left; sink, spin, angles, tensions and in-flow plots stacked on the right.
+
+    vehicle_size_m : about how far the wing reaches from the centerbody, m; when given, the
+    vehicle view's camera starts at a few times that distance (otherwise the viewer frames what
+    the view holds, which is the vehicle alone).
+    """
     import rerun.blueprint as rrb
+    eye = None
+    if vehicle_size_m is not None and math.isfinite(vehicle_size_m) and vehicle_size_m > 0:
+        r = float(vehicle_size_m)
+        eye = rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=[2.2 * r, -2.2 * r, 1.4 * r],
+                                look_target=[0.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0])
+    vehicle = rrb.Spatial3DView(origin=VEHICLE, name="Vehicle, body-centred (m)", eye_controls=eye)
+    world = rrb.Spatial3DView(origin="/world", name="World: trail and scan (m)")
+    legend = rrb.PlotLegend(corner=rrb.Corner2D.RightBottom, visible=True)
+
+    def plot(group):
+        contents = ["$origin/**"] + [f"/series/strobe/{k}" for k, (g, _) in STROBE.items() if g == group]
+        return rrb.TimeSeriesView(origin=f"/series/{group}", contents=contents,
+                                  name=_VIEW_NAMES[group], plot_legend=legend)
+
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="Drop (m)"),
-            rrb.Vertical(*[rrb.TimeSeriesView(origin=f"/series/{g}", name=_VIEW_NAMES[g])
-                           for g in ("rates", "angles", "tensions", "inflow")]),
+            rrb.Vertical(vehicle, world, row_shares=[3, 2]),
+            rrb.Vertical(*[plot(g) for g in ("sink", "spin", "angles", "tensions", "inflow")]),
             column_shares=[3, 2],
         ),
         collapse_panels=False,
@@ -314,7 +364,14 @@ class DropRecorder:
         other missing directory is refused.
     name : the recording's name (shown in the viewer) and, by default, its recording id.
     recording_id : the Rerun recording id (default: `name`; the same id gives the same recording).
-    display_rate_hz : scene frames per simulated second (see :meth:`frame_due`).
+    display_rate_hz : the fewest scene frames per simulated second, Hz (the slow start of a
+        drop; also the rate when frame_due is given no spin).
+    frames_per_revolution : scene frames per revolution of the spin given to :meth:`frame_due`
+        (at least 20, so the wing's turn reads as motion, not as a strobe).
+    max_frame_rate_hz : the most scene frames per simulated second, Hz (keeps a fast spin's
+        recording light; frames only come at samples anyway).
+    vehicle_size_m : how far the wing reaches from the centerbody, m (frames the vehicle view;
+        see :func:`blueprint`).
     tension_scale_n : cord tension drawn full red (default: the largest seen so far).
     trail_points : about how many display points of the trail and the scan stay visible.
     sample_batch, frame_batch : samples / frames buffered before they are sent.
@@ -326,14 +383,23 @@ class DropRecorder:
     """
 
     def __init__(self, path=None, *, name: str, recording_id: str | None = None,
-                 display_rate_hz: float = 60.0, tension_scale_n: float | None = None,
-                 trail_points: int = 2000, sample_batch: int = 2000, frame_batch: int = 120):
+                 display_rate_hz: float = 30.0, frames_per_revolution: float = 24.0,
+                 max_frame_rate_hz: float = 600.0, vehicle_size_m: float | None = None,
+                 tension_scale_n: float | None = None, trail_points: int = 10000,
+                 sample_batch: int = 2000, frame_batch: int = 120):
         import rerun as rr
         self._rr = rr
         self._closed = True                  # until the stream is open (abort/__del__ safety)
-        if not (isinstance(display_rate_hz, (int, float)) and math.isfinite(display_rate_hz)
-                and display_rate_hz > 0):
-            raise ValueError(f"display_rate_hz must be a positive number, not {display_rate_hz!r}")
+        for label, v in (("display_rate_hz", display_rate_hz),
+                         ("frames_per_revolution", frames_per_revolution),
+                         ("max_frame_rate_hz", max_frame_rate_hz)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{label} must be a positive number, not {v!r}")
+        if frames_per_revolution < 20:
+            raise ValueError(f"frames_per_revolution must be at least 20, not {frames_per_revolution!r}")
+        if max_frame_rate_hz < display_rate_hz:
+            raise ValueError(f"max_frame_rate_hz {max_frame_rate_hz!r} is below display_rate_hz "
+                             f"{display_rate_hz!r}")
         if tension_scale_n is not None and not (math.isfinite(tension_scale_n) and tension_scale_n > 0):
             raise ValueError(f"tension_scale_n must be positive, not {tension_scale_n!r}")
         self.path = default_path(name) if path is None else pathlib.Path(os.fspath(path))
@@ -349,13 +415,19 @@ class DropRecorder:
         self.recording_id = str(recording_id) if recording_id is not None else self.name
         self._tmp = self.path.parent / f".{self.path.name}.{os.getpid()}.part"
         self._rate = float(display_rate_hz)
+        self._per_rev = float(frames_per_revolution)
+        self._max_rate = float(max_frame_rate_hz)
+        self._spin = 0.0                                # |spin| at the last frame check, rad/s
         self._next_frame_ns: int | None = None
+        self.max_spin = 0.0                             # the fastest |spin| seen, rad/s
         self._tension_scale = tension_scale_n
         self._max_tension = 0.0
         self._sample_batch = max(1, int(sample_batch))
         self._frame_batch = max(1, int(frame_batch))
         self._rows: list[tuple[int, dict]] = []        # buffered samples
         self._frames: list[tuple] = []                  # buffered frames
+        self._revs: list[tuple] = []                    # buffered revolutions (t ns, values)
+        self.n_revolutions = 0
         self._keys_seen: dict[str, int] = {}            # series key -> colour index
         self._valid_keys: set[str] = set()
         self._slots_styled: set[tuple[str, int]] = set()
@@ -373,7 +445,7 @@ class DropRecorder:
         self._rec.set_log_time_enabled(False)
         self._rec.set_log_tick_enabled(False)
         try:
-            self._rec.save(self._tmp, default_blueprint=blueprint())
+            self._rec.save(self._tmp, default_blueprint=blueprint(vehicle_size_m))
         except Exception as e:
             with contextlib.suppress(Exception):
                 self._rec.disconnect()
@@ -384,9 +456,11 @@ class DropRecorder:
         rec = self._rec
         rec.send_recording_name(self.name)
         rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        rec.log("/world/cords", rr.LineStrips3D.from_fields(
+        # the vehicle view's own origin: its camera's up is +z too
+        rec.log(VEHICLE, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log(f"{VEHICLE}/cords", rr.LineStrips3D.from_fields(
             labels=["leading edge", "trailing edge", "diagonal LE-TE", "diagonal TE-LE"]), static=True)
-        rec.log("/world/wing", rr.Mesh3D.from_fields(
+        rec.log(f"{VEHICLE}/wing", rr.Mesh3D.from_fields(
             triangle_indices=[[0, 1, 2], [0, 2, 3]], albedo_factor=_WING_RGBA,
             face_rendering=rr.components.MeshFaceRendering.DoubleSided), static=True)
         rec.log("/world/sensor_ray", rr.LineStrips3D.from_fields(
@@ -398,31 +472,55 @@ class DropRecorder:
         return int(round(float(t) * _NS))
 
     def revolution(self, t: float, *, sink: float, spin: float, cone: float) -> None:
-        """The end of a whole revolution (SI means over it)."""
+        """The end of a whole revolution at sim time t (s): the means over it, SI (sink m/s,
+        spin rad/s, cone rad), logged as one strobe point each in ft/s, Hz and deg."""
+        self._require_open()
+        vals = (units.m_s_to_ft_s(float(sink)), units.rad_s_to_hz(float(spin)),
+                math.degrees(float(cone)))
+        self._revs.append((self._ns(t), vals))
+        self.n_revolutions += 1
+
+    def frame_rate(self, spin: float | None = None) -> float:
+        """Scene frames per simulated second, Hz, at spin (rad/s; None: the last one given)."""
+        w = self._spin if spin is None else abs(float(spin))
+        per_rev = self._per_rev * w / (2.0 * math.pi) if math.isfinite(w) else 0.0
+        return min(self._max_rate, max(self._rate, per_rev))
 
     def frame_due(self, t: float, spin: float | None = None) -> bool:
-        """True when sim time t has reached the next display frame.
+        """True when sim time t (s) has reached the next scene frame; spin (rad/s) is the current
+        spin, which sets the frame rate (:meth:`frame_rate`) of the frames from here on.
 
-        The first call is due; after a frame at t the next is due at the next multiple of
-        1/display_rate_hz, so frames come at the display rate on average whatever the sample step.
+        The first call is due. Frames are spaced 1/rate apart on average (the next one is due a
+        frame interval after the previous one was due, not after it came), so a rate that is not
+        a whole fraction of the sample rate is still kept.
         """
+        if spin is not None:
+            w = abs(float(spin))
+            if math.isfinite(w):
+                self._spin = w
+                if w > self.max_spin:
+                    self.max_spin = w
         return self._next_frame_ns is None or self._ns(t) >= self._next_frame_ns
 
     # -- scene --------------------------------------------------------------------------------
     def log_frame(self, t, *, body_pos, body_rot, tip_pos, tip_rot, cord_ends, cord_tensions,
                   wing_corners, body_radius, body_height, rod_length, scan_point) -> None:
-        """Buffer one display frame of the scene (world metres; rotations' columns = body axes)."""
+        """Buffer one display frame of the scene at sim time t, s (world metres; rotations'
+        columns = body axes); a frame logged before it was due leaves the next one where it was."""
         self._require_open()
         tn = self._ns(t)
         x1 = np.array(body_pos, dtype=float).reshape(3)
         R1 = np.array(body_rot, dtype=float).reshape(3, 3)
         x2 = np.array(tip_pos, dtype=float).reshape(3)
         R2 = np.array(tip_rot, dtype=float).reshape(3, 3)
-        ends = np.array(cord_ends, dtype=np.float32).reshape(4, 2, 3)
+        # relative to the centerbody in double precision, then float32 (the scene's type): at
+        # 600 m a float32 world coordinate is good to ~60 um only, the relative one to ~0.01 um
+        ends = (np.array(cord_ends, dtype=float).reshape(4, 2, 3) - x1).astype(np.float32)
         ten = np.array(cord_tensions, dtype=float).reshape(4)
-        corners = np.array(wing_corners, dtype=np.float32).reshape(4, 3)
+        corners64 = np.array(wing_corners, dtype=float).reshape(4, 3)
+        corners = (corners64 - x1).astype(np.float32)
         if not self._static_done:
-            self._log_bodies(x2, R2, corners, float(body_radius), float(body_height), float(rod_length))
+            self._log_bodies(x2, R2, corners64, float(body_radius), float(body_height), float(rod_length))
         finite = ten[np.isfinite(ten)]
         if finite.size:
             self._max_tension = max(self._max_tension, float(finite.max()))
@@ -433,26 +531,32 @@ class DropRecorder:
             scan = None
         scan_row = self._scan.add(scan)
         ray = [] if scan is None else [np.array([x1, scan], dtype=np.float32)]
-        self._frames.append((tn, x1, R1, x2, R2, ends, ten, scale, corners, trail, scan_row, ray))
+        # the vehicle's parts relative to the centerbody c.m. (the vehicle view's frame)
+        self._frames.append((tn, x1, R1, x2 - x1, R2, ends, ten, scale, corners, trail,
+                             scan_row, ray))
         self.n_frames += 1
-        k = math.floor(tn * self._rate / _NS + 1e-6)        # frames on the grid k / rate
-        self._next_frame_ns = math.ceil((k + 1) * _NS / self._rate - 1e-3)
+        step = max(1, int(round(_NS / self.frame_rate())))
+        due = self._next_frame_ns
+        if due is None or tn >= due + step:     # the first frame, or late by a whole interval
+            self._next_frame_ns = tn + step
+        elif tn >= due:                          # due: the next one an interval after this one was due
+            self._next_frame_ns = due + step
         if len(self._frames) >= self._frame_batch:
             self._flush()
 
     def _log_bodies(self, x2, R2, corners, radius, height, rod_length) -> None:
         rr = self._rr
-        self._rec.log("/world/centerbody/body", rr.Cylinders3D(
+        self._rec.log(f"{VEHICLE}/centerbody/body", rr.Cylinders3D(
             lengths=[height], radii=[radius], colors=[_BODY_RGB]), static=True)
         # the tip rod in the tip's frame: along its leading-edge -> trailing-edge line (rigid)
-        le = R2.T @ (corners[3].astype(float) - x2)
-        te = R2.T @ (corners[2].astype(float) - x2)
+        le = R2.T @ (corners[3] - x2)
+        te = R2.T @ (corners[2] - x2)
         d = te - le
         n = float(np.linalg.norm(d))
         u = d / n if n > 0 else np.array([0.0, 0.0, 1.0])
         length = rod_length if rod_length > 0 else n
         start = 0.5 * (le + te) - 0.5 * length * u
-        self._rec.log("/world/tip/rod", rr.Capsules3D(
+        self._rec.log(f"{VEHICLE}/tip/rod", rr.Capsules3D(
             lengths=[length], radii=[max(0.03 * length, 1e-4)], translations=[start],
             quaternions=[rr.Quaternion(xyzw=_quat_z_to(u))], colors=[_TIP_RGB]), static=True)
         self._static_done = True
@@ -484,7 +588,24 @@ class DropRecorder:
     def _flush(self) -> None:
         with _sigint_deferred():
             self._send_samples()
+            self._send_revolutions()
             self._send_frames()
+
+    def _send_revolutions(self) -> None:
+        revs, rr, rec = self._revs, self._rr, self._rec
+        if not revs:
+            return
+        ts = np.fromiter((r[0] for r in revs), dtype=np.int64, count=len(revs))
+        vals = np.array([r[1] for r in revs], dtype=np.float64).reshape(-1, 3)
+        for j, key in enumerate(STROBE):
+            if key not in self._keys_seen:
+                self._keys_seen[key] = len(self._keys_seen)
+                rec.log(series_entity(key), rr.SeriesPoints(
+                    names=series_label(key), colors=[(20, 20, 20)], markers=["diamond"],
+                    marker_sizes=[4.0]), static=True)
+            rec.send_columns(series_entity(key), indexes=self._time(ts),
+                             columns=rr.Scalars.columns(scalars=np.ascontiguousarray(vals[:, j])))
+        self._revs = []
 
     def _send_samples(self) -> None:
         rows, rr, rec = self._rows, self._rr, self._rec
@@ -538,15 +659,18 @@ class DropRecorder:
         n = len(frames)
         tn = [f[0] for f in frames]
         T = self._time(tn)
-        for ent, ip, ir in (("/world/centerbody", 1, 2), ("/world/tip", 3, 4)):
-            pos = np.array([f[ip] for f in frames])
-            quat = _quats_xyzw(np.array([f[ir] for f in frames]))
-            rec.send_columns(ent, indexes=T, columns=rr.Transform3D.columns(translation=pos, quaternion=quat))
+        rec.send_columns(VEHICLE, indexes=T, columns=rr.Transform3D.columns(
+            translation=np.array([f[1] for f in frames])))
+        rec.send_columns(f"{VEHICLE}/centerbody", indexes=T, columns=rr.Transform3D.columns(
+            quaternion=_quats_xyzw(np.array([f[2] for f in frames]))))
+        rec.send_columns(f"{VEHICLE}/tip", indexes=T, columns=rr.Transform3D.columns(
+            translation=np.array([f[3] for f in frames]),
+            quaternion=_quats_xyzw(np.array([f[4] for f in frames]))))
         ends = np.concatenate([f[5] for f in frames])        # (4n, 2, 3)
         colors = _tension_colors(np.array([f[6] for f in frames]), np.array([f[7] for f in frames]))
-        rec.send_columns("/world/cords", indexes=T, columns=rr.LineStrips3D.columns(
+        rec.send_columns(f"{VEHICLE}/cords", indexes=T, columns=rr.LineStrips3D.columns(
             strips=_strips_array(ends), colors=colors).partition([4] * n))
-        rec.send_columns("/world/wing", indexes=T, columns=rr.Mesh3D.columns(
+        rec.send_columns(f"{VEHICLE}/wing", indexes=T, columns=rr.Mesh3D.columns(
             vertex_positions=np.concatenate([f[8] for f in frames])).partition([4] * n))
         for base, idx in (("/world/trail", 9), ("/world/scan", 10)):
             by_slot: dict[int, tuple[list, list, list]] = {}
@@ -588,6 +712,7 @@ class DropRecorder:
             self._closed = True
             try:
                 self._send_samples()
+                self._send_revolutions()
                 self._send_frames()
                 self._rec.flush()
                 self._rec.disconnect()

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from samara_mj import cli
@@ -73,11 +74,18 @@ def test_samara_drop_writes_a_recording_whose_last_means_are_the_json_output(tmp
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["converged"] and out["rrd"] == str(path)
     rec = read_recording(path)
-    for entity in ("/world/centerbody", "/world/tip", "/world/cords", "/world/wing", "/world/trail",
-                   "/series/rates/sink_rate_ft_s", "/series/rates/spin_rate_hz",
+    for entity in ("/world/vehicle/centerbody", "/world/vehicle/tip", "/world/vehicle/cords",
+                   "/world/vehicle/wing", "/world/trail", "/world/scan",
+                   "/series/sink/sink_rate_ft_s", "/series/spin/spin_rate_hz",
                    "/series/angles/cone_angle_deg", "/series/angles/tip_twist_deg",
-                   "/series/tensions/tension_leading_edge_lbf", "/series/inflow/inflow_ft_s"):
+                   "/series/tensions/tension_leading_edge_lbf", "/series/inflow/inflow_ft_s",
+                   "/series/strobe/rev_spin_rate_hz"):
         assert any(p == entity or p.startswith(entity + "/") for p in rec.entity_paths), entity
+    # at least 20 scene frames in every whole revolution, up to the fastest spin of the drop
+    ends = rec.series["rev_spin_rate_hz"][0]
+    counts = np.diff(np.searchsorted(rec.frame_times, ends, side="right"))
+    assert len(ends) > 100 and counts.min() >= 20, counts.min()
+    assert rec.series["rev_spin_rate_hz"][1][-1] == pytest.approx(out["spin_rate_hz"], rel=1e-3)
     # the drop reports the means over its last window of revolutions: the last logged means
     assert rec.last["mean_sink_rate_ft_s"] == pytest.approx(out["sink_rate_ft_s"], rel=1e-12)
     assert rec.last["mean_spin_rate_hz"] == pytest.approx(out["spin_rate_hz"], rel=1e-12)

@@ -1,8 +1,9 @@
 """Drop recordings (.rrd, Rerun 0.41): what is in them, read back; interruption; output errors.
 
-Synthetic runs: 3 s of fake data sampled every 1 ms, scene frames at 60 Hz, values known in
-closed form, so the read-back can be checked exactly (the series are stored as float64, the sim
-time as integer nanoseconds; the scene as float32).
+Synthetic runs: 3 s of fake data sampled every 1 ms, scene frames at 24 per revolution of a
+3-3.3 Hz spin, a strobe point every whole revolution, values known in closed form, so the
+read-back can be checked exactly (the series are stored as float64, the sim time as integer
+nanoseconds; the scene as float32).
 """
 from __future__ import annotations
 
@@ -27,8 +28,26 @@ DURATION = 3.0
 CORDS = ("leading_edge", "trailing_edge", "diagonal_le_te", "diagonal_te_le")
 SERIES = ("sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg", "flap_angle_deg", "tip_twist_deg",
           "inflow_ft_s") + tuple(f"tension_{c}_lbf" for c in CORDS)
-SCENE = ("/world", "/world/centerbody", "/world/centerbody/body", "/world/tip", "/world/tip/rod",
-         "/world/cords", "/world/wing", "/world/trail/0", "/world/scan/0", "/world/sensor_ray")
+SCENE = ("/world", "/world/vehicle", "/world/vehicle/centerbody", "/world/vehicle/centerbody/body",
+         "/world/vehicle/tip", "/world/vehicle/tip/rod", "/world/vehicle/cords", "/world/vehicle/wing",
+         "/world/trail/0", "/world/scan/0", "/world/sensor_ray")
+STROBE = ("rev_sink_rate_ft_s", "rev_spin_rate_hz", "rev_cone_angle_deg")
+FT, LBF = 0.3048, 4.4482216152605
+
+
+def spin_hz(t: float) -> float:
+    """The synthetic spin, Hz (as values(t)["spin_rate_hz"])."""
+    return 3.0 + 0.1 * t
+
+
+def turns(t: float) -> float:
+    """Revolutions turned by time t (the integral of spin_hz)."""
+    return 3.0 * t + 0.05 * t * t
+
+
+def revolution_means(k: int) -> dict:
+    """The SI means handed to revolution() at the end of the k-th revolution (known values)."""
+    return {"sink": (10.0 + k) * FT, "spin": 2 * math.pi * (3.0 + 0.01 * k), "cone": math.radians(20.0 + k)}
 
 
 def values(t: float) -> dict:
@@ -68,17 +87,29 @@ def scene(t: float) -> dict:
 
 def run(path, *, name="synthetic", recording_id="synthetic-1", stop_at=None, exc=None,
         duration=DURATION, **kw) -> DropRecorder:
-    """Record a synthetic drop; raise `exc` once t reaches `stop_at` (inside the with block)."""
+    """Record a synthetic drop; raise `exc` once t reaches `stop_at` (inside the with block).
+
+    The spin given to frame_due is the synthetic one (rad/s); revolution() comes at each whole
+    turn with :func:`revolution_means`."""
     n = int(round(duration / DT))
+    done = 0
     with DropRecorder(path, name=name, recording_id=recording_id, **kw) as rec:
         for i in range(1, n + 1):
             t = i * DT
             rec.add_sample(t, **values(t))
-            if rec.frame_due(t):
+            if rec.frame_due(t, 2 * math.pi * spin_hz(t)):
                 rec.log_frame(t, **scene(t))
+            if int(turns(t)) > done:
+                done = int(turns(t))
+                rec.revolution(t, **revolution_means(done))
             if stop_at is not None and i == int(round(stop_at / DT)):
                 raise exc
     return rec
+
+
+def sample_part(last: dict) -> dict:
+    """The per-sample series of a RecordingSummary.last (the strobe left out)."""
+    return {k: v for k, v in last.items() if k in SERIES}
 
 
 def chunks(path, entity):
@@ -115,7 +146,7 @@ def test_contents_read_back(synthetic):
     for k in SERIES:
         assert recording.series_entity(k) in s.entity_paths
     assert s.n_times == n == rec.n_samples
-    assert set(s.series) == set(SERIES)
+    assert set(s.series) == set(SERIES) | set(STROBE)
     expected = values(n * DT)
     for k in SERIES:
         times, vals = s.series[k]
@@ -123,7 +154,7 @@ def test_contents_read_back(synthetic):
         assert s.last[k] == expected[k]                 # float64 stored: exact
         np.testing.assert_allclose(times, np.arange(1, n + 1) * DT, rtol=0, atol=1e-12)
         np.testing.assert_array_equal(vals, [values(i * DT)[k] for i in range(1, n + 1)])
-    assert s.n_frames == rec.n_frames == 1 + round(DURATION * 60)   # the first, then at 60 Hz
+    assert s.n_frames == rec.n_frames
     assert s.timelines == ("sim_time",)                  # no wall-clock log_time
     assert s.application_id == recording.APPLICATION_ID
     assert s.recording_id == "synthetic-1" and s.recording_name == "synthetic"
@@ -133,8 +164,8 @@ def test_blueprint_embedded(synthetic):
     _, _, s = synthetic
     assert s.has_blueprint
     views = {(cls, origin) for cls, origin, _ in s.blueprint_views}
-    assert ("3D", "/world") in views
-    for g in ("rates", "angles", "tensions", "inflow"):
+    assert ("3D", "/world") in views and ("3D", "/world/vehicle") in views
+    for g in ("sink", "spin", "angles", "tensions", "inflow"):
         assert ("TimeSeries", f"/series/{g}") in views
 
 
@@ -147,23 +178,28 @@ def test_only_the_final_file(synthetic):
 
 
 def test_scene_read_back(synthetic):
-    path, _, _ = synthetic
-    t = DURATION
+    path, _, summary = synthetic
+    t = round(summary.frame_times[-1] / DT) * DT            # the last scene frame
+    assert DURATION - t < 1.0 / (20 * spin_hz(DURATION))
     sc = scene(t)
-    tn, pos = last_row(path, "/world/centerbody", "Transform3D:translation")
+    # the vehicle's frame: the centerbody c.m., world axes; its parts relative to it
+    x1 = sc["body_pos"]
+    tn, pos = last_row(path, "/world/vehicle", "Transform3D:translation")
     assert tn == round(t * 1e9)
-    np.testing.assert_allclose(pos, [sc["body_pos"]], rtol=0, atol=1e-6)       # float32
-    _, q = last_row(path, "/world/centerbody", "Transform3D:quaternion")
+    np.testing.assert_allclose(pos, [x1], rtol=0, atol=1e-6)       # float32
+    _, q = last_row(path, "/world/vehicle/centerbody", "Transform3D:quaternion")
     np.testing.assert_allclose(np.abs(np.dot(q[0], _quats_xyzw(sc["body_rot"])[0])), 1.0, atol=1e-6)
-    _, strips = last_row(path, "/world/cords", "LineStrips3D:strips")
-    np.testing.assert_allclose(np.array(strips), sc["cord_ends"], atol=1e-6)
-    _, colors = last_row(path, "/world/cords", "LineStrips3D:colors")
+    _, tip = last_row(path, "/world/vehicle/tip", "Transform3D:translation")
+    np.testing.assert_allclose(tip, [sc["tip_pos"] - x1], rtol=0, atol=1e-6)
+    _, strips = last_row(path, "/world/vehicle/cords", "LineStrips3D:strips")
+    np.testing.assert_allclose(np.array(strips), sc["cord_ends"] - x1, atol=1e-6)
+    _, colors = last_row(path, "/world/vehicle/cords", "LineStrips3D:colors")
     rgba = [((c >> 24) & 255, (c >> 16) & 255, (c >> 8) & 255) for c in colors]
     assert rgba[2] == recording._SLACK_RGB                 # zero tension: slack, grey
     assert rgba[3] == tuple(recording._HIGH_RGB.astype(int))  # the largest tension: red
     assert rgba[0][2] > rgba[0][0]                          # a small tension: blue
-    _, verts = last_row(path, "/world/wing", "Mesh3D:vertex_positions")
-    np.testing.assert_allclose(np.array(verts), sc["wing_corners"], atol=1e-6)
+    _, verts = last_row(path, "/world/vehicle/wing", "Mesh3D:vertex_positions")
+    np.testing.assert_allclose(np.array(verts), sc["wing_corners"] - x1, atol=1e-6)
     _, ray = last_row(path, "/world/sensor_ray", "LineStrips3D:strips")
     np.testing.assert_allclose(np.array(ray[0]), [sc["body_pos"], sc["scan_point"]], atol=1e-6)
 
@@ -220,9 +256,10 @@ def test_interrupted_run_keeps_what_ran(tmp_path, exc):
     s = read_recording(path)
     n = int(round(1.5 / DT))
     assert s.n_times == n
-    assert s.last == values(n * DT)
+    assert sample_part(s.last) == values(n * DT)
     assert all(len(s.series[k][0]) == n for k in SERIES)
-    assert s.n_frames == 1 + 90 and s.has_blueprint
+    assert s.n_frames == np.count_nonzero(s.frame_times <= 1.5) > 20 * turns(1.5) and s.has_blueprint
+    assert len(s.series["rev_spin_rate_hz"][0]) == int(turns(1.5))   # the strobe up to the stop
 
 
 _CTRL_C = textwrap.dedent("""
@@ -259,7 +296,7 @@ def test_real_ctrl_c(tmp_path):
     lengths = {len(s.series[k][0]) for k in SERIES}
     assert lengths == {s.n_times}                            # every series up to the same sample
     i = round(s.series["sink_rate_ft_s"][0][-1] / DT)           # the last sample's index
-    assert s.n_times == i and s.last == values(i * DT)
+    assert s.n_times == i and sample_part(s.last) == values(i * DT)
 
 
 def test_abort_leaves_no_file(tmp_path):
@@ -455,3 +492,123 @@ def test_same_run_same_recording(tmp_path, synthetic):
     other = tmp_path / "other.rrd"
     run(other, duration=1.0)
     assert content_digest(other) != content_digest(path)
+
+
+# --- watching a drop: the blueprint, the frame rate against the spin, the strobe -----------------
+
+def static_names(path, entity):
+    """The series name logged (static) for a series entity (SeriesLines or SeriesPoints)."""
+    from rerun.chunk import RrdReader
+    for c in RrdReader(path).stream():
+        if c.entity_path == entity and c.is_static:
+            rb = c.to_record_batch()
+            for col in ("SeriesLines:names", "SeriesPoints:names"):
+                if col in rb.schema.names:
+                    return rb.column(col).to_pylist()[-1]
+    return None
+
+
+def test_main_view_follows_the_vehicle_and_a_world_view_shows_trail_and_scan(synthetic):
+    _, _, s = synthetic
+    main, world = s.blueprint[0], s.blueprint[1]
+    # the first (largest) view: origin on the entity that moves with the centerbody
+    assert (main.cls, main.origin, main.contents) == ("3D", "/world/vehicle", ("$origin/**",))
+    assert (world.cls, world.origin) == ("3D", "/world")
+    assert "/world/vehicle" in s.entity_paths and "/world/trail/0" in s.entity_paths
+    assert not any(e.startswith("/world/vehicle/trail") or e.startswith("/world/vehicle/scan")
+                   for e in s.entity_paths)            # trail and scan stay out of the main view
+
+
+def test_sink_and_spin_on_separate_plots_with_legends_out_of_the_way(synthetic):
+    _, _, s = synthetic
+    plots = {v.origin: v for v in s.blueprint if v.cls == "TimeSeries"}
+    assert set(plots) == {f"/series/{g}" for g in ("sink", "spin", "angles", "tensions", "inflow")}
+    assert recording.series_entity("sink_rate_ft_s").startswith("/series/sink/")
+    assert recording.series_entity("spin_rate_hz").startswith("/series/spin/")
+    assert recording.series_entity("mean_spin_rate_hz").startswith("/series/spin/")
+    for v in plots.values():
+        assert v.legend == ("RightBottom", True), v
+    # the strobe is drawn on the plot of its own unit
+    assert plots["/series/sink"].contents == ("$origin/**", "/series/strobe/rev_sink_rate_ft_s")
+    assert plots["/series/spin"].contents == ("$origin/**", "/series/strobe/rev_spin_rate_hz")
+    assert plots["/series/angles"].contents == ("$origin/**", "/series/strobe/rev_cone_angle_deg")
+    assert "(ft/s)" in plots["/series/sink"].name and "(Hz)" in plots["/series/spin"].name
+
+
+def test_every_series_is_named_with_its_unit(synthetic):
+    path, _, _ = synthetic
+    units = (("_ft_s", "[ft/s]"), ("_hz", "[Hz]"), ("_deg", "[deg]"), ("_lbf", "[lbf]"))
+    for key in SERIES + STROBE:
+        name = static_names(path, recording.series_entity(key))
+        assert name is not None, key
+        name = name[0] if isinstance(name, list) else name
+        unit = next(u for suffix, u in units if key.endswith(suffix))
+        assert unit in name, (key, name)
+
+
+def test_frames_keep_up_with_the_spin(synthetic):
+    _, _, s = synthetic
+    ft = s.frame_times
+    # every gap between frames is at most a twentieth of a revolution (plus the sample step)
+    gaps = np.diff(ft) * np.array([spin_hz(t) for t in ft[:-1]])
+    assert gaps.max() <= 1.0 / 20.0 + DT * spin_hz(DURATION), gaps.max()
+    # and every whole revolution holds at least 20 frames (24 asked for)
+    ends = [0.0] + list(s.series["rev_spin_rate_hz"][0])
+    counts = np.diff(np.searchsorted(ft, ends, side="right"))
+    assert len(counts) == int(turns(DURATION)) and counts.min() >= 20 and counts.max() <= 26
+
+
+def test_frame_rate_follows_the_spin_between_a_floor_and_a_cap(tmp_path):
+    with DropRecorder(tmp_path / "r.rrd", name="r", display_rate_hz=30.0,
+                      frames_per_revolution=24, max_frame_rate_hz=600.0) as rec:
+        assert rec.frame_rate(0.0) == 30.0                       # a slow start: the floor
+        assert rec.frame_rate(2 * math.pi * 10.0) == pytest.approx(240.0)
+        assert rec.frame_rate(2 * math.pi * 100.0) == 600.0      # the cap
+        n, dt = 0, 2e-3                                          # a drop's sample step
+        for i in range(1, 501):                                  # 1 s at 13.9 Hz
+            t = i * dt
+            if rec.frame_due(t, -2 * math.pi * 13.9):           # the sign does not matter
+                rec.log_frame(t, **scene(t))
+                n += 1
+        assert abs(n - 24 * 13.9) <= 2                           # 24 a revolution, on average
+        assert rec.max_spin == pytest.approx(2 * math.pi * 13.9)
+    for bad in (dict(frames_per_revolution=10), dict(display_rate_hz=0.0),
+                dict(max_frame_rate_hz=10.0), dict(frames_per_revolution=math.nan)):
+        with pytest.raises(ValueError):
+            DropRecorder(tmp_path / "bad.rrd", name="bad", **bad)
+
+
+def test_strobe_series_one_point_per_revolution(synthetic):
+    _, rec, s = synthetic
+    n = int(turns(DURATION))
+    assert rec.n_revolutions == n
+    t, sink = s.series["rev_sink_rate_ft_s"]
+    _, spin = s.series["rev_spin_rate_hz"]
+    _, cone = s.series["rev_cone_angle_deg"]
+    assert len(t) == n
+    k = np.arange(1, n + 1)
+    np.testing.assert_allclose(sink, 10.0 + k, rtol=1e-12)       # ft/s
+    np.testing.assert_allclose(spin, 3.0 + 0.01 * k, rtol=1e-12)  # Hz
+    np.testing.assert_allclose(cone, 20.0 + k, rtol=1e-12)       # deg
+    # each at the end of its revolution (the first sample past the whole turn)
+    np.testing.assert_allclose([turns(x) for x in t], k, atol=spin_hz(DURATION) * DT + 1e-9)
+    assert "[ft/s]" in str(static_names(synthetic[0], "/series/strobe/rev_sink_rate_ft_s"))
+
+
+def test_vehicle_view_camera_is_set_from_the_wing_size(tmp_path):
+    path = tmp_path / "eye.rrd"
+    with DropRecorder(path, name="eye", vehicle_size_m=0.25) as rec:
+        rec.add_sample(0.001, sink_rate_ft_s=1.0)
+    main = read_recording(path).blueprint[0]
+    assert main.origin == "/world/vehicle"
+    np.testing.assert_allclose(main.eye["position"], [0.55, -0.55, 0.35], rtol=1e-6)
+    np.testing.assert_allclose(main.eye["look_target"], [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(main.eye["eye_up"], [0.0, 0.0, 1.0])
+
+
+def test_digest_does_not_depend_on_the_recording_id(tmp_path):
+    a, b = tmp_path / "a.rrd", tmp_path / "b.rrd"
+    run(a, recording_id="model-5lb-drop-20250101T000000-aaaaaa", duration=0.5)
+    run(b, recording_id="model-5lb-drop-20250101T000001-bbbbbb", duration=0.5)
+    assert read_recording(a).recording_id != read_recording(b).recording_id
+    assert content_digest(a) == content_digest(b)

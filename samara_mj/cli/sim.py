@@ -14,10 +14,11 @@ from samara_mj.core.files import OutputRefused, write_atomic
 from samara_mj.mj.model import mjcf_summary, mjcf_xml
 from samara_mj.sim.drop import DEFAULT_DT, DropOptions, run_drop
 from samara_mj.sim.recording import DropRecorder, default_path
+from samara_mj.sim.series import SeriesLog, Tee, parse_channels
 from samara_mj.studies.compare import compare
 from samara_mj.studies.report import comparison_dict, drop_dict, drop_table
 
-from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, angle, emit, number,
+from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, angle, emit, inputs, number,
                      output_path)
 
 
@@ -54,7 +55,8 @@ def recorder(args, params, label: str):
                        "--rrd")
     try:
         return DropRecorder(path, name=f"{params.name} {label}",
-                            recording_id=f"{params.name}-{label}-{run_id()}")
+                            recording_id=f"{params.name}-{label}-{run_id()}",
+                            vehicle_size_m=params.root_y + params.span)
     except OSError as err:
         raise BadInput(f"--rrd: {err}") from None
 
@@ -66,14 +68,78 @@ def _drop(params, options, rec):
         return run_drop(params, options, recorder=rec)
 
 
+def _series_outputs(args) -> dict:
+    """The checked paths of --csv, --parquet, --png (None where not asked) and the --channels;
+    bad flags are bad input (exit 2), found before the drop runs."""
+    paths = {}
+    for key in ("csv", "parquet", "png"):
+        value = getattr(args, key)
+        if value is not None and value == "":
+            raise BadInput(f"--{key}: the path is empty")
+        paths[key] = None if value is None else output_path(args, value, f"--{key}")
+    chosen = [p for p in paths.values() if p is not None]
+    if len({os.path.realpath(p) for p in chosen}) < len(chosen):
+        raise BadInput("--csv, --parquet, --png: two outputs name the same file")
+    if args.rrd and any(os.path.realpath(p) == os.path.realpath(args.rrd) for p in chosen):
+        raise BadInput("--rrd: the recording and a series file name the same file")
+    channels = None
+    if args.channels is not None:
+        if paths["csv"] is None and paths["parquet"] is None:
+            raise BadInput("--channels: selects the series of --csv or --parquet; give one of them")
+        try:
+            channels = parse_channels(args.channels)
+        except ValueError as err:
+            raise BadInput(f"--channels: {err}") from None
+    return {"paths": paths, "channels": channels}
+
+
+def _write_series(args, params, log: SeriesLog, outputs: dict) -> dict:
+    """Write the series files of a drop; refusals found only now are bad input."""
+    from samara_mj.sim.export import write_outputs
+    try:
+        written = write_outputs(log, **outputs["paths"], channels=outputs["channels"],
+                                name=params.name, inputs=inputs(args))
+    except OutputRefused as err:
+        raise BadInput(str(err)) from None
+    return {k: (str(v) if v is not None else None) for k, v in written.items()}
+
+
 def cmd_drop(args) -> int:
     params = load_params(args.config, args.overrides)
     options = drop_options(args)
+    outputs = _series_outputs(args)
+    if args.open and args.no_rrd:
+        raise BadInput("--open: there is no recording to open (--no-rrd)")
     rec = recorder(args, params, "drop")
-    result = _drop(params, options, rec)
+    log = SeriesLog() if any(outputs["paths"].values()) else None
+    try:
+        if log is None:
+            result = _drop(params, options, rec)
+        elif rec is None:
+            result = run_drop(params, options, recorder=log)
+        else:
+            with rec:
+                result = run_drop(params, options, recorder=Tee(rec, log))
+    except BaseException:
+        # stopped (Ctrl-C, a signal) or failed: keep the series of what ran, as the recording does
+        if log is not None and len(log):
+            try:
+                _write_series(args, params, log, outputs)
+            except (OSError, BadInput) as err:
+                sys.stderr.write(f"samara: warning: the series files were not written: {err}\n")
+        raise
     d = drop_dict(result)
     d["rrd"] = str(rec.path) if rec is not None else None
+    files = _write_series(args, params, log, outputs) if log is not None else {}
+    for key in ("csv", "parquet", "png"):
+        d[key] = files.get(key)
     emit(args, d, drop_table(d))
+    if args.open and rec is not None:
+        from .view import open_recording
+        started, line = open_recording(rec.path)
+        if not started:
+            sys.stderr.write(f"samara: {line}\n")
+            sys.stderr.flush()
     return EXIT_OK if result.converged else EXIT_FAILED
 
 
@@ -171,10 +237,30 @@ def add_drop_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-rrd", action="store_true", help="write no recording")
 
 
+def add_output_flags(p: argparse.ArgumentParser) -> None:
+    """The drop's outputs beyond the recording: series files, a figure, the viewer."""
+    from samara_mj.sim.series import CHANNELS
+    p.add_argument("--open", action="store_true",
+                   help="open the recording in the Rerun viewer when the drop ends (with a display; "
+                        "otherwise print how to open it)")
+    p.add_argument("--csv", metavar="PATH",
+                   help="write the time series as CSV (t_s, then one column per channel, units in "
+                        "the names; folders are made)")
+    p.add_argument("--parquet", metavar="PATH",
+                   help="write the time series as Parquet (the same columns, units in the metadata)")
+    p.add_argument("--png", metavar="PATH",
+                   help="write a figure of sink (ft/s), spin (Hz), cone and tip twist (deg) and the "
+                        "cord tensions (lbf) against time (s)")
+    p.add_argument("--channels", metavar="A,B,...",
+                   help="the series of --csv/--parquet, comma-separated (default all): "
+                        + ", ".join(CHANNELS))
+
+
 def add_parsers(sub) -> None:
     dr = sub.add_parser("drop", help="a MuJoCo drop until lunar rotation, recorded for Rerun")
     add_config(dr)
     add_drop_flags(dr)
+    add_output_flags(dr)
     dr.set_defaults(func=cmd_drop)
     cp = sub.add_parser("compare", help="paper iteration, MuJoCo Newton and a drop side by side, "
                         "with stability and scan pattern")
@@ -189,5 +275,5 @@ def add_parsers(sub) -> None:
     mj.set_defaults(func=cmd_mjcf)
 
 
-__all__ = ["add_drop_flags", "add_parsers", "cmd_compare", "cmd_drop", "cmd_mjcf",
+__all__ = ["add_drop_flags", "add_output_flags", "add_parsers", "cmd_compare", "cmd_drop", "cmd_mjcf",
            "compare_text", "drop_options", "recorder", "run_id"]

@@ -9,9 +9,14 @@ Two free bodies and four tension-only cords (DESIGN section 3):
   trailing-edge end.
 
 Mass and principal inertia of both bodies are set explicitly, equal to :class:`Params`; the geoms
-(a cylinder for the centerbody, a capsule for the rod) are visual only: no collisions and no mass.
-The wing fabric has no geom: it is not a rigid body, and a box fixed to either body would show a
-wrong shape in flight; viewers draw it from the site positions.
+(a cylinder for the centerbody, a capsule for the rod) are visual only: no collisions (contype =
+conaffinity = 0), no density, no mass, in geom group :data:`VISUAL_GROUP`. The wing fabric is a
+skin named ``wing`` (MuJoCo's purely visual, body-driven mesh): its root edge is bound to the
+centerbody and its tip edge to the tip rod, so it is drawn between the root chord and the rod
+however the tip moves (flap, lag, twist), and it has no mass, no forces and no collisions: the
+dynamics are those of the two bodies and the four cords alone (a flex would be simulated; a geom
+fixed to either body would show a wrong shape in flight). The cords are drawn with explicit widths
+and one colour each (:data:`CORD_RGBA`).
 
 Sites ``root_le``, ``root_te`` (centerbody) and ``tip_le``, ``tip_te`` (tip) carry the eight cord
 ends (each site serves two cords). The spatial tendons ``cord_<name>`` (``geometry.CORD_NAMES``)
@@ -24,7 +29,10 @@ is added by the caller through ``mujoco.set_mjcb_passive``, adding to ``qfrc_pas
 
 Integrator and time step (measured by ``benchmarks/cord_frequency.py``): the stiffest cord mode
 of the Table-1 built-ins lies at 0.79-1.30 kHz (model-1.5lb highest), so ``omega dt`` is 0.50-0.82
-at the default ``dt = 1e-4`` s, well inside RK4's stability limit (2.83). RK4 is the default
+at the builder's default ``dt = 1e-4`` s, well inside RK4's stability limit (2.83). The MJCF
+written for users (:func:`mjcf_xml`, ``mjcf/*.xml``, ``samara mjcf``) carries the drop's time step
+instead, :data:`MJCF_TIMESTEP` = 2e-4 s (``omega dt`` 1.0-1.6, still inside the limit), so a model
+loaded from the file and stepped as it is behaves as ``samara drop`` does. RK4 is the default
 because it is 4th order for the rigid-body rotation that the steady state is made of: over 1 s of
 a wobbling, 10 Hz spinning pair with vibrating cords, the angular momentum changes by 3e-8
 (model-5lb) and 1.3e-7 (model-1.5lb) at dt = 1e-4, against 4.5e-4 and 5e-5 with the semi-implicit
@@ -72,10 +80,22 @@ _INTEGRATORS = {
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
 }
 
+#: the time step written into the MJCF files, s: the drop's default (samara_mj.sim.drop.DEFAULT_DT,
+#: not imported: the model layer does not depend on the simulation layer; a test checks they agree)
+MJCF_TIMESTEP = 2e-4
+#: geom/skin group of everything that is only drawn (MuJoCo's viewer shows groups 0-2)
+VISUAL_GROUP = 1
+WING_SKIN = "wing"
+
 _CB_RGBA = (0.55, 0.58, 0.62, 1.0)
 _ROD_RGBA = (0.85, 0.45, 0.15, 1.0)
-_CORD_RGBA = (0.1, 0.1, 0.1, 1.0)
+_WING_RGBA = (0.92, 0.78, 0.35, 0.85)
 _SITE_RGBA = (0.9, 0.1, 0.1, 1.0)
+#: cord colours (geometry.CORD_NAMES order): leading edge, trailing edge, the two diagonals
+CORD_RGBA = ((0.15, 0.45, 0.95, 1.0), (0.95, 0.55, 0.1, 1.0), (0.3, 0.75, 0.35, 1.0),
+             (0.85, 0.2, 0.2, 1.0))
+#: cord width drawn, in chords (1 % of the chord: 1 mm on the 4 in chord of model-5lb)
+CORD_WIDTH_CHORDS = 0.01
 
 
 def quat_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -174,6 +194,7 @@ def build_spec(
         conaffinity=0,
         density=0.0,
         mass=0.0,
+        group=VISUAL_GROUP,
         rgba=list(_CB_RGBA),
     )
     site_size = [0.02 * params.chord, 0.0, 0.0]
@@ -194,6 +215,7 @@ def build_spec(
         conaffinity=0,
         density=0.0,
         mass=0.0,
+        group=VISUAL_GROUP,
         rgba=list(_ROD_RGBA),
     )
     for name, pos in zip(TIP_SITE_NAMES, ends):
@@ -209,12 +231,36 @@ def build_spec(
             springlength=[0.0, float(rest[i])],
             damping=0.0,
             limited=0,
-            width=0.01 * params.chord,
-            rgba=list(_CORD_RGBA),
+            width=CORD_WIDTH_CHORDS * params.chord,
+            rgba=list(CORD_RGBA[i]),
         )
         ten.wrap_site(ROOT_SITE_NAMES[i_root])
         ten.wrap_site(TIP_SITE_NAMES[i_tip])
+
+    _add_wing_skin(spec, params, tip_pos, tip_rot)
+    # a light from above (visual only), besides the viewer's headlight
+    spec.worldbody.add_light(name="sun", pos=[0.0, 0.0, 5.0], dir=[0.0, 0.0, -1.0],
+                             diffuse=[0.5, 0.5, 0.5], specular=[0.1, 0.1, 0.1])
     return spec
+
+
+def _add_wing_skin(spec, params: Params, tip_pos, tip_rot) -> None:
+    """The wing as a two-triangle skin: vertices root LE, root TE (bound to the centerbody) and
+    tip TE, tip LE (bound to the tip), given in world coordinates at the bind pose (the model's
+    initial pose: centerbody at the origin, tip at its unloaded pose). Visual only."""
+    roots = geometry.root_sites(params)
+    tips = np.asarray(tip_pos) + geometry.tip_sites(params) @ np.asarray(tip_rot).T
+    skin = spec.add_skin()
+    skin.name = WING_SKIN
+    skin.vert = [float(v) for v in np.concatenate([roots[0], roots[1], tips[1], tips[0]])]
+    skin.face = [0, 1, 2, 0, 2, 3]
+    skin.bodyname = [BODY_NAMES[0], BODY_NAMES[1]]
+    skin.bindpos = [0.0, 0.0, 0.0] + [float(v) for v in tip_pos]
+    skin.bindquat = [1.0, 0.0, 0.0, 0.0] + [float(v) for v in quat_from_matrix(tip_rot)]
+    skin.vertid = [[0, 1], [2, 3]]
+    skin.vertweight = [[1.0, 1.0], [1.0, 1.0]]
+    skin.rgba = list(_WING_RGBA)
+    skin.group = VISUAL_GROUP
 
 
 def _compile(spec, params: Params) -> mujoco.MjModel:
@@ -238,8 +284,10 @@ def build_model(params: Params, **kw) -> mujoco.MjModel:
 def mjcf_xml(params: Params, **kw) -> str:
     """The MJCF text of the model of `params`; keywords as :func:`build_spec`.
 
-    Numbers carry MuJoCo's XML-writer precision (6 significant digits).
+    Numbers carry MuJoCo's XML-writer precision (6 significant digits). The time step is
+    :data:`MJCF_TIMESTEP` (the drop's) unless `timestep` is given.
     """
+    kw.setdefault("timestep", MJCF_TIMESTEP)
     spec = build_spec(params, **kw)
     _compile(spec, params)  # raise on an invalid model here rather than in the viewer
     return spec.to_xml()
