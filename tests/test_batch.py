@@ -33,7 +33,8 @@ def _same(a, b) -> list[str]:
 
 
 def _serial(cases):
-    return [run_drop(c.params, c.options, start_q=c.start_q, progress=False) for c in cases]
+    return [run_drop(c.params, c.options, start_q=c.start_q, carrier=c.carrier, wind=c.wind,
+                     progress=False) for c in cases]
 
 
 @pytest.fixture(scope="module")
@@ -100,3 +101,30 @@ def test_cases_stepped_together_must_share_the_time_step():
         run_batch([params("model-5lb")], progress=False)
     with pytest.raises(ValueError, match="nthread"):
         run_batch([a], nthread=0, progress=False)
+
+
+def test_gusts_a_carrier_and_the_ground_are_the_same_in_a_batch():
+    """A gusty drop, a tumbling release and one that reaches the ground: each batched drop is
+    its serial twin bit for bit (the air and the ground are per-drop passes too)."""
+    from samara_mj.core.wind import SEVERITY, wind_row
+    from samara_mj.sim.scenarios import Carrier, uniform_rotation
+
+    gust = wind_row(speed=4.0, direction=0.5, shear=1 / 7, w20=SEVERITY["moderate"],
+                    airspeed=25.0, key=99)
+    tumble = Carrier(velocity=(3.0, 0.0, 0.0), attitude=uniform_rotation((0.3, 0.6, 0.9)),
+                     rates=(2.0, -5.0, 1.0))
+    cases = [
+        DropCase(params("model-5lb"), DropOptions(duration=1.5), wind=gust),
+        DropCase(params("model-1.5lb"), DropOptions(duration=1.5), carrier=tumble),
+        DropCase(params("model-8lb"), DropOptions(duration=5.0, altitude=20.0,
+                                                  stop_at_ground=True)),
+    ]
+    serial = _serial(cases)
+    assert serial[2].status == "ground" and serial[2].reason == "ground", serial[2].message
+    assert serial[2].sim_time < 5.0
+    batched = run_batch(cases, nthread=2, progress=False)
+    for a, b in zip(serial, batched):
+        assert _same(a, b) == []
+    # the gusts moved the drop: it is not the still-air drop
+    calm = run_drop(params("model-5lb"), DropOptions(duration=1.5), progress=False)
+    assert not np.array_equal(calm.final_qpos, serial[0].final_qpos)

@@ -1,0 +1,232 @@
+"""Running a dispersion study: every sample's drop through the batch path, here or on Dask, or
+every sample's steady state by continuation from the nominal one (the fast path).
+
+Drops run in chunks through :func:`samara_mj.sim.batch.run_batch` on this machine's cores, or
+one chunk per Dask task (each task a batch of many drops). A batched drop is bit-identical to the
+same drop alone, and every sample is fixed by the seed and its index, so the results do not
+depend on the chunking, the thread count or where the chunks run.
+
+Results are SI :class:`SampleResult` records; units are converted when the study is written.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from samara_mj.core.progress import Progress, ProgressArg
+from samara_mj.core.status import Status
+from samara_mj.sim.batch import DropCase, default_threads, run_batch
+from samara_mj.sim.drop import DropResult
+from samara_mj.steady import steady_state
+from samara_mj.studies.parallel import run_on_dask
+
+from .plan import Sample, Study, samples
+
+METHODS = ("drop", "steady")
+#: drops per chunk: enough to keep every core busy to the end of a chunk, few enough to show
+#: progress and to bound memory (about 0.3 MB a drop)
+DEFAULT_CHUNK = 32
+
+
+@dataclass(frozen=True)
+class SampleResult:
+    """One sample's outcome (SI).
+
+    reached : lunar rotation reached (method "drop"), or a converged, stable steady state
+    (method "steady"). reason : why not, one word ("" when reached): tumble, wobble, settling,
+    ground, diverged, invalid (the sample's configuration), no_state, unstable. time_to_steady
+    s, altitude_lost m (release to lunar rotation, or to the end), sink_rate m/s, spin_rate rad/s,
+    cone_angle rad (whole-revolution means at lunar rotation; the steady state on the fast path),
+    drift (vx, vy) m/s of the c.g. over the last window, max_tension N, sim_time s.
+    """
+
+    index: int
+    values: Mapping[str, float]
+    reached: bool
+    status: str
+    reason: str
+    message: str
+    time_to_steady: float | None = None
+    altitude_lost: float | None = None
+    sink_rate: float | None = None
+    spin_rate: float | None = None
+    cone_angle: float | None = None
+    drift: tuple[float, float] | None = None
+    max_tension: float | None = None
+    sim_time: float = 0.0
+
+    def within(self, budget: float | None) -> bool | None:
+        """Whether lunar rotation came within `budget` m of altitude (None: no budget)."""
+        if budget is None:
+            return None
+        return bool(self.reached and self.altitude_lost is not None
+                    and self.altitude_lost <= budget)
+
+
+@dataclass(frozen=True)
+class Agreement:
+    """The fast path checked against drops on the samples both ran: the largest relative
+    difference of sink and spin and the largest cone difference (rad), over `n` samples."""
+
+    n: int
+    sink: float
+    spin: float
+    cone: float
+    indices: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class DispersionResult:
+    """A study and its samples' results; backend "threads", "dask" or "steady"; wall_s s."""
+
+    study: Study
+    method: str
+    results: tuple[SampleResult, ...]
+    backend: str
+    workers: int
+    wall_s: float
+    agreement: Agreement | None = None
+
+
+def from_drop(sample: Sample, r: DropResult) -> SampleResult:
+    """A sample's result from its drop."""
+    return SampleResult(
+        index=sample.index, values=dict(sample.values), reached=r.converged, status=str(r.status),
+        reason=r.reason, message=r.message, time_to_steady=r.time_to_steady,
+        altitude_lost=r.altitude_lost if r.converged else None, sink_rate=r.sink_rate, spin_rate=r.spin_rate,
+        cone_angle=r.cone_angle, drift=r.drift_velocity if r.converged else None,
+        max_tension=r.max_tension, sim_time=r.sim_time)
+
+
+def _invalid(sample: Sample) -> SampleResult:
+    return SampleResult(index=sample.index, values=dict(sample.values), reached=False,
+                        status=str(Status.ERROR), reason="invalid", message=sample.error)
+
+
+def run_cases(cases: Sequence[DropCase]) -> list[DropResult]:
+    """One chunk's drops in one batch on one thread (a Dask task; top level, so it pickles)."""
+    return run_batch(cases, nthread=1, progress=False)
+
+
+def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
+              dask=None, chunk: int | None = None, check: int = 8,
+              with_stability: bool = False, progress: ProgressArg = None) -> DispersionResult:
+    """Run every sample of `study`.
+
+    method : "drop" (every sample dropped) or "steady" (the fast path: each sample's steady
+        state, continued from the nominal one; only where just the configuration varies).
+    workers : threads of the local batches (default the cores this process may use). dask : a
+        Dask scheduler address (or Client) to run the chunks on instead. chunk : drops per chunk.
+    check : on the fast path, drop this many samples too and report how they agree.
+    with_stability : on the fast path, the stability of each sample's state (about 0.1 s each).
+    """
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
+    if chunk is not None and not (isinstance(chunk, int) and chunk >= 1):
+        raise ValueError(f"chunk: expected a whole number >= 1, got {chunk!r}")
+    plan = samples(study)
+    t0 = time.perf_counter()
+    if method == "steady":
+        if not study.tolerance_only:
+            raise ValueError("method steady: only a study that varies the configuration alone "
+                             "(no release or wind key, no tumble) has a steady answer per sample;"
+                             " drop the samples instead")
+        results = _steady(study, plan, with_stability, progress)
+        agreement = _check(plan, results, check, workers) if check > 0 else None
+        return DispersionResult(study, method, tuple(results), "steady", 1,
+                                time.perf_counter() - t0, agreement)
+    results: list[SampleResult | None] = [None] * len(plan)
+    for s in plan:
+        if s.case is None:
+            results[s.index] = _invalid(s)
+    todo = [s for s in plan if s.case is not None]
+    size = DEFAULT_CHUNK if chunk is None else chunk
+    chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
+    label = f"{study.params.name} dispersion"
+    with Progress(len(plan), label, unit="drop", progress=progress) as bar:
+        counts = [len(plan) - len(todo), 0]  # samples finished, of them in lunar rotation
+        bar.set(counts[0])
+
+        def done(k: int, drops: list[DropResult]) -> None:
+            for s, r in zip(chunks[k], drops):
+                results[s.index] = from_drop(s, r)
+                counts[1] += r.converged
+            counts[0] += len(drops)
+            bar.set(counts[0], f"{counts[1]} in lunar rotation")
+
+        if dask is not None:
+            backend = "dask"
+            n_workers = run_on_dask(run_cases, [[s.case for s in c] for c in chunks], dask, done)
+        else:
+            backend = "threads"
+            n_workers = default_threads() if workers is None else int(workers)
+            if n_workers < 1:
+                raise ValueError(f"workers: expected a whole number >= 1, got {workers!r}")
+            for k, c in enumerate(chunks):
+                base = counts[0]
+                drops = run_batch([s.case for s in c], nthread=n_workers,
+                                  progress=lambda d, _t, b=base: bar.set(b + d))
+                done(k, drops)
+    return DispersionResult(study, method, tuple(results), backend, n_workers,
+                            time.perf_counter() - t0)
+
+
+def _steady(study: Study, plan: list[Sample], with_stability: bool,
+            progress: ProgressArg) -> list[SampleResult]:
+    """Each sample's steady state, warm-started from the nominal one, else from the last
+    converged neighbour, else cold."""
+    nominal = steady_state(study.params)
+    out = []
+    with Progress(len(plan), f"{study.params.name} dispersion (steady)", unit="pt",
+                  progress=progress) as bar:
+        for s in plan:
+            if s.case is None:
+                out.append(_invalid(s))
+                bar.advance()
+                continue
+            p = s.case.params
+            start = nominal if nominal.converged else None
+            r = steady_state(p, start=start, with_stability=with_stability)
+            stable = r.stability.stable if (with_stability and r.stability is not None) else None
+            reached = bool(r.converged and (stable is None or stable))
+            reason = "" if reached else ("unstable" if r.converged else "no_state")
+            out.append(SampleResult(
+                index=s.index, values=dict(s.values), reached=reached, status=str(r.status),
+                reason=reason, message=r.message,
+                sink_rate=r.sink_rate if r.converged else None,
+                spin_rate=r.spin_rate if r.converged else None,
+                cone_angle=r.cone_angle if r.converged else None,
+                max_tension=float(np.max(r.cord_tensions)) if r.converged else None))
+            bar.advance()
+    return out
+
+
+def _check(plan: list[Sample], results: list[SampleResult], n: int,
+           workers: int | None) -> Agreement | None:
+    """Drop the first n samples with a steady state and compare."""
+    picked = [s for s in plan if s.case is not None and results[s.index].sink_rate is not None][:n]
+    if not picked:
+        return None
+    drops = run_batch([s.case for s in picked], nthread=workers or default_threads(),
+                      progress=False)
+    sink = spin = cone = 0.0
+    used = []
+    for s, d in zip(picked, drops):
+        if not d.converged:
+            continue
+        r = results[s.index]
+        sink = max(sink, abs(d.sink_rate - r.sink_rate) / abs(r.sink_rate))
+        spin = max(spin, abs(d.spin_rate - r.spin_rate) / abs(r.spin_rate))
+        cone = max(cone, abs(d.cone_angle - r.cone_angle))
+        used.append(s.index)
+    if not used:
+        return Agreement(0, math.nan, math.nan, math.nan, ())
+    return Agreement(len(used), sink, spin, cone, tuple(used))
+
+
+__all__ = ["Agreement", "DEFAULT_CHUNK", "DispersionResult", "METHODS", "SampleResult",
+           "from_drop", "run_cases", "run_study"]
