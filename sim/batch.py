@@ -28,7 +28,7 @@ from samara_mj.mj.stepping import BAD_STATE, collect_warnings
 from samara_mj.core.wind import W_SIZE
 
 from .air import blow
-from .detect import K, advance, new_track
+from .detect import K, K_SIZE, advance, new_track
 from .drop import DropOptions, DropResult, Flight
 from .scenarios import Carrier
 
@@ -65,15 +65,18 @@ def default_threads() -> int:
 
 
 def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
-              progress: ProgressArg = None, persistent: bool = False) -> list[DropResult]:
+              progress: ProgressArg = None, persistent: bool = False,
+              slots: int | None = None) -> list[DropResult]:
     """Run the drops `cases` together; returns their results in order.
 
     nthread : threads stepping the drops (default: the cores this process may use; 1 steps
         them one after another in this thread). progress : see :mod:`samara_mj.core.progress`
         (counts finished drops). persistent : one MjData per drop instead of one per thread
-        (more memory; the results are the same).
+        (more memory; the results are the same). slots : how many drops are in flight at once
+        (default all); a finished drop's slot takes the next case, so memory stays bounded and
+        every thread stays busy to the end.
 
-    A result's ``wall_s`` is the wall time of the whole batch, shared by its drops.
+    A result's ``wall_s`` is the wall time of the batch until that drop finished.
     """
     cases = list(cases)
     if not cases:
@@ -91,30 +94,55 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
         nthread = default_threads()
     if not (isinstance(nthread, int) and nthread >= 1):
         raise ValueError(f"nthread: must be a whole number >= 1, got {nthread!r}")
-    flights = [Flight(c.params, c.options, c.start_q, carrier=c.carrier, wind=c.wind)
-               for c in cases]
-    n = len(flights)
-    batch = Batch(flights[0].model, n, nthread=min(nthread, n), persistent=persistent)
-    batch.set_models([f.model for f in flights])
-    track = new_track([[c.params.body_mass, c.params.tip_mass] for c in cases])
-    winds = np.zeros((n, W_SIZE))
-    windy = np.array([i for i, f in enumerate(flights) if f.wind is not None], dtype=np.int64)
-    grounded = np.array([f.options.stop_at_ground for f in flights])
+    n = len(cases)
+    if slots is not None and not (isinstance(slots, int) and slots >= 1):
+        raise ValueError(f"slots: must be a whole number >= 1, got {slots!r}")
+    k = n if slots is None else min(slots, n)
+    flights: list[Flight | None] = [None] * n
+    results: list[DropResult | None] = [None] * n
+    first = _flight(cases[0])
+    batch = Batch(first.model, k, nthread=min(nthread, k), persistent=persistent)
+    track = np.zeros((k, K_SIZE))
+    winds = np.zeros((k, W_SIZE))
+    owner = np.full(k, -1, dtype=np.int64)  # the case each slot flies
+    steps = np.zeros(k, dtype=np.int64)
+    max_steps = np.zeros(k, dtype=np.int64)
+    t_stop = np.zeros(k)
+    grounded = np.zeros(k, dtype=bool)
+    windy = np.zeros(k, dtype=bool)
+    models: list = [first.model] * k
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    for i, f in enumerate(flights):
+    queue = iter(range(n))
+
+    def load(slot: int) -> bool:
+        """Start the next case in `slot`; False when there is none."""
+        i = next(queue, None)
+        if i is None:
+            owner[slot] = -1
+            return False
+        f = first if i == 0 else _flight(cases[i])
+        flights[i] = f
+        c = cases[i]
+        track[slot] = new_track([[c.params.body_mass, c.params.tip_mass]])[0]
+        winds[slot] = 0.0
         data = mujoco.MjData(f.model)
-        f.start(data, track, i, winds)
-        mujoco.mj_getState(f.model, data, batch.state[i], spec)
+        f.start(data, track, slot, winds)
+        mujoco.mj_getState(f.model, data, batch.state[slot], spec)
+        models[slot] = f.model
+        owner[slot], steps[slot], max_steps[slot] = i, 0, f.max_steps
+        t_stop[slot] = f.options.duration - 1e-12
+        grounded[slot] = f.options.stop_at_ground
+        windy[slot] = f.wind is not None
+        return True
+
+    for slot in range(k):
+        load(slot)
+    batch.set_models(models)
     qpos, qvel, user = batch.bind("qpos"), batch.bind("qvel"), batch.bind("userdata")
     sim_time, ten_length = batch.bind("time"), batch.bind("ten_length")
-    substeps, step_dt = flights[0].substeps, flights[0].sample_dt
-    # the drops' clocks, step counts and limits as arrays: a drop needs Python only when a
-    # revolution completes or something went wrong
-    steps = np.zeros(n, dtype=np.int64)
-    max_steps = np.array([f.max_steps for f in flights], dtype=np.int64)
-    t_stop = np.array([f.options.duration - 1e-12 for f in flights])
-    active = np.arange(n, dtype=np.int64)
-    left = n
+    substeps, step_dt = first.substeps, first.sample_dt
+    active = np.arange(k, dtype=np.int64)
+    finished = 0
     warnings_seen: list[str] = []
     bar = Progress(n, f"{n} drops", unit="drop", progress=progress)
     wall0 = time.perf_counter()
@@ -122,8 +150,9 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
         with callback.installed(), collect_warnings(warnings_seen):
             while active.size:
                 before = sim_time[active]
-                if windy.size:
-                    blow(qpos, user, np.intersect1d(windy, active), step_dt, winds)
+                blown = active[windy[active]]
+                if blown.size:
+                    blow(qpos, user, blown, step_dt, winds)
                 batch.step(active, nstep=substeps)
                 advance(qpos, qvel, user, active, step_dt, track)
                 steps[active] += substeps
@@ -132,32 +161,43 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
                        | (batch.warning[active][:, _BAD, 1].sum(axis=1) > 0))
                 landed = ~bad & grounded[active] & (track[active, K.Z] <= 0.0)
                 stop = bad | landed | (now >= t_stop[active]) | (steps[active] >= max_steps[active])
-                for k in np.flatnonzero(bad | landed | (track[active, K.REV] != 0.0)):
-                    i = active[k]
-                    f = flights[i]
-                    f.steps = int(steps[i])
-                    if bad[k]:
-                        f.t = float(before[k])
-                        f.blew_up(f.t, _what(batch.warning[i]))
-                    elif landed[k]:
-                        f.landed(float(now[k]), track[i])
+                for j in np.flatnonzero(bad | landed | (track[active, K.REV] != 0.0)):
+                    slot = active[j]
+                    f = flights[owner[slot]]
+                    f.steps = int(steps[slot])
+                    if bad[j]:
+                        f.t = float(before[j])
+                        f.blew_up(f.t, _what(batch.warning[slot]))
+                    elif landed[j]:
+                        f.landed(float(now[j]), track[slot])
                     else:
-                        f.sampled(float(now[k]), track[i], ten_length[i])
-                    stop[k] |= not f.running
-                if stop.any():
-                    for i in active[stop]:
-                        f = flights[i]
-                        if f.status not in (Status.DIVERGED, Status.GROUND):
-                            f.t, f.steps = float(sim_time[i]), int(steps[i])
-                    left -= int(stop.sum())
-                    bar.set(n - left)
-                    active = active[~stop]
+                        f.sampled(float(now[j]), track[slot], ten_length[slot])
+                    stop[j] |= not f.running
+                if not stop.any():
+                    continue
+                refilled = False
+                for slot in active[stop]:
+                    i = owner[slot]
+                    f = flights[i]
+                    if f.status not in (Status.DIVERGED, Status.GROUND):
+                        f.t, f.steps = float(sim_time[slot]), int(steps[slot])
+                    results[i] = f.result(time.perf_counter() - wall0, qpos[slot], qvel[slot])
+                    flights[i] = None  # its model and state are no longer needed
+                    finished += 1
+                    refilled |= load(slot)
+                bar.set(finished)
+                if refilled:
+                    batch.set_models(models)
+                active = np.flatnonzero(owner >= 0).astype(np.int64)
     except KeyboardInterrupt:
-        raise KeyboardInterrupt(f"interrupted with {n - left} of {n} drops finished") from None
+        raise KeyboardInterrupt(f"interrupted with {finished} of {n} drops finished") from None
     finally:
         bar.close()
-    wall = time.perf_counter() - wall0
-    return [f.result(wall, qpos[i], qvel[i]) for i, f in enumerate(flights)]
+    return results
+
+
+def _flight(case: DropCase) -> Flight:
+    return Flight(case.params, case.options, case.start_q, carrier=case.carrier, wind=case.wind)
 
 
 def _what(warning: np.ndarray) -> str:

@@ -56,9 +56,12 @@ def serial_results(mixed_cases):
     return _serial(mixed_cases)
 
 
-@pytest.mark.parametrize("nthread", [1, 2])
-def test_batched_drops_equal_serial_drops_bit_for_bit(mixed_cases, serial_results, nthread):
-    batched = run_batch(mixed_cases, nthread=nthread, progress=False)
+@pytest.mark.parametrize("nthread, slots", [(1, None), (2, None), (2, 2)])
+def test_batched_drops_equal_serial_drops_bit_for_bit(mixed_cases, serial_results, nthread,
+                                                      slots):
+    """All drops at once on one or two threads, or two slots that take the next drop as one
+    finishes."""
+    batched = run_batch(mixed_cases, nthread=nthread, progress=False, slots=slots)
     assert len(batched) == len(mixed_cases)
     for case, a, b in zip(mixed_cases, serial_results, batched):
         assert _same(a, b) == [], (case.params.name, case.options.scenario, _same(a, b))

@@ -219,7 +219,7 @@ def add_parser(sub) -> None:
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run the chunks on this Dask scheduler (HOST:PORT) instead")
     p.add_argument("--chunk", type=positive_int(100_000), default=None, metavar="N",
-                   help="drops per chunk (one Dask task each; default 32)")
+                   help="drops per chunk (default: one local batch; 64 per Dask task)")
     p.add_argument("--record", type=_whole(ds_plan.MAX_SAMPLES), default=None, metavar="INDEX",
                    help="also record sample INDEX's drop as a Rerun .rrd beside the results")
     p.add_argument("--out", default="dispersion", metavar="DIR",

@@ -27,9 +27,11 @@ from samara_mj.studies.parallel import run_on_dask
 from .plan import Sample, Study, samples
 
 METHODS = ("drop", "steady")
-#: drops per chunk: enough to keep every core busy to the end of a chunk, few enough to show
-#: progress and to bound memory (about 0.3 MB a drop)
-DEFAULT_CHUNK = 32
+#: drops per chunk (a Dask task): many, so that a task's overhead is small against its drops
+DEFAULT_CHUNK = 64
+#: drops in flight at once per thread: a finished drop's slot takes the next, so every thread
+#: stays busy to the end and memory stays bounded (about 0.3 MB a drop)
+SLOTS_PER_THREAD = 8
 
 
 @dataclass(frozen=True)
@@ -109,7 +111,7 @@ def _invalid(sample: Sample) -> SampleResult:
 
 def run_cases(cases: Sequence[DropCase]) -> list[DropResult]:
     """One chunk's drops in one batch on one thread (a Dask task; top level, so it pickles)."""
-    return run_batch(cases, nthread=1, progress=False)
+    return run_batch(cases, nthread=1, progress=False, slots=SLOTS_PER_THREAD)
 
 
 def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
@@ -119,8 +121,9 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
 
     method : "drop" (every sample dropped) or "steady" (the fast path: each sample's steady
         state, continued from the nominal one; only where just the configuration varies).
-    workers : threads of the local batches (default the cores this process may use). dask : a
-        Dask scheduler address (or Client) to run the chunks on instead. chunk : drops per chunk.
+    workers : threads of the local batch (default the cores this process may use). dask : a
+        Dask scheduler address (or Client) to run the chunks on instead. chunk : drops per chunk
+        (default: one local batch; DEFAULT_CHUNK drops per Dask task).
     check : on the fast path, drop this many samples too and report how they agree.
     with_stability : on the fast path, the stability of each sample's state (about 0.1 s each).
     """
@@ -144,7 +147,10 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
         if s.case is None:
             results[s.index] = _invalid(s)
     todo = [s for s in plan if s.case is not None]
-    size = DEFAULT_CHUNK if chunk is None else chunk
+    if dask is not None:
+        size = DEFAULT_CHUNK if chunk is None else chunk
+    else:  # one batch whose slots refill as drops finish, unless chunks are asked for
+        size = max(1, len(todo)) if chunk is None else chunk
     chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
     label = f"{study.params.name} dispersion"
     with Progress(len(plan), label, unit="drop", progress=progress) as bar:
@@ -169,6 +175,7 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
             for k, c in enumerate(chunks):
                 base = counts[0]
                 drops = run_batch([s.case for s in c], nthread=n_workers,
+                                  slots=SLOTS_PER_THREAD * n_workers,
                                   progress=lambda d, _t, b=base: bar.set(b + d))
                 done(k, drops)
     return DispersionResult(study, method, tuple(results), backend, n_workers,
@@ -228,5 +235,5 @@ def _check(plan: list[Sample], results: list[SampleResult], n: int,
     return Agreement(len(used), sink, spin, cone, tuple(used))
 
 
-__all__ = ["Agreement", "DEFAULT_CHUNK", "DispersionResult", "METHODS", "SampleResult",
+__all__ = ["Agreement", "DEFAULT_CHUNK", "SLOTS_PER_THREAD", "DispersionResult", "METHODS", "SampleResult",
            "from_drop", "run_cases", "run_study"]
