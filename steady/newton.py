@@ -8,9 +8,11 @@ taken, as the paper describes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import warnings
 from typing import Callable
 
 import numpy as np
+from scipy import linalg
 
 from samara_mj.core.status import Status
 
@@ -75,6 +77,7 @@ def damped_newton(
     unknowns: np.ndarray | None = None,
     residuals: np.ndarray | None = None,
     jacobian: Callable | None = None,
+    reuse_jacobian: bool = False,
 ) -> NewtonResult:
     """Solve fun(x) = 0 by damped Newton.
 
@@ -86,6 +89,9 @@ def damped_newton(
     unknowns, residuals : index arrays to solve a square subsystem (others held fixed / ignored).
     jacobian : (x, steps, cols) -> the central-difference Jacobian of fun (all rows) by columns
         cols, where one is faster than calling fun column by column (a compiled system's).
+    reuse_jacobian : keep the factored Jacobian while full steps shrink the residual at least
+        tenfold (a start near the solution: each such iteration costs one evaluation); it is
+        computed afresh whenever they do not. The solution is the same to the tolerance.
     """
     x = np.array(x0, dtype=float)
     scale = np.asarray(x_scale, dtype=float)
@@ -112,21 +118,37 @@ def damped_newton(
     steps = fd_step * scale
     status, message = Status.MAX_ITERATIONS, f"no convergence in {max_iter} iterations"
     it = 0
+    factored = None  # (lu, piv) of the scaled Jacobian in use, when reused
+    fresh = True
     for it in range(1, max_iter + 1):
         if norm <= tol:
             status, message = Status.CONVERGED, f"converged in {it - 1} iterations"
             it -= 1
             break
-        if jacobian is not None:
-            jac = jacobian(x, steps, cols)
-            nfev += 2 * cols.size
-            if rows is not None:
-                jac = jac[rows]
-        else:
-            jac = central_jacobian(f, x, steps, cols)
+        if factored is None:
+            if jacobian is not None:
+                jac = jacobian(x, steps, cols)
+                nfev += 2 * cols.size
+                if rows is not None:
+                    jac = jac[rows]
+            else:
+                jac = central_jacobian(f, x, steps, cols)
+            fresh = True
         try:
-            dx = -np.linalg.solve(jac * scale[cols], g) * scale[cols]
-        except np.linalg.LinAlgError:
+            if reuse_jacobian:
+                if factored is None:
+                    js = jac * scale[cols]
+                    if not np.all(np.isfinite(js)):
+                        raise np.linalg.LinAlgError("not finite")
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore", linalg.LinAlgWarning)
+                        factored = linalg.lu_factor(js, check_finite=False)
+                    if np.any(np.diagonal(factored[0]) == 0.0):
+                        raise np.linalg.LinAlgError("singular")
+                dx = -linalg.lu_solve(factored, g, check_finite=False) * scale[cols]
+            else:
+                dx = -np.linalg.solve(jac * scale[cols], g) * scale[cols]
+        except (np.linalg.LinAlgError, ValueError):
             status, message = Status.SINGULAR, f"singular Jacobian at iteration {it}"
             break
         snorm = float(np.max(np.abs(dx / scale[cols])))
@@ -143,11 +165,17 @@ def damped_newton(
                 accepted = True
                 break
             lam *= 0.5
+        if reuse_jacobian and not fresh and not accepted:
+            factored = None  # the old Jacobian gives no descent here: a fresh one, same x
+            continue
         log.append(IterationLog(it, norm, snorm, lam if accepted else 0.0))
         if not accepted:
             status, message = Status.STALLED, f"no step reduced the residual at iteration {it} (residual {norm:.3g})"
             break
+        if reuse_jacobian and not (lam == 1.0 and nt <= 0.1 * norm):
+            factored = None  # it no longer contracts well: a fresh one at the next iteration
         x, g, norm, merit = xt, gt, nt, mt
+        fresh = False
     else:
         if norm <= tol:
             status, message = Status.CONVERGED, f"converged in {max_iter} iterations"

@@ -597,7 +597,7 @@ def warm_solve(p: Params, system, method: str, start, *,
     if not np.all(np.isfinite(q0)):
         return None
     try:
-        r = _newton(system, q0, p, tol=tol, max_iter=max_iter)
+        r = _newton(system, q0, p, tol=tol, max_iter=max_iter, reuse_jacobian=True)
     except FloatingPointError:  # the residual is not finite at the start
         return None
     evaluate = system.raw_residual
