@@ -1,0 +1,34 @@
+"""The layers of docs/architecture.md, checked by import-linter on the package as installed.
+
+``sim/`` and ``steady/`` are installed as ``samara_mj.sim`` and ``samara_mj.steady`` (a
+package-dir mapping), which import-linter cannot follow in the source tree: the test lays the
+package out as it is installed, in a temporary folder, and runs ``lint-imports`` on it with the
+contracts of pyproject.toml.
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_layer_imports_only_from_the_layers_below(tmp_path):
+    pytest.importorskip("importlinter")
+    pkg = tmp_path / "samara_mj"
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    shutil.copytree(ROOT / "samara_mj", pkg, ignore=ignore)
+    shutil.copytree(ROOT / "sim", pkg / "sim", ignore=ignore)
+    shutil.copytree(ROOT / "steady", pkg / "steady", ignore=ignore)
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    lint = Path(sys.executable).with_name("lint-imports")
+    r = subprocess.run([str(lint), "--config", str(tmp_path / "pyproject.toml")], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300,
+                       env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin",
+                            "HOME": str(tmp_path)})
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
+    assert "Contracts: 2 kept, 0 broken" in r.stdout, r.stdout[-2000:]
