@@ -5,7 +5,7 @@
     <flag contact="disable"/>
   </option>
 
-  <size nuserdata="1151"/>
+  <size nuserdata="1175"/>
 
   <statistic extent="0.508" center="0 0.127 0"/>
 

@@ -24,7 +24,6 @@ from numba.extending import intrinsic
 
 from samara_mj.core import aero
 from samara_mj.core.layout import O, O_SIZE, P_SIZE
-from samara_mj.core.mat3 import mtv, mv
 from samara_mj.core.params import Params
 
 from .structs import checked_offsets
@@ -58,14 +57,43 @@ O_QFRC = _OFF["data.qfrc_passive"]
 O_USER = _OFF["data.userdata"]
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _quat_to_mat(q):
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _quat_into(q, i, R):
+    """The rotation matrix of the quaternion q[i:i+4] (w, x, y, z) into R (3, 3)."""
+    w, x, y, z = q[i], q[i + 1], q[i + 2], q[i + 3]
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _rotate(q, i, v, j):
+    """R(q[i:i+4]) v[j:j+3] as three numbers, without building R (the held stages)."""
+    w, x, y, z = q[i], q[i + 1], q[i + 2], q[i + 3]
+    a, b, c = v[j], v[j + 1], v[j + 2]
+    return ((1 - 2 * (y * y + z * z)) * a + 2 * (x * y - w * z) * b + 2 * (x * z + w * y) * c,
+            2 * (x * y + w * z) * a + (1 - 2 * (x * x + z * z)) * b + 2 * (y * z - w * x) * c,
+            2 * (x * z - w * y) * a + 2 * (y * z + w * x) * b + (1 - 2 * (x * x + y * y)) * c)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _mv_into(R, v, j, out, k):
+    """out[k:k+3] = R v[j:j+3]."""
+    for r in range(3):
+        out[k + r] = R[r, 0] * v[j] + R[r, 1] * v[j + 1] + R[r, 2] * v[j + 2]
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _mtv_into(R, v, j, out, k):
+    """out[k:k+3] = R^T v[j:j+3]."""
+    for r in range(3):
+        out[k + r] = R[0, r] * v[j] + R[1, r] * v[j + 1] + R[2, r] * v[j + 2]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -75,39 +103,44 @@ def apply_aero(qpos, qvel, qfrc, user, time, timestep):
     With the hold on (user[U.HOLD] = 1), the kernel runs once per time step, at the first call
     of a step, and the later Runge-Kutta stages of that step reuse its loads expressed in each
     body's own axes (exact in steady lunar rotation, where those are constant); with it off, every
-    call evaluates the kernel (mj_forward for the steady Newton).
+    call evaluates the kernel (mj_forward for the steady Newton). Nothing is allocated: the
+    matrices and angular velocities live in the userdata's scratch block, and the held stages
+    rotate the held loads straight from the quaternions.
     """
-    prm = user[U.PARAMS:U.PARAMS + P_SIZE]
-    out = user[U.OUT:U.OUT + O_SIZE]
-    table = user[U.TABLE:U.TABLE + N_TABLE].reshape((3, N_TABLE // 3))
     scale = user[U.SCALE]
-    R1 = _quat_to_mat(qpos[3:7])
-    R2 = _quat_to_mat(qpos[10:14])
     held = user[U.HOLD_LOADS:U.HOLD_LOADS + 12]
     fresh = not (user[U.HOLD] > 0.5 and user[U.HOLD_TIME] <= time < user[U.HOLD_TIME] + 0.999 * timestep)
     if fresh:
-        x1 = qpos[0:3].copy()
-        x2 = qpos[7:10].copy()
-        v1 = qvel[0:3].copy()
-        v2 = qvel[6:9].copy()
-        w1 = mv(R1, qvel[3:6])
-        w2 = mv(R2, qvel[9:12])
-        wind = user[U.WIND:U.WIND + 6].copy()
-        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, user[U.INFLOW], out)
+        prm = user[U.PARAMS:U.PARAMS + P_SIZE]
+        out = user[U.OUT:U.OUT + O_SIZE]
+        table = user[U.TABLE:U.TABLE + N_TABLE].reshape((3, N_TABLE // 3))
+        R1 = user[U.SCRATCH:U.SCRATCH + 9].reshape((3, 3))
+        R2 = user[U.SCRATCH + 9:U.SCRATCH + 18].reshape((3, 3))
+        w = user[U.SCRATCH + 18:U.SCRATCH + 24]
+        _quat_into(qpos, 3, R1)
+        _quat_into(qpos, 10, R2)
+        _mv_into(R1, qvel, 3, w, 0)  # the free joint's angular velocity is in body axes
+        _mv_into(R2, qvel, 9, w, 3)
+        aero.aero_loads(prm, table, qpos[0:3], R1, qvel[0:3], w[0:3], qpos[7:10], R2,
+                        qvel[6:9], w[3:6], user[U.WIND:U.WIND + 6], user[U.INFLOW], out)
         user[U.INFLOW] = out[O.INFLOW]
         user[U.CALLS] += 1.0
         user[U.HOLD_TIME] = time
         # body axes: centerbody force and moment in R1, tip force and moment in R2
-        held[0:3] = mtv(R1, out[O.F1:O.F1 + 3])
-        held[3:6] = mtv(R1, out[O.M1:O.M1 + 3])
-        held[6:9] = mtv(R2, out[O.F2:O.F2 + 3])
-        held[9:12] = mtv(R2, out[O.M2:O.M2 + 3])
-    f1 = mv(R1, held[0:3])
-    f2 = mv(R2, held[6:9])
+        _mtv_into(R1, out, O.F1, held, 0)
+        _mtv_into(R1, out, O.M1, held, 3)
+        _mtv_into(R2, out, O.F2, held, 6)
+        _mtv_into(R2, out, O.M2, held, 9)
+    f10, f11, f12 = _rotate(qpos, 3, held, 0)
+    f20, f21, f22 = _rotate(qpos, 10, held, 6)
+    qfrc[0] += scale * f10
+    qfrc[1] += scale * f11
+    qfrc[2] += scale * f12
+    qfrc[6] += scale * f20
+    qfrc[7] += scale * f21
+    qfrc[8] += scale * f22
     for i in range(3):
-        qfrc[i] += scale * f1[i]
         qfrc[3 + i] += scale * held[3 + i]
-        qfrc[6 + i] += scale * f2[i]
         qfrc[9 + i] += scale * held[9 + i]
 
 

@@ -24,6 +24,7 @@ U, N_USERDATA = slots("U", (
     ("HOLD_TIME", 1),    # time of the held evaluation, s
     ("TIMESTEP", 1),     # the model's time step, s
     ("HOLD_LOADS", 12),  # held loads in body axes: F1, M1 (centerbody), F2, M2 (tip)
+    ("SCRATCH", 24),     # the callback's work space: R1, R2 (3 x 3 each), w1, w2 (world, rad/s)
     ("PARAMS", P_SIZE),  # the kernel's parameter vector (core.layout.P)
     ("OUT", O_SIZE),     # the kernel's output of the last evaluation (core.layout.O)
     ("TABLE", N_TABLE),  # the samara section table, (3, 361) row-major
