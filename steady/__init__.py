@@ -50,7 +50,7 @@ def steady_branches(p: Params, *, method: str = "paper", with_stability: bool = 
 
 
 def steady_state(p: Params, *, method: str = "paper", start=None, with_stability: bool | None = None,
-                 max_iter: int = 40) -> SteadyResult:
+                 max_iter: int = 40, cold: bool = True) -> SteadyResult:
     """Steady lunar rotation of configuration `p` (SI :class:`~samara_mj.core.params.Params`).
 
     method : "paper" (our equations, the paper's iteration) or "mujoco" (Newton on mj_forward).
@@ -61,6 +61,8 @@ def steady_state(p: Params, *, method: str = "paper", start=None, with_stability
         states in ``branches``, when none is stable).
     with_stability : compute the stability of the answer (default: yes for a cold solve, no for
         a warm one; a cold solve without it answers by the spin torque alone).
+    cold : with a start, fall back to the cold search when the warm Newton fails (False: report
+        the failure, status NO_START, without searching).
     """
     t0 = time.perf_counter()
     sys_ = _system(p, method)
@@ -68,6 +70,10 @@ def steady_state(p: Params, *, method: str = "paper", start=None, with_stability
         warm = warm_solve(p, sys_, method, start, max_iter=max_iter)
         if warm is not None:
             return _with_stability(p, warm) if with_stability else warm
+        if not cold:
+            return failure(p, method, sys_.raw_residual, Status.NO_START,
+                           "no lunar rotation continued from the start (no cold search run)",
+                           t0=t0)
     want = True if with_stability is None else with_stability
     states, search = steady_branches(p, method=method, with_stability=want)
     wall = time.perf_counter() - t0 - sum(s.stability.wall_s for s in states if s.stability)

@@ -291,3 +291,22 @@ def test_design_bad_input(capsys):
 def test_base_params_fills_a_placeholder_wing():
     p = base_params("design-b")
     assert config_value(p, "wing.chord_in") == pytest.approx(3.6, rel=1e-15)
+
+
+def test_a_region_without_lunar_rotation_is_searched_every_fourth_point():
+    """Past the last tip c.g. with a lunar rotation, the cold search runs at the first failing
+    point and then at every fourth; the points between say so. Every point the sweep fails is a
+    point a full cold solve fails too (nothing is lost by the skips)."""
+    from samara_mj.studies.sweep import sweep as run_sweep
+    from samara_mj.studies.sweep.run import SKIP_COLD
+
+    r = run_sweep("model-1.5lb", ["wing.span_in=7.1"], [("wing.tip_cg_pct_chord", 38.0, 46.0, 9)],
+                  workers=1, progress=False, stability="none")
+    failed = [pt for pt in r.points if not pt.result.converged]
+    assert len(failed) >= SKIP_COLD + 1, [pt.result.message for pt in r.points]
+    skipped = [pt for pt in failed if "not run again" in pt.result.message]
+    assert 0 < len(skipped) < len(failed)
+    for pt in failed:
+        cg = r.value(pt.index, "wing.tip_cg_pct_chord")
+        alone = answer("model-1.5lb", "wing.span_in=7.1", f"wing.tip_cg_pct_chord={cg!r}")
+        assert not alone.converged, cg

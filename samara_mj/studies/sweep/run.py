@@ -35,6 +35,8 @@ from .plan import SweepPlan
 JUMP_FACTOR, JUMP_FLOOR = 5.0, 0.02
 #: a chain's first step (no step before it to compare with) is a jump beyond this change
 FIRST_JUMP = 0.25
+#: points in a row that skip the cold search after one found nothing
+SKIP_COLD = 3
 
 
 @dataclass(frozen=True)
@@ -130,12 +132,17 @@ def run_chunk(task) -> list[SweepPoint]:
 
     Each point is warm-started from its first converged neighbour; failing that, from the
     nearest converged point up its chain of warm starts; failing that, from the task's start
-    (the first point of the chain too), or cold.
+    (the first point of the chain too), or cold. Where the cold search already found nothing at
+    the point before it in the chain, a point whose warm Newton fails does not search again, up
+    to SKIP_COLD points in a row (a region without lunar rotation costs a search every
+    SKIP_COLD + 1 points, not one per point, and a branch that comes back is found within that
+    many); its message says so.
     """
     method, mode, items, chain_start = task
     solved: dict[int, SteadyResult] = {}
     came_from: dict[int, int | None] = {}
     steps: dict[int, float] = {}  # flat index -> relative change from its own warm start
+    barren: dict[int, int] = {}  # points that found nothing -> cold searches skipped in a row
     out = []
     for index, neighbours, params in items:
         start_index = next((n for n in neighbours if n in solved), None)
@@ -146,9 +153,16 @@ def run_chunk(task) -> list[SweepPoint]:
         start = solved.get(start_index) if start_index is not None else chain_start
         came_from[index] = neighbours[0] if neighbours else None
         cpu = time.process_time()
+        skipped = barren.get(neighbours[0], SKIP_COLD) if neighbours else SKIP_COLD
+        skip = skipped < SKIP_COLD and start is not None
         try:
             r = steady_state(params, method=method, start=start,
-                             with_stability=(mode == "all"))
+                             with_stability=(mode == "all"), cold=not skip)
+            if skip and not r.converged:
+                r = dataclasses.replace(r, message=(
+                    "no lunar rotation continued from the neighbours, and the cold search found "
+                    "none at the point before this one, so it was not run again here "
+                    "(samara steady searches this point in full)"))
         except Exception as err:  # a solver crash is a failed point, never a lost one
             msg = " ".join(f"{type(err).__name__}: {err}".split())
             r = _crash(params, method, msg)
@@ -174,6 +188,8 @@ def run_chunk(task) -> list[SweepPoint]:
         cpu = time.process_time() - cpu
         if r.converged:
             solved[index] = r
+        elif not r.warm:
+            barren[index] = skipped + 1 if skip else 0
         out.append(SweepPoint(index, _compact(r), start_index if warm else None, jump, cpu,
                               start_index))
     # a neighbour's stability computed after it was recorded (at a jump) goes in its record
