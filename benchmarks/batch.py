@@ -20,6 +20,8 @@ from samara_mj.core.lunar import release_rates
 from samara_mj.sim.batch import DropCase, default_threads, run_batch
 from samara_mj.sim.drop import DropOptions, run_drop
 
+from _machine import machine_line  # benchmarks/_machine.py, beside this script
+
 
 def _identical(a, b) -> bool:
     fa, fb = dataclasses.asdict(a), dataclasses.asdict(b)
@@ -37,7 +39,12 @@ def main() -> None:
     ap.add_argument("--drops", type=int, default=8)
     ap.add_argument("--duration", type=float, default=6.0, help="s of flight per drop")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--quick", action="store_true",
+                    help="a few seconds: 2 drops of 0.5 s, 1 repeat")
     a = ap.parse_args()
+    print(machine_line())
+    if a.quick:
+        a.drops, a.duration, a.repeats = 2, 0.5, 1
     p = load_params("model-5lb")
     spin0, _ = release_rates(p)
     cases = [DropCase(p, DropOptions(duration=a.duration, spin=spin0 * f))

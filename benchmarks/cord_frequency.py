@@ -1,5 +1,9 @@
 """Cord mode frequencies of the built-ins and integrator accuracy/cost, to choose the default
-integrator and time step of the MuJoCo model (run by hand: ``python benchmarks/cord_frequency.py``).
+integrator and time step of the MuJoCo model.
+
+Run by hand: ``python benchmarks/cord_frequency.py [--configs NAME ...] [--t-end S] [--quick]``.
+It prints two tables (no speed target: the figures are what the choice of RK4 at the drop's
+default step, ``samara_mj.sim.drop.DEFAULT_DT``, rests on; docs/model.md section 7):
 
 1. Modes: the two-body model, gravity off, at rest with every cord stretched 10 um (taut but
    with negligible geometric stiffness), linearised by central differences of
@@ -13,46 +17,56 @@ integrator and time step of the MuJoCo model (run by hand: ``python benchmarks/c
    ``-ln|R(i z)| / z`` with ``z = omega dt`` and ``R`` the RK4 amplification factor; semi-implicit
    Euler adds none to a linear oscillator (symplectic) but shifts its frequency by ``~z^2 / 24``
    and is 1st order for the rigid-body rotation.
+   The table gives ``omega dt`` and RK4's damping ratio at the default step.
 2. Drift: a tilted, wobbling pair spinning at 10 Hz with vibrating cords (gravity off, no
-   aerodynamics) run for 1 s with Euler, implicitfast and RK4 at dt = 5e-5, 1e-4, 2e-4 s:
+   aerodynamics) run for ``--t-end`` (1) s with Euler, implicitfast and RK4 at dt = 5e-5, 1e-4,
+   2e-4 s:
    max |E - E0| / E0 (kinetic + cord energy), the relative change of the angular momentum about
    the system c.m., and mj_step speed (steps per wall-clock second, one core) bare and with a
    no-op Python mjcb_passive (RK4 calls the callback 4 times per step, Euler once). No trajectory error is listed: in this
    state cords go slack and taut again, and at those kinks of the cord force a fixed-step
    trajectory converges only erratically (differences of 1e-5..1e-3 rad in attitude after 1 s
    between RK4 runs at 2.5e-5..6.25e-6 s), so a reference run would not be one.
+``--quick``: the modes of every built-in, the drift of model-5lb only, over 0.1 s, at the default
+step, with fewer timed steps.
 """
 from __future__ import annotations
 
+import argparse
 import time
 
 import mujoco
 import numpy as np
 
-from samara_mj import geometry, model as M
-from samara_mj.params import Params
+from samara_mj.core import geometry
+from samara_mj.core.config import load_params
+from samara_mj.core.params import Params
+from samara_mj.mj import state as mjstate
+from samara_mj.mj.model import MJCF_BUILTINS, build_model, quat_from_matrix
+from samara_mj.sim.drop import DEFAULT_DT
+
+from _machine import machine_line  # benchmarks/_machine.py, beside this script
+
 
 
 def params_of(name: str) -> Params:
-    from samara_mj.config import load_params
-
     return load_params(name)
 
 
 def _rest_state(m, d, p: Params, pre: float) -> None:
     tp, tr = geometry.unloaded_tip_pose(p)
-    M.set_state(
+    mjstate.set_state(
         m, d,
         body_pos=np.zeros(3), body_quat=[1.0, 0.0, 0.0, 0.0],
         body_linvel_world=np.zeros(3), body_angvel_body=np.zeros(3),
-        tip_pos=tp + np.array([0.0, pre, 0.0]), tip_quat=M.quat_from_matrix(tr),
+        tip_pos=tp + np.array([0.0, pre, 0.0]), tip_quat=quat_from_matrix(tr),
         tip_linvel_world=np.zeros(3), tip_angvel_body=np.zeros(3),
     )
 
 
 def cord_modes(p: Params, *, pre: float = 1e-5, eps: float = 1e-8) -> np.ndarray:
     """Frequencies (12,), Hz, ascending, of the linearised model (6 rigid-body zeros first)."""
-    m = M.build_model(p)
+    m = build_model(p)
     m.opt.gravity[:] = 0.0
     d = mujoco.MjData(m)
     _rest_state(m, d, p, pre)
@@ -101,10 +115,10 @@ def spin_state(m, d, p: Params, *, spin_hz: float = 10.0, stretch_factor: float 
     rt = R @ (tp + np.array([0.0, stretch_factor * s_eq, 0.0]))
     Rt = R @ tr
     v0 = np.array([0.3, -0.2, 0.1])
-    M.set_state(
+    mjstate.set_state(
         m, d,
-        body_pos=np.zeros(3), body_quat=M.quat_from_matrix(R),
-        body_linvel_world=v0, body_angvel_body=w_b, tip_pos=rt, tip_quat=M.quat_from_matrix(Rt), tip_linvel_world=v0 + np.cross(w, rt),
+        body_pos=np.zeros(3), body_quat=quat_from_matrix(R),
+        body_linvel_world=v0, body_angvel_body=w_b, tip_pos=rt, tip_quat=quat_from_matrix(Rt), tip_linvel_world=v0 + np.cross(w, rt),
         tip_angvel_body=Rt.T @ w,
     )
     mujoco.mj_forward(m, d)
@@ -112,20 +126,20 @@ def spin_state(m, d, p: Params, *, spin_hz: float = 10.0, stretch_factor: float 
 
 def run(p: Params, integrator: str, dt: float, t_end: float = 1.0, *, every: int = 5):
     """(max rel energy error, rel angular-momentum change) over t_end, s."""
-    m = M.build_model(p, timestep=dt, integrator=integrator)
+    m = build_model(p, timestep=dt, integrator=integrator)
     m.opt.gravity[:] = 0.0
     d = mujoco.MjData(m)
     spin_state(m, d, p)
-    _, h0 = M.momenta(m, d)
-    e0 = M.kinetic_energy(m, d) + M.cord_energy(m, d)
+    _, h0 = mjstate.momenta(m, d)
+    e0 = mjstate.kinetic_energy(m, d) + mjstate.cord_energy(m, d)
     err = 0.0
     n = int(round(t_end / dt))
     for i in range(n):
         mujoco.mj_step(m, d)
         if i % every == every - 1:
             mujoco.mj_fwdPosition(m, d)
-            err = max(err, abs(M.kinetic_energy(m, d) + M.cord_energy(m, d) - e0) / e0)
-    _, h1 = M.momenta(m, d)
+            err = max(err, abs(mjstate.kinetic_energy(m, d) + mjstate.cord_energy(m, d) - e0) / e0)
+    _, h1 = mjstate.momenta(m, d)
     return err, float(np.linalg.norm(h1 - h0) / np.linalg.norm(h0))
 
 
@@ -135,7 +149,7 @@ def _noop_passive(m, d) -> None:
 
 def steps_per_second(p: Params, integrator: str, dt: float, n: int = 20000, *, callback=None) -> float:
     """Bare mj_step rate (steps per wall-clock second), optionally with an mjcb_passive callback."""
-    m = M.build_model(p, timestep=dt, integrator=integrator)
+    m = build_model(p, timestep=dt, integrator=integrator)
     m.opt.gravity[:] = 0.0
     d = mujoco.MjData(m)
     spin_state(m, d, p)
@@ -149,33 +163,53 @@ def steps_per_second(p: Params, integrator: str, dt: float, n: int = 20000, *, c
         mujoco.set_mjcb_passive(None)
 
 
-def main() -> None:
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog=__doc__.partition("\n\n")[2])
+    ap.add_argument("--configs", nargs="+", default=["model-5lb", "model-1.5lb"],
+                    help="configurations of the drift table (default model-5lb model-1.5lb)")
+    ap.add_argument("--t-end", type=float, default=1.0, help="s simulated per drift run")
+    ap.add_argument("--quick", action="store_true",
+                    help="a few seconds: drift of model-5lb over 0.1 s at the default step only")
+    a = ap.parse_args(argv)
+    configs, dts, t_end, n_bare, n_cb = a.configs, (5e-5, 1e-4, 2e-4), a.t_end, 20000, 5000
+    if a.quick:
+        configs, dts, t_end, n_bare, n_cb = ["model-5lb"], (DEFAULT_DT,), 0.1, 2000, 500
+    print(machine_line())
     print("Cord-stretch modes (gravity off, cords taut at rest; the three highest)")
-    print(f"{'config':12s} {'modes, Hz':>26s} {'stiffest':>9s} {'w*dt@1e-4':>10s} {'RK4 zeta@1e-4':>14s}")
-    for name in M.MJCF_BUILTINS:
+    print(f"{'config':12s} {'modes, Hz':>26s} {'stiffest':>9s} {f'w*dt@{DEFAULT_DT:g}':>12s} "
+          f"{f'RK4 zeta@{DEFAULT_DT:g}':>15s}")
+    for name in MJCF_BUILTINS:
         p = params_of(name)
         f = cord_modes(p)
-        z = 2.0 * np.pi * f[-1] * 1e-4
+        z = 2.0 * np.pi * f[-1] * DEFAULT_DT
         el = "  ".join(f"{x:7.1f}" for x in f[-3:])
-        print(f"{name:12s} {el:>26s} {f[-1]:9.1f} {z:10.3f} {rk4_damping_ratio(z):14.2e}")
+        print(f"{name:12s} {el:>26s} {f[-1]:9.1f} {z:12.3f} {rk4_damping_ratio(z):15.2e}")
+    print(f"(RK4 is stable for w*dt < 2.83; the drop's default step is {DEFAULT_DT:g} s)")
 
-    for name in ("model-5lb", "model-1.5lb"):
+    for name in configs:
         p = params_of(name)
-        print(f"\nDrift over 1 s, {name}, spinning 10 Hz with wobble and vibrating cords, gravity off")
+        print(f"\nDrift over {t_end:g} s, {name}, spinning 10 Hz with wobble and vibrating cords, "
+              "gravity off")
         print(
             f"{'integrator':13s} {'dt, s':>8s} {'max dE/E':>10s} {'dH/H':>10s} {'steps/s':>10s}"
             f" {'sim s/wall s':>13s} {'steps/s, no-op py cb':>21s}"
         )
         for integ in ("Euler", "implicitfast", "RK4"):
-            for dt in (5e-5, 1e-4, 2e-4):
-                de, dh = run(p, integ, dt)
-                sps = steps_per_second(p, integ, dt)
-                spc = steps_per_second(p, integ, dt, n=5000, callback=_noop_passive)
+            for dt in dts:
+                de, dh = run(p, integ, dt, t_end)
+                sps = steps_per_second(p, integ, dt, n=n_bare)
+                spc = steps_per_second(p, integ, dt, n=n_cb, callback=_noop_passive)
                 print(
                     f"{integ:13s} {dt:8.0e} {de:10.2e} {dh:10.2e} {sps:10.0f} {sps * dt:13.1f}"
                     f" {spc:21.0f}"
                 )
+    print("\nmax dE/E: largest relative change of kinetic + cord energy; dH/H: relative change "
+          "of the angular momentum about the c.m.; steps/s: mj_step per wall-clock second, one "
+          "core (no-op py cb: with a Python mjcb_passive that does nothing)")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

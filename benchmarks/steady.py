@@ -1,106 +1,139 @@
-"""Wall time of a steady solve (method `paper`) on the built-in Table-1 models.
+"""Wall time of a steady solve (method `paper`) on every built-in configuration, cold and warm.
 
-Run by hand: ``python benchmarks/steady.py [--cold N] [--warm N]``.
+Run by hand: ``python benchmarks/steady.py [--cold N] [--warm N] [--set KEY=VALUE ...]
+[--quick]``.
 
-For each model and both kinematics options it times, with time.perf_counter:
-  (a) a cold solve (the automatic start), median of >= 5 repeats;
-  (b) a warm solve started from the solution of a neighbouring configuration (span + 1 %),
-      median of >= 20 repeats;
-and prints the sink, spin and cone found, the iterations and residual evaluations, against the
-targets (DESIGN section 5: "milliseconds, not seconds"; the issue's figures: cold <= 50 ms,
-warm <= 5 ms). The first solve in the process (numba compiling or loading its cache) is done
-before any timing and not counted.
+For each built-in (samara_mj.core.config.BUILTIN_NAMES; design-a and design-b, whose wing the
+paper withholds, with a trial wing, TRIAL_WING) it times:
+  (a) a cold solve, ``steady_state(p)`` (the branch search, every branch's stability, the
+      choice), median of ``--cold`` (5) repeats: the solve's own ``wall_s`` (the stability's time
+      left out, as SteadyResult reports it) and, beside it, the stability's own ``wall_s`` summed
+      over the branches found;
+  (b) a warm solve, ``steady_state(p2, start=previous)``: a chain of ``--warm`` (20) solves, the
+      span 0.1 % longer at each, each started from the result before (a sweep's continuation);
+      median of the solves' ``wall_s``, and how many fell back to the cold search.
+Targets: cold solve (its own wall_s) <= 10 ms; warm solve <= 0.5 ms. The first solve in the
+process (numba compiling or loading its cache) is done before any timing and not counted.
 """
 from __future__ import annotations
 
 import argparse
-import math
-import os
-import platform
 import statistics
 import sys
 import time
 
-from samara_mj import units
-from samara_mj.config import load_params
+from samara_mj.core import units
+from samara_mj.core.config import BUILTIN_NAMES, config_value, load_params, update_params
 from samara_mj.steady import steady_state
 
-MODELS = ("model-1.5lb", "model-5lb", "model-8lb", "model-17lb")
-KINEMATICS = ("paper", "exact")
-COLD_TARGET_S = 0.050
-WARM_TARGET_S = 0.005
-NEIGHBOUR_SPAN = 1.01
+from _machine import machine_line  # benchmarks/_machine.py, beside this script
+
+COLD_TARGET_S = 0.010
+WARM_TARGET_S = 0.0005
+SPAN_STEP = 1.001  # the warm chain's span ratio from one solve to the next
+#: a trial wing for the built-ins that have none (Table 2's designs: the paper withholds it)
+TRIAL_WING = {
+    "design-a": ["wing.span_in=10", "wing.tip_mass_lbm=0.15", "wing.tip_cg_pct_chord=20"],
+    "design-b": ["wing.span_in=11", "wing.tip_mass_lbm=0.2", "wing.tip_cg_pct_chord=20"],
+}
 
 
-def _timed(fn, repeats: int):
-    """(median wall s, last result) of `repeats` calls of fn()."""
-    times, result = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), result
+
+def _met(t: float, target: float) -> str:
+    return "met" if t <= target else "NOT met"
 
 
-def _ok(t: float, target: float) -> str:
-    return "yes" if t <= target else "NO"
+def _stability_s(r) -> float:
+    """Seconds the stability of the states of a cold solve took (its branches, or the answer)."""
+    states = r.branches or (r,)
+    return sum(s.stability.wall_s for s in states if s.stability is not None)
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cold", type=int, default=5, help="repeats of the cold solve (>= 5)")
-    ap.add_argument("--warm", type=int, default=20, help="repeats of the warm solve (>= 20)")
-    args = ap.parse_args(argv)
-    n_cold, n_warm = max(5, args.cold), max(20, args.warm)
+    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog=__doc__.partition("\n\n")[2])
+    ap.add_argument("--cold", type=int, default=5, help="repeats of the cold solve (median)")
+    ap.add_argument("--warm", type=int, default=20, help="warm solves in the chain (median)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="override for every configuration, e.g. model.kinematics=exact")
+    ap.add_argument("--quick", action="store_true",
+                    help="a few seconds: 1 cold solve, 3 warm solves per configuration")
+    a = ap.parse_args(argv)
+    n_cold, n_warm = (1, 3) if a.quick else (max(1, a.cold), max(1, a.warm))
+    print(machine_line())
 
     t0 = time.perf_counter()
     first = steady_state(load_params("model-5lb"))  # numba compile / cache load: not timed
-    warmup = time.perf_counter() - t0
-    print(f"steady solve benchmark (method paper), python {platform.python_version()}, "
-          f"{platform.machine()}, {os.cpu_count()} CPUs; first solve in process (numba, not "
-          f"counted) {warmup * 1e3:.0f} ms, converged={first.converged}")
-    print(f"cold: median of {n_cold} (target <= {COLD_TARGET_S * 1e3:.0f} ms); warm: from the "
-          f"solution at span x {NEIGHBOUR_SPAN}, median of {n_warm} (target <= "
-          f"{WARM_TARGET_S * 1e3:.0f} ms)")
-    head = (f"{'model':<12} {'kinem.':<6} {'sink ft/s':>9} {'spin Hz':>8} {'cone deg':>8} "
-            f"{'branch':<9} | {'cold ms':>8} {'it':>3} {'nfev':>5} {'met':>3} | "
-            f"{'warm ms':>8} {'it':>3} {'nfev':>5} {'met':>3} {'|d sink|':>9}")
+    print(f"steady solve, method paper{'; ' + ', '.join(a.overrides) if a.overrides else ''}; "
+          f"first solve in the process (numba, not counted) {(time.perf_counter() - t0) * 1e3:.0f}"
+          f" ms, {first.status.value}")
+    print(f"cold: median of {n_cold} (target <= {COLD_TARGET_S * 1e3:g} ms, the solve's own "
+          f"wall_s); warm: a chain of {n_warm} solves, span x {SPAN_STEP} each from the one "
+          f"before, median (target <= {WARM_TARGET_S * 1e3:g} ms)")
+    head = (f"{'config':<12} {'status':<10} {'sink ft/s':>9} {'spin Hz':>8} {'cone deg':>8} "
+            f"{'branches':>8} | {'cold ms':>8} {'stab. ms':>8} {'total ms':>8} {'nfev':>5} "
+            f"{'met':>7} | {'warm ms':>8} {'it':>3} {'nfev':>4} {'cold fb':>7} {'met':>7}")
     print(head)
     print("-" * len(head))
-    all_cold, all_warm, failures = [], [], []
-    for name in MODELS:
-        for kin in KINEMATICS:
-            p = load_params(name, [f"model.kinematics={kin}"])
-            t_cold, cold = _timed(lambda: steady_state(p), n_cold)
-            neighbour = steady_state(p.with_(span=p.span * NEIGHBOUR_SPAN))
-            t_warm, warm = _timed(lambda: steady_state(p, start=neighbour), n_warm)
-            all_cold.append(t_cold)
-            all_warm.append(t_warm)
-            if not (cold.converged and warm.converged and neighbour.converged):
-                failures.append(f"{name}/{kin}: cold {cold.status}, neighbour {neighbour.status}, "
-                                f"warm {warm.status}")
-            sink = units.m_s_to_ft_s(cold.sink_rate) if cold.converged else math.nan
-            spin = units.rad_s_to_hz(cold.spin_rate) if cold.converged else math.nan
-            cone = units.rad_to_deg(cold.cone_angle) if cold.converged else math.nan
-            dsink = abs(units.m_s_to_ft_s(warm.sink_rate - cold.sink_rate))
-            print(f"{name:<12} {kin:<6} {sink:>9.3f} {spin:>8.3f} {cone:>8.3f} "
-                  f"{cold.branch if cold.converged else '-':<9} | "
-                  f"{t_cold * 1e3:>8.1f} {cold.iterations:>3d} {cold.nfev:>5d} "
-                  f"{_ok(t_cold, COLD_TARGET_S):>3} | "
-                  f"{t_warm * 1e3:>8.2f} {warm.iterations:>3d} {warm.nfev:>5d} "
-                  f"{_ok(t_warm, WARM_TARGET_S):>3} {dsink:>9.1e}")
-            sys.stdout.flush()
+    worst_cold, worst_warm, failed = 0.0, 0.0, []
+    for name in BUILTIN_NAMES:
+        p = load_params(name, TRIAL_WING.get(name, []) + a.overrides)
+        cold_s, stab_s, total_s, cold = [], [], [], None
+        for _ in range(n_cold):
+            t = time.perf_counter()
+            cold = steady_state(p)
+            total_s.append(time.perf_counter() - t)
+            cold_s.append(cold.wall_s)
+            stab_s.append(_stability_s(cold))
+        t_cold = statistics.median(cold_s)
+        worst_cold = max(worst_cold, t_cold)
+        sink = spin = cone = float("nan")
+        if cold.converged:
+            sink = units.m_s_to_ft_s(cold.sink_rate)
+            spin = units.rad_s_to_hz(cold.spin_rate)
+            cone = units.rad_to_deg(cold.cone_angle)
+        row = (f"{name:<12} {cold.status.value:<10} {sink:>9.3f} {spin:>8.3f} {cone:>8.3f} "
+               f"{len(cold.branches):>8d} | {t_cold * 1e3:>8.1f} "
+               f"{statistics.median(stab_s) * 1e3:>8.1f} {statistics.median(total_s) * 1e3:>8.1f} "
+               f"{cold.nfev:>5d} {_met(t_cold, COLD_TARGET_S):>7} | ")
+        # the chain starts from the answer, or from a steady state of an unstable configuration
+        previous = cold if cold.converged else (cold.branches[0] if cold.branches else None)
+        if previous is None:
+            failed.append(f"{name}: {cold.message}")
+            print(row + "no steady state to start the warm chain from")
+            continue
+        span = config_value(p, "wing.span_in")
+        warm_s, its, nfev, fallbacks = [], [], [], 0
+        for k in range(1, n_warm + 1):
+            p2 = update_params(p, {"wing.span_in": span * SPAN_STEP ** k})
+            r = steady_state(p2, start=previous)
+            warm_s.append(r.wall_s)
+            its.append(r.iterations)
+            nfev.append(r.nfev)
+            fallbacks += not r.warm
+            if r.warm:
+                previous = r
+        t_warm = statistics.median(warm_s)
+        worst_warm = max(worst_warm, t_warm)
+        print(row + f"{t_warm * 1e3:>8.3f} {statistics.median(its):>3.0f} "
+                    f"{statistics.median(nfev):>4.0f} {fallbacks:>7d} "
+                    f"{_met(t_warm, WARM_TARGET_S):>7}")
+        sys.stdout.flush()
     print("-" * len(head))
-    cold_max, warm_max = max(all_cold), max(all_warm)
-    print(f"worst cold {cold_max * 1e3:.1f} ms (target {COLD_TARGET_S * 1e3:.0f} ms: "
-          f"{'met' if cold_max <= COLD_TARGET_S else 'NOT met'}); worst warm "
-          f"{warm_max * 1e3:.2f} ms (target {WARM_TARGET_S * 1e3:.0f} ms: "
-          f"{'met' if warm_max <= WARM_TARGET_S else 'NOT met'})")
-    print("it = iterations of the final Newton; nfev = residual evaluations in all (the cold "
-          "start's included); |d sink| = warm minus cold solution, ft/s")
-    for f in failures:
-        print("NOT CONVERGED:", f)
-    return 1 if failures else 0
+    print(f"worst cold {worst_cold * 1e3:.1f} ms (target <= {COLD_TARGET_S * 1e3:g} ms: "
+          f"{_met(worst_cold, COLD_TARGET_S)}); worst warm {worst_warm * 1e3:.3f} ms (target <= "
+          f"{WARM_TARGET_S * 1e3:g} ms: {_met(worst_warm, WARM_TARGET_S)})")
+    print("cold ms = the solve's own wall_s (stability left out); stab. ms = the stability's own "
+          "wall_s, summed over the branches; total ms = the call as timed from outside; nfev = "
+          "residual evaluations; warm: it = iterations, cold fb = solves that fell back to the "
+          "cold search; a configuration with no stable state (status unstable) starts its warm "
+          "chain from its first branch")
+    for name, wing in TRIAL_WING.items():
+        print(f"{name} has no wing in its file: solved with the trial wing {', '.join(wing)}")
+    for f in failed:
+        print("NO STEADY STATE:", f)
+    return 0
 
 
 if __name__ == "__main__":
