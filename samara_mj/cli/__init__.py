@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     # The command modules import MuJoCo, numba and the kernels: importing them here, not at the
     # top, lets --version and a first run's compile note come before that (~1 s, and the first
     # compile after an install ~15 s).
-    from . import dispersion, sim, steady, studies, view
+    from . import defaults, dispersion, sim, steady, studies, view
 
     parser = Parser(prog="samara", description="Samara-wing decelerator: steady lunar rotation, "
                     "MuJoCo drops, design, sweeps and dispersion studies.")
@@ -49,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_parsers(sub)
     studies.add_parsers(sub)
     dispersion.add_parser(sub)
+    defaults.add_parser(sub)
     view.add_parser(sub)
     return parser
 
