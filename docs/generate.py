@@ -1,8 +1,10 @@
-"""Generate the pages of docs/ whose numbers come from runs of the code: validation.md and
-dispersion.md (with its pictures under docs/dispersion/).
+"""Generate the pages of docs/ whose numbers come from runs of the code: validation.md, model.md
+(from the template model.in.md) and dispersion.md (with its pictures under docs/dispersion/).
 
-Run by hand from the repository root: ``python docs/generate.py [validation|dispersion|all]``
-(validation about a minute, dispersion several minutes on two cores). ``tests/test_docs.py``
+Run by hand from the repository root:
+``python docs/generate.py [validation|model|performance|dispersion|all]`` (validation about a
+minute, model ten seconds, performance and dispersion several minutes each on two cores;
+performance runs the benchmarks, best on a quiet machine). ``tests/test_docs.py``
 regenerates the steady-state parts of validation.md, which take seconds, and checks that the
 page holds them as they are now.
 """
@@ -10,21 +12,28 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib.util
 import math
 import os
+import subprocess
 import sys
 import time
 import tracemalloc
 from pathlib import Path
 
+import numpy as np
+
 from samara_mj.core import units
-from samara_mj.core.config import config_value, load_params, update_params
+from samara_mj.core.config import config_value, format_defaults, load_params, update_params
+from samara_mj.core.tables import samara_section
 from samara_mj.sim.batch import DropCase, default_threads, run_batch
+from samara_mj.sim.detect import SPREAD_CONE, SPREAD_SPIN
 from samara_mj.sim.drop import DropOptions, run_drop
-from samara_mj.steady import steady_state
+from samara_mj.steady import steady_branches, steady_state
 from samara_mj.studies import dispersion as ds
 
 DOCS = Path(__file__).resolve().parent
+BENCHMARKS = DOCS.parent / "benchmarks"
 FIGURES = DOCS / "figures"
 TABLE1 = ("model-1.5lb", "model-5lb", "model-8lb", "model-17lb")
 #: Design A's wing (paper, Table 2) as configuration overrides
@@ -242,6 +251,100 @@ def validation_page() -> str:
     return "\n".join(head + body + tail)
 
 
+# --- model.md ---------------------------------------------------------------------------------
+def model_values() -> dict[str, str]:
+    """The numbers of docs/model.md, by placeholder."""
+    v: dict[str, str] = {"defaults": format_defaults().rstrip()}
+    r = steady_state(load_params("model-5lb"), with_stability=False)
+    w = r.q[:3]
+    v["phi_5lb"] = (f"phi1 = {math.degrees(r.phi_angle):.1f} deg with omega = "
+                    f"({w[0]:.2f}, {w[1]:.2f}, {w[2]:.2f}) rad/s")
+    table, _ = samara_section("tn3361")
+    cps = []
+    for a in (5, 10, 20, 30, 45, 90):
+        cl, cd, cm = table[:, a + 180]
+        ra = math.radians(a)
+        cn = cl * math.cos(ra) + cd * math.sin(ra)
+        cps.append(f"{100 * (0.75 - cm / cn):.0f} % at {a} deg")
+    v["cp"] = ", ".join(cps)
+    a_values, clamps, branches = [], [], []
+    for name in TABLE1 + ("design-b",):
+        if name == "design-b":
+            p = load_params(name, ["wing.span_in=10", "wing.tip_mass_lbm=0.15",
+                                   "wing.tip_cg_pct_chord=20"])
+        else:
+            p = load_params(name)
+        hd = p.body_height / p.body_diameter
+        if hd < 1.0:
+            clamps.append(f"{name} (H/D = {hd:.3f})")
+        if name == "design-b":
+            continue
+        s = steady_state(p, with_stability=False)
+        a_values.append(f"{s.inflow / s.sink_rate:.3f} ({name})")
+        states, _ = steady_branches(p)
+        branches.append(f"{name}: " + "; ".join(
+            f"{units.rad_s_to_hz(x.spin_rate):.2f} Hz {x.branch} "
+            f"({'stable' if x.stability.stable else 'unstable'})" for x in states))
+    v["inflow_a"] = ", ".join(a_values)
+    v["clamp"] = ", ".join(clamps)
+    v["branches"] = "; ".join(branches) + "."
+    v["choices"] = _script_output("model_choices.py", "--table-only")
+    v["cords"] = _cord_modes()
+    o = DropOptions()
+    v["rel_tol"] = f"{o.rel_tol:g}"
+    v["cone_tol"] = f"{math.degrees(o.cone_tol):g}"
+    v["spread_spin"] = f"{100 * SPREAD_SPIN:g} %"
+    v["spread_cone"] = f"{math.degrees(SPREAD_CONE):g}"
+    return v
+
+
+def _script_output(name: str, *args: str) -> str:
+    r = subprocess.run([sys.executable, str(BENCHMARKS / name), *args],
+                       capture_output=True, text=True, check=True, cwd=DOCS.parent)
+    return "\n".join(ln for ln in r.stdout.splitlines() if not ln.startswith("<!--")).strip()
+
+
+def _cord_modes() -> str:
+    spec = importlib.util.spec_from_file_location("cord_frequency",
+                                                  BENCHMARKS / "cord_frequency.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(BENCHMARKS))  # the script imports its neighbour _machine.py
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    parts = []
+    for name in TABLE1:
+        f = float(np.max(mod.cord_modes(load_params(name))))
+        parts.append(f"{f:.0f} Hz ({name}, omega dt = {2 * math.pi * f * 2e-4:.2f})")
+    return ", ".join(parts)
+
+
+def model_page() -> str:
+    text = (DOCS / "model.in.md").read_text()
+    values = model_values()
+    for key, value in values.items():
+        text = text.replace("{{" + key + "}}", value)
+    if "{{" in text:
+        raise RuntimeError(f"docs/model.in.md: unfilled placeholder near "
+                           f"{text[text.index('{{'):text.index('{{') + 30]!r}")
+    return text
+
+
+# --- performance.md ---------------------------------------------------------------------------
+#: the benchmark scripts whose output performance.md shows, with their arguments
+PERFORMANCE = {"drop": ("drop.py",), "recording": ("recording.py",), "steady": ("steady.py",),
+               "sweep": ("sweep.py",), "batch": ("batch.py",), "dispersion": ("dispersion.py",)}
+
+
+def performance_page() -> str:
+    text = (DOCS / "performance.in.md").read_text()
+    for key, (script, *args) in PERFORMANCE.items():
+        print(f"running benchmarks/{script} ...", flush=True)
+        text = text.replace("{{" + key + "}}", _script_output(script, *args))
+    return text
+
+
 # --- dispersion.md ------------------------------------------------------------------------------
 def dispersion_page() -> str:
     out_dir = DOCS / "dispersion"
@@ -344,11 +447,18 @@ def _spec(v) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("page", choices=("validation", "dispersion", "all"), nargs="?", default="all")
+    ap.add_argument("page", choices=("validation", "model", "performance", "dispersion", "all"),
+                    nargs="?", default="all")
     a = ap.parse_args(argv)
     if a.page in ("validation", "all"):
         (DOCS / "validation.md").write_text(validation_page() + "\n")
         print("wrote docs/validation.md")
+    if a.page in ("model", "all"):
+        (DOCS / "model.md").write_text(model_page())
+        print("wrote docs/model.md")
+    if a.page in ("performance", "all"):
+        (DOCS / "performance.md").write_text(performance_page())
+        print("wrote docs/performance.md")
     if a.page in ("dispersion", "all"):
         (DOCS / "dispersion.md").write_text(dispersion_page() + "\n")
         print("wrote docs/dispersion.md")

@@ -27,6 +27,13 @@ def test_the_steady_numbers_of_validation_md_are_what_the_code_gives_now():
     assert fresh in text, "docs/validation.md is stale: run python docs/generate.py validation"
 
 
+def test_model_md_is_what_its_template_and_the_code_give_now():
+    """docs/model.md is docs/model.in.md with every number filled from a run (about 10 s)."""
+    fresh = _generator().model_page()
+    assert (ROOT / "docs" / "model.md").read_text() == fresh, \
+        "docs/model.md is stale: run python docs/generate.py model"
+
+
 #: paths a page may name that are made by running something, not kept in the repository
 _MADE = ("recordings/", "sweeps/", "dispersion/", "figures/", "MUJOCO_LOG")
 
