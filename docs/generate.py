@@ -80,6 +80,25 @@ def steady_sections() -> list[str]:
         "reports. Sink and spin here are therefore not an independent check; the cone, the "
         "stability and the other cases below are.\n")
     out.append("Design A's inertia factor, against what it gives:\n")
+    out.extend(_inertia_rows(p))
+    out.append("")
+    out.append("### The 8 lb model's 7.5 in wing (the paper's largest difference)\n")
+    measured, computed = EIGHT_SHORT_SPIN
+    out.append(f"The paper: spin {measured:g} Hz measured, {computed:g} Hz computed. Ours, by "
+               "the tip inertia factor (k = 3 is the default, fixed on Design A, not on this "
+               "case):\n")
+    p8 = load_params("model-8lb", [f"{k}={v!r}" for k, v in EIGHT_SHORT.items()])
+    out.extend(_inertia_rows(p8))
+    out.append("")
+    out.append("The paper's 18 Hz lies between k = 1 and k = 2: its own tip inertia was not the "
+               "default's. The measurement (12 Hz) is below all of them, which the paper puts "
+               "down to the hand launch and the tunnel control of those runs.\n")
+    out.extend(_trend_sections())
+    return out
+
+
+def _inertia_rows(p) -> list[str]:
+    """A table of the steady state of p at tip inertia factors k = 1, 2, 3."""
     rows = ["| tip inertia factor k | sink ft/s | spin Hz | cone deg | branch |",
             "|---:|---:|---:|---:|---|"]
     for k in (1.0, 2.0, 3.0):
@@ -89,30 +108,7 @@ def steady_sections() -> list[str]:
             continue
         sink, spin, cone = _descent(r)
         rows.append(f"| {k:g} | {sink:.2f} | {spin:.2f} | {cone:.2f} | {r.branch} |")
-    out.extend(rows)
-    out.append("")
-    out.append("### The 8 lb model's 7.5 in wing (the paper's largest difference)\n")
-    measured, computed = EIGHT_SHORT_SPIN
-    out.append(f"The paper: spin {measured:g} Hz measured, {computed:g} Hz computed. Ours, by "
-               "the tip inertia factor (k = 3 is the default, fixed on Design A, not on this "
-               "case):\n")
-    p8 = load_params("model-8lb", [f"{k}={v!r}" for k, v in EIGHT_SHORT.items()])
-    rows = ["| tip inertia factor k | sink ft/s | spin Hz | cone deg | branch |",
-            "|---:|---:|---:|---:|---|"]
-    for k in (1.0, 2.0, 3.0):
-        r = steady_state(_with_inertia(p8, k), with_stability=False)
-        if not r.converged:
-            rows.append(f"| {k:g} | - | - | - | {r.status} |")
-            continue
-        sink, spin, cone = _descent(r)
-        rows.append(f"| {k:g} | {sink:.2f} | {spin:.2f} | {cone:.2f} | {r.branch} |")
-    out.extend(rows)
-    out.append("")
-    out.append("The paper's 18 Hz lies between k = 1 and k = 2: its own tip inertia was not the "
-               "default's. The measurement (12 Hz) is below all of them, which the paper puts "
-               "down to the hand launch and the tunnel control of those runs.\n")
-    out.extend(_trend_sections())
-    return out
+    return rows
 
 
 def _stability_words(s) -> str:
@@ -374,7 +370,7 @@ def dispersion_page() -> str:
         d = ds.summary_dict(result, summary)
         lines.append(f"## model-5lb, {words}\n")
         lines.append(f"`samara dispersion model-5lb --n {study.n} --seed {study.seed} "
-                     + " ".join(f"--vary {v.key}={_spec(v)}" for v in study.varies)
+                     + " ".join(f"--vary {v.key}={v.spec()}" for v in study.varies)
                      + (" --release tumble" if study.release == "tumble" else "")
                      + " --altitude-budget-ft 1500`"
                      f" ({time.perf_counter() - t0:.0f} s on this machine).\n")
@@ -433,16 +429,6 @@ def _capacity(p, per_drop: list[float]) -> list[str]:
         "cluster divides that by its cores (each task a chunk of 64 drops).",
         "",
         "Memory is not what limits a study on one machine; time is.", ""]
-
-
-def _spec(v) -> str:
-    if v.kind == "normal":
-        return f"normal:{v.a:g}:{v.b:g}"
-    if v.kind == "uniform":
-        return f"uniform:{v.a:g}:{v.b:g}"
-    if v.kind == "pct":
-        return f"pct:{v.a:g}"
-    return f"{v.a:g}"
 
 
 def main(argv=None) -> int:

@@ -205,12 +205,19 @@ def stability(p: Params, steady, *, dt: float = DEFAULT_DT, eps: float = 1e-6,
                 monodromy[:, j] = (run(dx, n) - run(-dx, n)) / (2 * eps)
             else:
                 monodromy[:, j] = (run(dx, n) - base) / eps
+    return _from_map(p, steady, monodromy, period, model.opt.timestep, t0, "revolution", lift,
+                     y0)
+
+
+def _from_map(p: Params, steady, monodromy, period, dt, t0, method, lift, y0) -> StabilityResult:
+    """The modes of a one-revolution map (18, 18): its eigenvalues are the Floquet multipliers,
+    ln(mu) / T the rates."""
     mu, vecs = np.linalg.eig(monodromy)
     keep = np.abs(mu) > 1e-12
     with np.errstate(divide="ignore", invalid="ignore"):
         rates = np.log(mu[keep].astype(complex)) / period
-    return _result(_modes(p, steady, rates, vecs[:, keep], period), period, model.opt.timestep,
-                   t0, "revolution", monodromy, lift, y0)
+    return _result(_modes(p, steady, rates, vecs[:, keep], period), period, dt, t0, method,
+                   monodromy, lift, y0)
 
 
 def stability_by_revolution(p: Params, steady, *, dt: float = DEFAULT_DT,
@@ -230,12 +237,7 @@ def stability_by_revolution(p: Params, steady, *, dt: float = DEFAULT_DT,
             e[j] = eps
             A[:, j] = (run(e, n) - run(-e, n)) / (2 * eps)
     monodromy = A @ lift
-    mu, vecs = np.linalg.eig(monodromy)
-    keep = np.abs(mu) > 1e-12
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rates = np.log(mu[keep].astype(complex)) / period
-    return _result(_modes(p, steady, rates, vecs[:, keep], period), period, model.opt.timestep,
-                   t0, "tangent", monodromy, lift, y0)
+    return _from_map(p, steady, monodromy, period, model.opt.timestep, t0, "tangent", lift, y0)
 
 
 def simulate_mode(p: Params, steady, result: StabilityResult, mode: Mode, *,

@@ -52,17 +52,23 @@ def angle(text: str) -> float:
     return v
 
 
-def positive_int(limit: int = 10_000):
-    """argparse type: an integer from 1 to `limit`."""
+def whole(low: int, limit: int):
+    """argparse type: an integer from `low` to `limit`."""
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-        if not 1 <= v <= limit:
-            raise argparse.ArgumentTypeError(f"expected an integer from 1 to {limit}, got {text}")
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}") from None
+        if not low <= v <= limit:
+            raise argparse.ArgumentTypeError(f"expected an integer from {low} to {limit}, got "
+                                             f"{text}")
         return v
     return parse
+
+
+def positive_int(limit: int = 10_000):
+    """argparse type: an integer from 1 to `limit`."""
+    return whole(1, limit)
 
 
 def add_config(p: argparse.ArgumentParser) -> None:

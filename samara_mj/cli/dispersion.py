@@ -5,7 +5,6 @@ rotation), 1 no sample reached it, 2 bad input (one line naming the flag or key)
 """
 from __future__ import annotations
 
-import argparse
 import math
 import os
 
@@ -19,7 +18,8 @@ from samara_mj.studies.parallel import dask_client
 from samara_mj.sim.drop import run_drop
 from samara_mj.sim.recording import DropRecorder
 
-from .common import EXIT_FAILED, EXIT_OK, BadInput, add_config, emit, number, positive_int
+from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, emit, number, positive_int,
+                     whole)
 from .studies import out_dir, safe_stem, stem_of
 
 _ROWS = ("sink_rate", "spin_rate", "cone_angle", "time_to_steady", "altitude_lost",
@@ -155,19 +155,6 @@ def cmd_dispersion(args) -> int:
     return EXIT_OK if summary.reached > 0.0 else EXIT_FAILED
 
 
-def _whole(limit: int):
-    """argparse type: a whole number from 0 to `limit`."""
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-        if not 0 <= v <= limit:
-            raise argparse.ArgumentTypeError(f"must be from 0 to {limit}, got {text}")
-        return v
-    return parse
-
-
 def add_parser(sub) -> None:
     keys = ", ".join(sorted(ds.STUDY_KEYS))
     p = sub.add_parser(
@@ -180,7 +167,7 @@ def add_parser(sub) -> None:
     add_config(p)
     p.add_argument("--n", type=positive_int(ds_plan.MAX_SAMPLES), default=64, metavar="N",
                    help="samples (default 64)")
-    p.add_argument("--seed", type=_whole(2**63 - 1), default=0, metavar="SEED",
+    p.add_argument("--seed", type=whole(0, 2**63 - 1), default=0, metavar="SEED",
                    help="fixes the samples and the turbulence (default 0)")
     p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
                    help="a key's distribution: normal:MEAN:SD, uniform:LOW:HIGH, pct:P (nominal "
@@ -209,7 +196,7 @@ def add_parser(sub) -> None:
     p.add_argument("--method", choices=ds.METHODS, default="drop",
                    help="drop every sample (default), or steady: each sample's steady state by "
                    "continuation (configuration keys only; seconds)")
-    p.add_argument("--check-drops", type=_whole(10_000), default=8, metavar="K",
+    p.add_argument("--check-drops", type=whole(0, 10_000), default=8, metavar="K",
                    help="with --method steady, drop the first K samples too and report the "
                    "agreement (default 8; 0: none)")
     p.add_argument("--stability", action="store_true",
@@ -220,7 +207,7 @@ def add_parser(sub) -> None:
                    help="run the chunks on this Dask scheduler (HOST:PORT) instead")
     p.add_argument("--chunk", type=positive_int(100_000), default=None, metavar="N",
                    help="drops per chunk (default: one local batch; 64 per Dask task)")
-    p.add_argument("--record", type=_whole(ds_plan.MAX_SAMPLES), default=None, metavar="INDEX",
+    p.add_argument("--record", type=whole(0, ds_plan.MAX_SAMPLES), default=None, metavar="INDEX",
                    help="also record sample INDEX's drop as a Rerun .rrd beside the results")
     p.add_argument("--out", default="dispersion", metavar="DIR",
                    help="folder of the results (default ./dispersion)")

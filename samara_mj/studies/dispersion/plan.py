@@ -99,13 +99,15 @@ class Vary:
         return self.a
 
     def describe(self) -> str:
-        if self.kind == "normal":
-            return f"normal, mean {self.a:g}, sd {self.b:g}"
-        if self.kind == "uniform":
-            return f"uniform from {self.a:g} to {self.b:g}"
-        if self.kind == "pct":
-            return f"nominal +-{self.a:g} % (uniform)"
-        return f"fixed at {self.a:g}"
+        """The distribution in words."""
+        return {"normal": f"normal, mean {self.a:g}, sd {self.b:g}",
+                "uniform": f"uniform from {self.a:g} to {self.b:g}",
+                "pct": f"nominal +-{self.a:g} % (uniform)"}.get(self.kind, f"fixed at {self.a:g}")
+
+    def spec(self) -> str:
+        """The distribution as --vary writes it (after KEY=)."""
+        return {"normal": f"normal:{self.a!r}:{self.b!r}", "uniform": f"uniform:{self.a!r}:{self.b!r}",
+                "pct": f"pct:{self.a!r}"}.get(self.kind, repr(self.a))
 
 
 def parse_vary(text: str) -> Vary:
