@@ -2,7 +2,7 @@
 (from the template model.in.md) and dispersion.md (with its pictures under docs/dispersion/).
 
 Run by hand from the repository root:
-``python docs/generate.py [validation|model|performance|dispersion|all]`` (validation about a
+``python docs/generate.py [validation] [model] [performance] [dispersion]`` (default all) (validation about a
 minute, model ten seconds, performance and dispersion several minutes each on two cores;
 performance runs the benchmarks, best on a quiet machine). ``tests/test_docs.py``
 regenerates the steady-state parts of validation.md, which take seconds, and checks that the
@@ -433,19 +433,21 @@ def _capacity(p, per_drop: list[float]) -> list[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("page", choices=("validation", "model", "performance", "dispersion", "all"),
-                    nargs="?", default="all")
+    ap.add_argument("pages", choices=("validation", "model", "performance", "dispersion", "all"),
+                    nargs="*", default=["all"], help="the pages to make (default all)")
     a = ap.parse_args(argv)
-    if a.page in ("validation", "all"):
+    pages = {"validation", "model", "performance", "dispersion"} if "all" in a.pages \
+        else set(a.pages)
+    if "validation" in pages:
         (DOCS / "validation.md").write_text(validation_page() + "\n")
         print("wrote docs/validation.md")
-    if a.page in ("model", "all"):
+    if "model" in pages:
         (DOCS / "model.md").write_text(model_page())
         print("wrote docs/model.md")
-    if a.page in ("performance", "all"):
+    if "performance" in pages:
         (DOCS / "performance.md").write_text(performance_page())
         print("wrote docs/performance.md")
-    if a.page in ("dispersion", "all"):
+    if "dispersion" in pages:
         (DOCS / "dispersion.md").write_text(dispersion_page() + "\n")
         print("wrote docs/dispersion.md")
     return 0

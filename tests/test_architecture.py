@@ -17,18 +17,42 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_every_layer_imports_only_from_the_layers_below(tmp_path):
-    pytest.importorskip("importlinter")
+def _installed_layout(tmp_path: Path) -> Path:
+    """The package as installed (sim/ and steady/ inside samara_mj/) under tmp_path."""
     pkg = tmp_path / "samara_mj"
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     shutil.copytree(ROOT / "samara_mj", pkg, ignore=ignore)
     shutil.copytree(ROOT / "sim", pkg / "sim", ignore=ignore)
     shutil.copytree(ROOT / "steady", pkg / "steady", ignore=ignore)
     shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    return pkg
+
+
+def _lint(tmp_path: Path) -> subprocess.CompletedProcess:
     lint = Path(sys.executable).with_name("lint-imports")
-    r = subprocess.run([str(lint), "--config", str(tmp_path / "pyproject.toml")], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=300,
-                       env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin",
-                            "HOME": str(tmp_path)})
+    return subprocess.run([str(lint), "--config", str(tmp_path / "pyproject.toml")], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300,
+                          env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin",
+                               "HOME": str(tmp_path)})
+
+
+def test_every_layer_imports_only_from_the_layers_below(tmp_path):
+    pytest.importorskip("importlinter")
+    _installed_layout(tmp_path)
+    r = _lint(tmp_path)
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
     assert "Contracts: 2 kept, 0 broken" in r.stdout, r.stdout[-2000:]
+
+
+def test_the_contracts_catch_an_engine_importing_the_other_and_the_core_importing_mujoco(tmp_path):
+    pytest.importorskip("importlinter")
+    pkg = _installed_layout(tmp_path)
+    with open(pkg / "steady" / "paper.py", "a") as fh:
+        fh.write("\nimport samara_mj.sim.drop  # a violation, on purpose\n")
+    with open(pkg / "core" / "units.py", "a") as fh:
+        fh.write("\nimport mujoco  # a violation, on purpose\n")
+    r = _lint(tmp_path)
+    assert r.returncode != 0
+    assert "Contracts: 0 kept, 2 broken" in r.stdout, r.stdout[-2000:]
+    assert "samara_mj.steady is not allowed to import samara_mj.sim" in r.stdout
+    assert "samara_mj.core is not allowed to import mujoco" in r.stdout
