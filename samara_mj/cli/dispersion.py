@@ -5,167 +5,29 @@ rotation), 1 no sample reached it, 2 bad input (one line naming the flag or key)
 """
 from __future__ import annotations
 
-import math
-import os
+from samara_mj.studies.dispersion import keys
 
-from samara_mj.core import units
-from samara_mj.core.config import ConfigError, load_params
-from samara_mj.core.files import OutputRefused
-from samara_mj.studies import dispersion as ds
-from samara_mj.studies.dispersion import plan as ds_plan
-from samara_mj.studies.dispersion.summary import UNITS
-from samara_mj.studies.parallel import dask_client
-from samara_mj.sim.drop import run_drop
-from samara_mj.sim.recording import DropRecorder
-
-from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, emit, number, positive_int,
-                     whole)
-from .studies import out_dir, safe_stem, stem_of
-
-_ROWS = ("sink_rate", "spin_rate", "cone_angle", "time_to_steady", "altitude_lost",
-         "scan_pitch", "drift_speed", "max_tension")
-
-
-def _study(args, params) -> ds.Study:
-    try:
-        varies = tuple(ds.parse_vary(v) for v in args.vary)
-        if args.turbulence != "none":
-            varies = ds_plan.with_fixed(varies, "wind.w20_ft_s",
-                                        ds_plan.severity_w20_ft_s(args.turbulence))
-        settle = dict(ds.SETTLE)
-        settle["spread_cone"] = math.radians(args.wobble_deg)
-        settle["spread_spin"] = args.wobble_spin_pct / 100.0
-        budget = None if args.altitude_budget_ft is None else units.ft_to_m(args.altitude_budget_ft)
-        return ds.Study(params, varies=varies, n=args.n, seed=args.seed, sampling=args.sampling,
-                        release=args.release, budget=budget, duration=args.duration,
-                        settle=settle)
-    except ds.PlanError as err:
-        raise BadInput(str(err)) from None
-
-
-def _record(args, study: ds.Study, out, stem: str, inputs) -> str | None:
-    """Drop sample --record again with a recorder (the same drop: it depends on nothing else)."""
-    if args.record is None:
-        return None
-    sample = ds.samples(study)[args.record]
-    if sample.case is None:
-        raise BadInput(f"--record {args.record}: that sample has no drop ({sample.error})")
-    path = out / f"{stem}-sample{args.record}.rrd"
-    c = sample.case
-    with DropRecorder(path, name=f"{study.params.name} dispersion sample {args.record}",
-                      recording_id=f"{stem}-sample{args.record}") as rec:
-        run_drop(c.params, c.options, recorder=rec, progress=args.progress, carrier=c.carrier,
-                 wind=c.wind)
-    return str(path)
-
-
-def _fmt(name: str, v) -> str:
-    return "-" if v is None else f"{v:.4g}"
-
-
-def _text(result, summary, d: dict, files: dict) -> str:
-    s = result.study
-    lines = [f"{s.params.name}: dispersion of {summary.n} samples ({result.method}, {s.sampling}"
-             f" sampling, seed {s.seed}, release {s.release}; {result.backend}, "
-             f"{result.workers} worker(s), {result.wall_s:.1f} s)"]
-    for v in s.varies:
-        lines.append(f"  {v.key}: {v.describe()}")
-    lines.append(f"  in lunar rotation: {summary.reached:.1%}"
-                 + (f"; within the {units.m_to_ft(s.budget):.0f} ft budget: "
-                    f"{summary.within_budget:.1%}" if s.budget is not None else ""))
-    if summary.reasons:
-        lines.append("  not in lunar rotation: " + ", ".join(f"{n} {why}" for why, n in
-                                                             summary.reasons.items()))
-    lines.append(f"  {'output':28s} {'mean':>10s} {'sd':>10s} {'p5':>10s} {'p50':>10s} "
-                 f"{'p95':>10s}")
-    for name in _ROWS:
-        col = UNITS[name][0]
-        st = d["stats"].get(col)
-        if st is None:
-            continue
-        lines.append(f"  {col:28s} " + " ".join(f"{_fmt(col, st[k]):>10s}" for k in
-                                                ("mean", "sd", "p5", "p50", "p95")))
-    sens = d["sensitivity"]
-    if sens["indices"]:
-        how = ("total Sobol index ST" if sens["method"] == "sobol"
-               else "Spearman rank correlation")
-        lines.append(f"  what drives the spread ({how}):")
-        for col, by_key in sens["indices"].items():
-            if not by_key:
-                continue
-            value = (lambda x: x["ST"]) if sens["method"] == "sobol" else (lambda x: x)
-            ranked = sorted(by_key.items(), key=lambda kv: -abs(value(kv[1]) or 0.0))
-            lines.append(f"    {col}: " + ", ".join(f"{k} {value(x):+.2f}" for k, x in ranked[:3]
-                                                    if value(x) is not None))
-    for note in sens["notes"]:
-        lines.append(f"  note: {note}")
-    if "drop_check" in d:
-        c = d["drop_check"]
-        lines.append(f"  checked by drops on {c['samples']} samples: sink within "
-                     f"{_pct(c['max_sink_rel'])}, spin within {_pct(c['max_spin_rel'])}, cone "
-                     f"within {_fmt('', c['max_cone_deg'])} deg")
-    lines.append("  wrote " + ", ".join(str(v) for v in files.values()))
-    return "\n".join(lines)
-
-
-def _pct(x) -> str:
-    return "-" if x is None else f"{100 * x:.2f} %"
+from .common import add_config, number, positive_int, whole
 
 
 def cmd_dispersion(args) -> int:
-    params = load_params(args.config, args.overrides)
-    study = _study(args, params)
-    if args.record is not None and args.record >= study.n:
-        raise BadInput(f"--record: sample {args.record} is beyond --n {study.n} (0 to "
-                       f"{study.n - 1})")
-    if args.method == "steady" and not study.tolerance_only:
-        raise BadInput("--method steady: only a study that varies configuration keys alone "
-                       "(no release.* or wind.* key, no --release tumble, no --turbulence) has a "
-                       "steady answer per sample")
-    out = out_dir(args.out)
-    stem = stem_of(args.stem, "--stem") if args.stem else f"{safe_stem(params.name)}-dispersion"
-    inputs = [args.config] if os.path.exists(args.config) else []
-    client = None
-    if args.dask is not None:
-        try:
-            client, _ = dask_client(args.dask)
-        except ValueError as err:
-            raise BadInput(str(err)) from None
-    try:
-        result = ds.run_study(study, method=args.method, workers=args.workers, dask=client,
-                              chunk=args.chunk, check=args.check_drops,
-                              with_stability=args.stability, progress=args.progress)
-    except ConfigError:
-        raise
-    finally:
-        if client is not None:
-            client.close()
-    summary = ds.summarize(result)
-    try:
-        files = ds.write_all(result, summary, out, stem, inputs=inputs)
-        recording = _record(args, study, out, stem, inputs)
-    except OutputRefused as err:
-        raise BadInput(str(err)) from None
-    if recording is not None:
-        files["recording"] = recording
-    d = ds.summary_dict(result, summary)
-    payload = {"converged": summary.reached > 0.0, **d,
-               "files": {k: str(v) for k, v in files.items()}}
-    emit(args, payload, _text(result, summary, d, files))
-    return EXIT_OK if summary.reached > 0.0 else EXIT_FAILED
+    """``samara dispersion``: the study's modules load here, when it runs."""
+    from .dispersion_study import cmd_dispersion as run
+
+    return run(args)
 
 
 def add_parser(sub) -> None:
-    keys = ", ".join(sorted(ds.STUDY_KEYS))
+    names = ", ".join(sorted(keys.STUDY_KEYS))
     p = sub.add_parser(
         "dispersion", help="how often a design reaches lunar rotation when its build, release "
         "and the air vary; the spread of sink, spin, cone and scan",
         description="Drops of sampled variations of a configuration (every core, or a Dask "
         "cluster): the fraction that reaches lunar rotation, the altitude it takes, the spread of "
         "the steady outputs, what drives it; CSV and Parquet of every sample, a JSON summary, "
-        f"PNG plots. Keys besides the configuration's numeric ones: {keys}.")
+        f"PNG plots. Keys besides the configuration's numeric ones: {names}.")
     add_config(p)
-    p.add_argument("--n", type=positive_int(ds_plan.MAX_SAMPLES), default=64, metavar="N",
+    p.add_argument("--n", type=positive_int(keys.MAX_SAMPLES), default=64, metavar="N",
                    help="samples (default 64)")
     p.add_argument("--seed", type=whole(0, 2**63 - 1), default=0, metavar="SEED",
                    help="fixes the samples and the turbulence (default 0)")
@@ -173,10 +35,10 @@ def add_parser(sub) -> None:
                    help="a key's distribution: normal:MEAN:SD, uniform:LOW:HIGH, pct:P (nominal "
                    "+-P %%) or a number (fixed), in the key's unit, e.g. "
                    "--vary wing.tip_mass_lbm=normal:0.1065:0.002 (repeatable)")
-    p.add_argument("--sampling", choices=ds.SAMPLINGS, default="sobol",
+    p.add_argument("--sampling", choices=keys.SAMPLINGS, default="sobol",
                    help="scrambled Sobol points (default), Latin hypercube, or Saltelli's scheme "
                    "(n = N (2 D + 2); Sobol sensitivity indices)")
-    p.add_argument("--release", choices=ds.RELEASES, default="still",
+    p.add_argument("--release", choices=keys.RELEASES, default="still",
                    help="still: the still-air release with the carrier's speed and attitude; "
                    "tumble: random attitudes and rates (release.tumble_rate_hz) to map the basin "
                    "of lunar rotation")
@@ -193,7 +55,7 @@ def add_parser(sub) -> None:
     p.add_argument("--wobble-spin-pct", type=number(strict=True, limit=50.0), default=1.0,
                    metavar="PCT", help="the largest spin variation within a revolution, %% "
                    "(default 1)")
-    p.add_argument("--method", choices=ds.METHODS, default="drop",
+    p.add_argument("--method", choices=keys.METHODS, default="drop",
                    help="drop every sample (default), or steady: each sample's steady state by "
                    "continuation (configuration keys only; seconds)")
     p.add_argument("--check-drops", type=whole(0, 10_000), default=8, metavar="K",
@@ -207,7 +69,7 @@ def add_parser(sub) -> None:
                    help="run the chunks on this Dask scheduler (HOST:PORT) instead")
     p.add_argument("--chunk", type=positive_int(100_000), default=None, metavar="N",
                    help="drops per chunk (default: one local batch; 64 per Dask task)")
-    p.add_argument("--record", type=whole(0, ds_plan.MAX_SAMPLES), default=None, metavar="INDEX",
+    p.add_argument("--record", type=whole(0, keys.MAX_SAMPLES), default=None, metavar="INDEX",
                    help="also record sample INDEX's drop as a Rerun .rrd beside the results")
     p.add_argument("--out", default="dispersion", metavar="DIR",
                    help="folder of the results (default ./dispersion)")

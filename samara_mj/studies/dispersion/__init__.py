@@ -3,13 +3,33 @@
 :mod:`~samara_mj.studies.dispersion.plan` (distributions, samples, each sample's drop),
 :mod:`~samara_mj.studies.dispersion.run` (the batch path here or on Dask; the steady fast path),
 :mod:`~samara_mj.studies.dispersion.summary` (statistics, fractions, sensitivity) and
-:mod:`~samara_mj.studies.dispersion.write` (CSV, Parquet, JSON and PNG).
+:mod:`~samara_mj.studies.dispersion.write` (CSV, Parquet, JSON and PNG); the names a study is
+planned with are in :mod:`~samara_mj.studies.dispersion.keys`.
+
+The package's names load with their modules on first use (scipy.stats, SALib, pyarrow and
+matplotlib come with them), so reading the keys costs nothing.
 """
-from .plan import (RELEASES, SAMPLINGS, SETTLE, STUDY_KEYS, PlanError, Study, Vary, parse_vary,
-                   samples)
-from .run import METHODS, DispersionResult, SampleResult, run_study
-from .summary import Summary, summarize
-from .write import summary_dict, write_all
+from __future__ import annotations
+
+import importlib
+
+from .keys import METHODS, RELEASES, SAMPLINGS, SETTLE, STUDY_KEYS
+
+_WHERE = {
+    "PlanError": "plan", "Study": "plan", "Vary": "plan", "parse_vary": "plan", "samples": "plan",
+    "DispersionResult": "run", "SampleResult": "run", "run_study": "run",
+    "Summary": "summary", "summarize": "summary",
+    "summary_dict": "write", "write_all": "write",
+}
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+    if name in ("plan", "run", "summary", "write", "plot"):
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["DispersionResult", "METHODS", "PlanError", "RELEASES", "SAMPLINGS", "SETTLE",
            "STUDY_KEYS", "SampleResult", "Study", "Summary", "Vary", "parse_vary", "run_study",

@@ -24,9 +24,9 @@ from samara_mj.sim.drop import DropResult
 from samara_mj.steady import steady_state
 from samara_mj.studies.parallel import run_on_dask
 
+from .keys import METHODS
 from .plan import Sample, Study, samples
 
-METHODS = ("drop", "steady")
 #: drops per chunk (a Dask task): many, so that a task's overhead is small against its drops
 DEFAULT_CHUNK = 64
 #: drops in flight at once per thread: a finished drop's slot takes the next, so every thread
