@@ -9,6 +9,7 @@ becomes Params by :func:`samara_mj.core.config.update_params`.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -345,8 +346,6 @@ def finish(ev: Evaluator, wing: Mapping[str, float], t: Targets, *, name: str, m
 def pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: float
          ) -> DesignResult:
     """The design with the smallest span; the other distinct ones become its alternatives."""
-    import dataclasses
-
     order = sorted(found, key=lambda r: r.wing["wing.span_in"])
     distinct: list[DesignResult] = []
     for r in order:

@@ -13,6 +13,7 @@ few matrix points in turn, the best of each branch first.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any, Mapping, Sequence
@@ -20,6 +21,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from scipy import optimize
 
+from samara_mj.core import units
 from samara_mj.core.status import Status
 from samara_mj.studies.sweep import execute, plan
 
@@ -42,8 +44,6 @@ def matrix_ranges(p, t: Targets, sp: Space) -> dict[str, tuple[float, float]]:
     """Ranges of the matrices of the free variables: spans from an actuator disc at the target
     sink with thrust coefficients THRUST_COEFFICIENTS, tip mass MASS_FRACTIONS of the
     centerbody, c.g. CG_RANGE; all clipped to the bounds."""
-    from samara_mj.core import units
-
     spans = []
     for ct in THRUST_COEFFICIENTS:
         radius = math.sqrt(2.0 * p.weight / (p.air_density * math.pi * ct * t.sink * t.sink))
@@ -250,8 +250,6 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
     if found:
         return pick(found, iterations=iterations, solves=ev.solves, t0=t0)
     if other is not None:
-        import dataclasses
-
         return dataclasses.replace(other, steady_solves=ev.solves, iterations=iterations,
                                    wall_s=time.perf_counter() - t0)
     wing = sp.to_x(best["z"])
