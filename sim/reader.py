@@ -15,6 +15,9 @@ import os
 import uuid
 
 import numpy as np
+import pyarrow as pa
+import rerun.blueprint as rrb
+from rerun.chunk import RrdReader
 
 from .recording import TIMELINE, VEHICLE
 
@@ -61,7 +64,6 @@ class BlueprintView:
 
 
 def _index_ns(col) -> np.ndarray:
-    import pyarrow as pa
     return col.cast(pa.int64()).to_numpy(zero_copy_only=False)
 
 
@@ -72,7 +74,6 @@ def _latest(rb, col):
 
 def _blueprint_layout(reader) -> tuple:
     """The views of the blueprint as BlueprintView, in the order the containers list them."""
-    import rerun.blueprint as rrb
     corners = {c.value: c.name for c in rrb.Corner2D}
     views: dict[str, dict] = {}
     containers: dict[str, list] = {}
@@ -156,7 +157,6 @@ def _blueprint_views(reader) -> tuple:
 
 def read_recording(path) -> RecordingSummary:
     """Read a recording back (Rerun 0.41 ``rerun.chunk.RrdReader``) and summarize it."""
-    from rerun.chunk import RrdReader
     reader = RrdReader(os.fspath(path))
     stores = reader.recordings()
     if not stores:
@@ -230,8 +230,6 @@ def content_digest(path) -> str:
     id, which each run has of its own. Two runs that log the same thing give the same digest even
     though their files differ byte for byte.
     """
-    import pyarrow as pa
-    from rerun.chunk import RrdReader
     reader = RrdReader(os.fspath(path))
     lines = []
     for store in reader.recordings():

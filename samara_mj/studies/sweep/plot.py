@@ -9,6 +9,12 @@ from __future__ import annotations
 import textwrap
 
 import numpy as np
+from matplotlib import colormaps
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+from matplotlib.transforms import blended_transform_factory
 
 from samara_mj.core import units
 from samara_mj.core.config import axis_label
@@ -48,10 +54,6 @@ def _broken(result: SweepResult, curves: int) -> np.ndarray:
 
 def figure(result: SweepResult, *, title: str | None = None):
     """A matplotlib Figure of the sweep (no pyplot: no global state, any thread)."""
-    from matplotlib import colormaps
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.transforms import blended_transform_factory
 
     x = np.asarray(result.values[-1], dtype=float)
     curves = int(np.prod(result.shape[:-1], dtype=np.int64)) if len(result.shape) > 1 else 1
@@ -94,8 +96,6 @@ def figure(result: SweepResult, *, title: str | None = None):
     if 1 < curves <= 8:
         axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     elif curves > 8:
-        from matplotlib.cm import ScalarMappable
-        from matplotlib.colors import Normalize
 
         vals = result.values[-2]
         sm = ScalarMappable(norm=Normalize(vmin=min(vals), vmax=max(vals)), cmap=cmap)
