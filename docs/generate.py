@@ -368,7 +368,7 @@ def dispersion_page() -> str:
         for kind in ("samples.csv", "samples.parquet", "summary.json"):
             (out_dir / f"{stem}-{kind}").unlink()  # the pictures stay; the data are re-made
         d = ds.summary_dict(result, summary)
-        lines.append(f"### {words.capitalize()}\n")
+        lines.append(f"### {words[0].upper()}{words[1:]}\n")
         lines.append(f"`samara dispersion model-5lb --n {study.n} --seed {study.seed} "
                      + " ".join(f"--vary {v.key}={v.spec()}" for v in study.varies)
                      + (" --release tumble" if study.release == "tumble" else "")
