@@ -11,8 +11,6 @@ matplotlib come with them), so reading the keys costs nothing.
 """
 from __future__ import annotations
 
-import importlib
-
 from .keys import METHODS, RELEASES, SAMPLINGS, SETTLE, STUDY_KEYS
 
 _WHERE = {
@@ -23,12 +21,20 @@ _WHERE = {
 }
 
 
+_loading = False  # while the modules load, the import system's own look-ups must miss
+
+
 def __getattr__(name: str):
-    if name in _WHERE:
-        return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
-    if name in ("plan", "run", "summary", "write", "plot"):
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    global _loading
+    if _loading or (name not in _WHERE and name not in ("plan", "plot", "run", "summary", "write")):
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    _loading = True
+    try:
+        from . import plan, plot, run, summary, write  # the study's modules, on first use
+    finally:
+        _loading = False
+    modules = {"plan": plan, "plot": plot, "run": run, "summary": summary, "write": write}
+    return modules[name] if name in modules else getattr(modules[_WHERE[name]], name)
 
 
 __all__ = ["DispersionResult", "METHODS", "PlanError", "RELEASES", "SAMPLINGS", "SETTLE",
