@@ -11,3 +11,4 @@ from .core import numba_cache as _numba_cache
 __version__ = "0.2.0"
 
 _numba_cache.configure()
+_numba_cache.matplotlib_config()

@@ -1,5 +1,5 @@
-"""Reliability (issue 6): whatever goes in and whatever the physics does, `samara` gives a right
-answer or says in one line what went wrong, and leaves no corrupt file or silent wrong number.
+"""Reliability: whatever goes in and whatever the physics does, `samara` gives a right answer or
+says in one line what went wrong, and leaves no corrupt file or silent wrong number.
 
 * bad input: a catalogue through every command (exit 2, one line naming the key, file or flag,
   nothing on stdout, nothing written), and a property test of random values at every numeric key;
@@ -8,7 +8,11 @@ answer or says in one line what went wrong, and leaves no corrupt file or silent
 * files: Ctrl-C in the middle of a real drop (a subprocess), a fault in the middle of a
   recording, atomic ``-o``: a complete readable file or none, never a ``.part`` left behind;
 * determinism: the same command gives the same JSON (timing keys apart) and the same recording;
-* safety: configurations are data (TOML only), paths are never handed to a shell.
+* safety: configurations are data (TOML only), paths are never handed to a shell;
+* outputs and the machine: a device node is written through, never replaced; an output is never
+  one of the inputs nor outside the chosen folder; a full disk, a file-size limit, a closed or
+  full stdout, a deleted working directory, an unreachable cluster each give one line, early.
+  Stopping by a signal is in `tests/test_reliability_signals.py`.
 
 `tests/test_cli.py` has the catalogue for `samara steady`; this one exercises the other commands
 and the remaining kinds of bad input.
@@ -113,7 +117,14 @@ FILES = {  # written into tmp_path before each case: name -> bytes (None: a dire
     "table_as_value.toml": lambda: b'name = "x"\nwing = 3\n',
     "adir.toml": None,
     "outdir": None,
+    "valid.toml": lambda: dump_toml(_cfg()).encode(),
+    "deep.toml": lambda: b"x = " + b"[" * 3000 + b"]" * 3000 + b"\n",
+    "bigint.toml": lambda: b'name = "x"\n[wing]\nspan_in = ' + b"9" * 5000 + b"\n",
+    "escape_name.toml": lambda: _edit(lambda cfg: cfg.__setitem__("name", "a\x1b[31mred")),
 }
+
+_V = ["--vary", "wing.span_in=5:10:3"]
+_DESIGN = ["design", "design-a", "--sink", "100", "--spin", "25", "--cone", "30"]
 
 # (id, argv with {tmp} for the temporary folder, texts the error line must contain)
 BAD_INPUT = [
@@ -246,6 +257,86 @@ BAD_INPUT = [
      ["air.density_slug_ft3"]),
     ("steady-mujoco-chord-too-short", ["steady", "model-5lb", "--method", "mujoco",
                                        "--set", "wing.chord_in=1e-6"], ["MuJoCo"]),
+    # nesting, huge integers and absurd magnitudes: bad input, never an internal error
+    ("drop-nested-3000-deep-file", ["drop", "{tmp}/deep.toml"], ["deep.toml", "nested too deeply"]),
+    ("steady-integer-of-5000-digits-file", ["steady", "{tmp}/bigint.toml"],
+     ["bigint.toml", "4300 digits"]),
+    ("steady-nested-2000-deep-set", ["steady", "model-5lb", "--set",
+                                     "wing.span_in=" + "[" * 2000 + "]" * 2000], ["wing.span_in"]),
+    ("steady-nested-3000-deep-set", ["steady", "model-5lb", "--set",
+                                     "wing.span_in=" + "[" * 3000 + "]" * 3000], ["wing.span_in"]),
+    ("steady-integer-of-5000-digits-set", ["steady", "model-5lb", "--set",
+                                           "wing.span_in=" + "9" * 5000], ["wing.span_in"]),
+    ("steady-integer-of-400-digits-set", ["steady", "model-5lb", "--set",
+                                          "wing.span_in=" + "9" * 400],
+     ["wing.span_in", "an integer of 400 digits"]),
+    ("drop-dt-1e-300", ["drop", "model-5lb", "--dt", "1e-300"], ["--dt", "too small"]),
+    ("compare-dt-1e-9", ["compare", "model-5lb", "--dt", "1e-9"], ["--dt", "too small"]),
+    ("drop-spin-1e200", ["drop", "model-5lb", "--spin", "1e200"], ["--spin", "at most 1000"]),
+    ("drop-spin-400-digits", ["drop", "model-5lb", "--spin", "9" * 400],
+     ["--spin", "at most 1000", "(400 characters)"]),
+    ("compare-cant-400-digits", ["compare", "model-5lb", "--cant", "9" * 400],
+     ["--cant", "(400 characters)"]),
+    ("design-spin-1e-300", _DESIGN[:5] + ["1e-300"] + _DESIGN[6:], ["--spin"]),
+    ("design-sink-400-digits", _DESIGN[:3] + ["9" * 400] + _DESIGN[4:],
+     ["--sink", "(400 characters)"]),
+    ("design-fix-400-digits", _DESIGN + ["--fix", "span_in=" + "9" * 400],
+     ["--fix", "wing.span_in", "far outside"]),
+    ("design-bound-400-digits", _DESIGN + ["--bound", "span_in=1:" + "9" * 400],
+     ["--bound", "wing.span_in", "far outside"]),
+    ("sweep-vary-a-million", ["sweep", "model-5lb", "--vary", "wing.span_in=5:10:1000000"],
+     ["--vary", "100000"]),
+    ("sweep-grid-of-a-million", ["sweep", "model-5lb", "--vary", "wing.span_in=5:10:1000",
+                                 "--vary", "wing.tip_mass_lbm=0.1:0.2:1000"],
+     ["--vary", "1000000 points"]),
+    ("sweep-from-400-digits", ["sweep", "model-5lb", *_V, "--from", "9" * 400], ["--from"]),
+    # names and paths that would choose where a run writes
+    ("sweep-stem-up-two", ["sweep", "model-5lb", *_V, "--stem", "../../x"], ["--stem", "../../x"]),
+    ("sweep-stem-absolute", ["sweep", "model-5lb", *_V, "--stem", "/tmp/x"], ["--stem"]),
+    ("sweep-stem-hidden", ["sweep", "model-5lb", *_V, "--stem", ".hidden"], ["--stem"]),
+    ("sweep-stem-dot-dot", ["sweep", "model-5lb", *_V, "--stem", ".."], ["--stem"]),
+    ("steady-escape-in-name-set", ["steady", "model-5lb", "--set", "name=a\x1b[31mred"],
+     ["name", "U+001B"]),
+    ("mjcf-escape-in-name-file", ["mjcf", "{tmp}/escape_name.toml"], ["name", "U+001B"]),
+    ("mjcf-bell-in-name-set", ["mjcf", "model-5lb", "--set", "name=a\x07b"], ["name", "U+0007"]),
+    ("mjcf-bidi-override-in-name-set", ["mjcf", "model-5lb", "--set", "name=a\u202eb"],
+     ["name", "U+202E"]),
+    # an output that is one of the inputs (the configuration file)
+    ("mjcf-out-is-the-config", ["mjcf", "{tmp}/valid.toml", "-o", "{tmp}/valid.toml"],
+     ["-o", "one of the inputs"]),
+    ("mjcf-out-is-the-config-spelt-otherwise", ["mjcf", "{tmp}/valid.toml", "-o",
+                                                "{tmp}/outdir/../valid.toml"],
+     ["-o", "one of the inputs"]),
+    ("drop-rrd-is-the-config", ["drop", "{tmp}/valid.toml", "--rrd", "{tmp}/valid.toml"],
+     ["--rrd", "one of the inputs"]),
+    ("drop-csv-is-the-config", ["drop", "{tmp}/valid.toml", "--csv", "{tmp}/valid.toml"],
+     ["--csv", "one of the inputs"]),
+    ("drop-parquet-is-the-config", ["drop", "{tmp}/valid.toml", "--no-rrd", "--parquet",
+                                    "{tmp}/valid.toml"], ["--parquet", "one of the inputs"]),
+    ("drop-png-is-the-config", ["drop", "{tmp}/valid.toml", "--no-rrd", "--png",
+                                "{tmp}/valid.toml"], ["--png", "one of the inputs"]),
+    ("compare-rrd-is-the-config", ["compare", "{tmp}/valid.toml", "--rrd", "{tmp}/valid.toml"],
+     ["--rrd", "one of the inputs"]),
+    # empty paths
+    ("mjcf-out-empty", ["mjcf", "model-5lb", "-o", ""], ["-o", "empty"]),
+    ("drop-rrd-empty", ["drop", "model-5lb", "--rrd", ""], ["--rrd", "empty"]),
+    ("compare-rrd-empty", ["compare", "model-5lb", "--rrd", ""], ["--rrd", "empty"]),
+    ("drop-csv-empty", ["drop", "model-5lb", "--csv", ""], ["--csv", "empty"]),
+    ("drop-png-empty", ["drop", "model-5lb", "--png", ""], ["--png", "empty"]),
+    ("steady-config-empty", ["steady", ""], ["config", "empty"]),
+    ("sweep-out-empty", ["sweep", "model-5lb", *_V, "--out", ""], ["--out", "empty"]),
+    # samara figures
+    ("figures-out-is-a-file", ["figures", "--out", "{tmp}/broken.toml"],
+     ["--out", "{tmp}/broken.toml", "not a directory"]),
+    ("figures-out-under-a-file", ["figures", "--out", "{tmp}/broken.toml/sub"],
+     ["--out", "not a directory"]),
+    ("figures-out-empty", ["figures", "--out", ""], ["--out", "empty"]),
+    ("figures-workers-zero", ["figures", "--workers", "0"], ["--workers"]),
+    # --dask addresses refused before anything connects
+    ("sweep-dask-port-99999", ["sweep", "model-5lb", *_V, "--dask", "127.0.0.1:99999"],
+     ["--dask", "65535"]),
+    ("sweep-dask-no-port", ["sweep", "model-5lb", *_V, "--dask", "localhost"], ["--dask"]),
+    ("figures-dask-empty", ["figures", "--dask", ""], ["--dask"]),
 ]
 
 
@@ -590,15 +681,15 @@ def test_a_fault_in_the_middle_of_a_recording_keeps_what_ran(capsys, tmp_path, m
     import samara_mj.sim.drop as drop
     from samara_mj.sim.reader import read_recording
 
-    real, frames = drop._log_frame, []
+    real, samples = drop._record_sample, []
 
-    def failing(recorder, t, *args):  # the 30th scene frame fails
-        frames.append(t)
-        if len(frames) == 30:
+    def failing(recorder, flight, *args):  # the 1000th sample fails, after 999 were handed over
+        if len(samples) == 999:
             raise RuntimeError("a fault\nin the middle")
-        return real(recorder, t, *args)
+        samples.append(flight.t)
+        return real(recorder, flight, *args)
 
-    monkeypatch.setattr(drop, "_log_frame", failing)
+    monkeypatch.setattr(drop, "_record_sample", failing)
     monkeypatch.delenv("SAMARA_DEBUG", raising=False)
     monkeypatch.chdir(tmp_path)
     code, out, err = run(capsys, "drop", "model-5lb", "--duration", "5", "--rrd", "f.rrd", "--json")
@@ -608,8 +699,10 @@ def test_a_fault_in_the_middle_of_a_recording_keeps_what_ran(capsys, tmp_path, m
     assert os.listdir(tmp_path) == ["f.rrd"]  # either a complete file or none: here complete
     s = read_recording(tmp_path / "f.rrd")
     times, _ = s.series["sink_rate_ft_s"]
-    assert times[-1] == pytest.approx(frames[-1], abs=SAMPLE_DT)
-    assert s.n_frames == 29
+    assert len(samples) == 999
+    assert times[-1] == pytest.approx(samples[-1], abs=1e-9)  # the last sample handed over is kept
+    # the scene frames of what ran are there (~24 a revolution at ~22 Hz over ~2 s), none later
+    assert s.n_frames > 20 and float(np.max(s.frame_times)) <= samples[-1] + 1e-9
 
 
 def test_mjcf_output_is_written_whole_with_ordinary_permissions(capsys, tmp_path):
@@ -810,3 +903,751 @@ def test_the_package_has_no_way_to_run_code_from_input():
                     if n.split(".")[0] in _FORBIDDEN_MODULES:
                         problems.append(f"{f.name}:{node.lineno}: import {n}")
     assert problems == []
+
+
+# --- 7. devices, paths, full disks, stdout and the machine ------------------------------------
+
+def _make_devices(root: Path) -> dict[str, Path]:
+    """Character devices null (1, 3), full (1, 7) and zero (1, 5) made in `root` with mknod;
+    the test is skipped, with the reason, where that is not permitted or they do not work."""
+    root.mkdir(exist_ok=True)
+    made = {}
+    for name, minor in (("null", 3), ("full", 7), ("zero", 5)):
+        path = root / name
+        try:
+            os.mknod(path, stat.S_IFCHR | 0o666, os.makedev(1, minor))
+            with open(path, "rb", buffering=0) as fh:  # a node the cgroup refuses fails here
+                fh.read(0)
+        except (OSError, AttributeError) as err:
+            pytest.skip(f"cannot make a working character device with mknod here "
+                        f"({getattr(err, 'strerror', None) or err}); needs root")
+        made[name] = path
+    return made
+
+
+@pytest.fixture
+def devices(tmp_path):
+    return _make_devices(tmp_path / "dev")
+
+
+def _is_device(path: Path, minor: int) -> bool:
+    st = os.lstat(path)
+    return stat.S_ISCHR(st.st_mode) and os.minor(st.st_rdev) == minor
+
+
+_MINOR = {"null": 3, "full": 7, "zero": 5}
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """tmpfs(size, readonly=False): a small tmpfs mounted in tmp_path (unmounted after the test);
+    the test is skipped, with the reason, where mount is not permitted."""
+    mounted = []
+
+    def mount(size: str, readonly: bool = False) -> Path:
+        where = tmp_path / f"mnt{len(mounted)}"
+        where.mkdir()
+        opts = f"size={size},mode=0777" + (",ro" if readonly else "")
+        try:
+            r = subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(where)],
+                               capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.TimeoutExpired) as err:
+            pytest.skip(f"cannot run mount here ({err})")
+        if r.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here ({r.stderr.strip() or r.returncode}); "
+                        "needs root")
+        mounted.append(where)
+        return where
+
+    yield mount
+    for where in reversed(mounted):
+        subprocess.run(["umount", "-l", str(where)], capture_output=True, timeout=30)
+
+
+def _one_line(err: str) -> str:
+    assert err.endswith("\n") and err.count("\n") == 1, repr(err)
+    assert "Traceback" not in err and "internal error" not in err and "\x1b" not in err, err
+    return err
+
+
+# devices: written through (or refused), never replaced; a device that refuses the bytes is an
+# error. (command, device, exit code, whether stdout holds the result)
+DEVICE_CASES = [
+    (["mjcf", "model-5lb", "-o", "{null}"], "null", EXIT_OK, False),
+    (["mjcf", "model-5lb", "-o", "{null}", "--json"], "null", EXIT_OK, True),
+    (["mjcf", "model-5lb", "-o", "{full}"], "full", EXIT_FAILED, False),
+    (["mjcf", "model-5lb", "-o", "{full}", "--json"], "full", EXIT_FAILED, False),
+    (["drop", "model-5lb", "--duration", "0.2", "--rrd", "{null}", "--json"], "null", EXIT_FAILED,
+     True),
+    (["drop", "model-5lb", "--duration", "0.2", "--rrd", "{full}", "--json"], "full", EXIT_FAILED,
+     True),
+    (["compare", "model-5lb", "--duration", "0.2", "--rrd", "{null}", "--json"], "null",
+     EXIT_FAILED, True),
+    (["compare", "model-5lb", "--duration", "0.2", "--rrd", "{full}", "--json"], "full",
+     EXIT_FAILED, True),
+    (["drop", "model-5lb", "--duration", "0.2", "--no-rrd", "--csv", "{null}", "--json"], "null",
+     EXIT_FAILED, True),
+    (["drop", "model-5lb", "--duration", "0.2", "--no-rrd", "--csv", "{full}", "--json"], "full",
+     EXIT_FAILED, False),
+    (["drop", "model-5lb", "--duration", "0.2", "--no-rrd", "--parquet", "{null}", "--json"],
+     "null", EXIT_FAILED, True),
+    (["drop", "model-5lb", "--duration", "0.2", "--no-rrd", "--parquet", "{full}", "--json"],
+     "full", EXIT_FAILED, False),
+    (["drop", "model-5lb", "--duration", "0.2", "--no-rrd", "--png", "{null}", "--json"], "null",
+     EXIT_FAILED, True),
+    (["drop", "model-5lb", "--duration", "0.2", "--no-rrd", "--png", "{full}", "--json"], "full",
+     EXIT_FAILED, False),
+    (["drop", "model-5lb", "--duration", "0.2", "--rrd", "{null}", "--csv", "{tmp}/s.csv",
+      "--png", "{full}", "--json"], "full", EXIT_FAILED, False),
+    (["sweep", "model-5lb", "--vary", "wing.span_in=5:10:2", "--out", "{null}"], "null",
+     EXIT_BAD_INPUT, False),
+    (["figures", "--out", "{full}"], "full", EXIT_BAD_INPUT, False),
+    (["steady", "{zero}"], "zero", EXIT_BAD_INPUT, False),
+    (["view", "{null}"], "null", EXIT_BAD_INPUT, False),
+]
+
+
+@pytest.mark.parametrize("argv, device, expected, result",
+                         DEVICE_CASES, ids=[" ".join(a[:1] + a[-3:]).replace("{", "").replace(
+                             "}", "") for a, *_ in DEVICE_CASES])
+def test_a_device_node_is_written_through_never_replaced(capsys, tmp_path, monkeypatch, devices,
+                                                         argv, device, expected, result):
+    import tempfile
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tmp").mkdir()  # where a recording for a device is made, then copied through
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    before = {n: os.lstat(p) for n, p in devices.items()}
+    argv = [a.format(tmp=tmp_path, **devices) for a in argv]
+    code, out, err = run(capsys, *argv)
+    for name, path in devices.items():  # still the same device node, not a file put in its place
+        assert _is_device(path, _MINOR[name]), name
+        assert os.lstat(path).st_ino == before[name].st_ino, name
+    assert sorted(os.listdir(tmp_path / "dev")) == ["full", "null", "zero"]  # no .part beside it
+    assert code == expected, (code, err)
+    if device == "full" and expected == EXIT_FAILED:  # a device that refuses the bytes: one line
+        assert _one_line(err).startswith("samara: cannot write ") and str(devices["full"]) in err
+        assert "No space left on device" in err
+    if expected == EXIT_BAD_INPUT:
+        assert out == "" and _one_line(err).startswith("samara: error: ")
+    if result:  # the run's result is shown even when its recording could not be written
+        d = strict_json(out)
+        assert isinstance(d, dict) and d
+    if "--rrd" in argv and device == "full" and result:
+        key = d["transient"]["rrd"] if argv[0] == "compare" else d["rrd"]
+        assert key is None
+    assert not [p for p in tmp_path.rglob("*.part")]
+    assert os.listdir(tmp_path / "tmp") == []  # the recording made for a device is gone
+    if "{tmp}/s.csv" in argv[-4:] or any(a.endswith("s.csv") for a in argv):
+        assert not (tmp_path / "s.csv").exists()  # a set: the csv only with the png
+
+
+@pytest.mark.parametrize("via", ["fifo", "/dev/stdout"])
+def test_a_recording_through_a_pipe_is_the_whole_recording(tmp_path, via):
+    """--rrd to a named pipe, or to /dev/stdout when stdout is a pipe (``samara drop --rrd
+    /dev/stdout | rerun -``): the recording comes through whole."""
+    import threading
+
+    from samara_mj.sim.reader import read_recording
+
+    argv = _samara() + ["drop", "model-5lb", "--duration", "0.3"]
+    rrd = tmp_path / "through.rrd"
+    if via == "fifo":
+        fifo = tmp_path / "pipe"
+        os.mkfifo(fifo)
+        got = []
+        reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()), daemon=True)
+        reader.start()
+        proc = subprocess.run(argv + ["--rrd", str(fifo), "--json"], cwd=tmp_path,
+                              capture_output=True, timeout=300)
+        reader.join(30)
+        rrd.write_bytes(got[0])
+        assert strict_json(proc.stdout)["rrd"] == str(fifo)
+        assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    else:
+        proc = subprocess.run(argv + ["--rrd", "/dev/stdout"], cwd=tmp_path,
+                              capture_output=True, timeout=300)
+        end = proc.stdout.rindex(b"model-5lb: still-air drop")  # the table after the recording
+        rrd.write_bytes(proc.stdout[:end])
+    assert proc.returncode == EXIT_FAILED, proc.stderr  # 0.3 s is not steady
+    assert proc.stderr == b""
+    s = read_recording(rrd)
+    assert s.series["sink_rate_ft_s"][0][-1] == pytest.approx(0.3, abs=2 * SAMPLE_DT)
+
+
+def test_a_fifo_is_written_through_and_never_renamed_onto(tmp_path):
+    import threading
+
+    from samara_mj.core import files
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()))
+    reader.start()
+    files.write_atomic(fifo, "through the pipe\n")
+    reader.join(10)
+    assert got == [b"through the pipe\n"] and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    # a plain file that becomes something else while it is written: no rename onto it
+    target = tmp_path / "out.txt"
+
+    def swap(dest: Path) -> None:
+        dest.write_text("new")
+        target.unlink(missing_ok=True)
+        os.mkfifo(target)
+    with pytest.raises(files.OutputRefused, match="no longer a plain file"):
+        files.write_atomic(target, swap)
+    assert stat.S_ISFIFO(os.lstat(target).st_mode)
+    assert sorted(os.listdir(tmp_path)) == ["out.txt", "pipe"]  # no temporary file left
+
+
+def test_a_set_of_files_is_never_renamed_onto_a_device(tmp_path, devices):
+    from samara_mj.core import files
+
+    target = tmp_path / "b.csv"
+
+    def swap(dest: Path) -> None:  # the second file of the set becomes a device meanwhile
+        dest.write_text("b")
+        os.mknod(target, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+    with pytest.raises(files.OutputRefused, match="no longer a plain file"):
+        files.write_set([(tmp_path / "a.csv", "a"), (target, swap)])
+    assert _is_device(target, 3)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.csv", "dev"]  # no a.csv, no .part
+
+
+# paths from names: a configuration or a flag never chooses where a run writes
+
+@pytest.mark.parametrize("how", ["file-name-up", "set-name-absolute", "set-name-up", "file-name-dot"])
+def test_sweep_files_stay_in_the_out_folder_whatever_the_name(capsys, tmp_path, monkeypatch, how):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "work").mkdir()
+    cfg = _cfg()
+    argv = ["sweep"]
+    if how.startswith("file"):
+        cfg["name"] = "../escaped" if how == "file-name-up" else ".."
+        (tmp_path / "work" / "shared.toml").write_text(dump_toml(cfg), encoding="utf-8")
+        argv.append(str(tmp_path / "work" / "shared.toml"))
+    else:
+        argv += ["model-5lb", "--set",
+                 f"name={tmp_path}/abs/x" if how == "set-name-absolute" else "name=../../up"]
+    out_dir = tmp_path / "work" / "out"
+    code, out, err = run(capsys, *argv, "--vary", "wing.span_in=7:8:2", "--stability", "none",
+                         "--out", str(out_dir), "--json")
+    assert code == EXIT_OK, err
+    written = [Path(p) for p in strict_json(out)["files"].values()]
+    assert len(written) == 3
+    for p in written:
+        assert p.parent == out_dir and not p.name.startswith("."), p
+    everything = {p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file()}
+    assert everything == {p.relative_to(tmp_path) for p in written} | (
+        {Path("work/shared.toml")} if how.startswith("file") else set())
+
+
+@pytest.mark.parametrize("flag, value", [("--stem", "../../x"), ("--stem", "/abs/x"),
+                                         ("--stem", "a/b"), ("--stem", "..")])
+def test_a_stem_that_names_a_folder_is_refused_before_the_sweep(capsys, tmp_path, monkeypatch,
+                                                                flag, value):
+    import samara_mj.cli.studies as studies_cli
+    monkeypatch.setattr(studies_cli, "sweep", _must_not_run)
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "sweep", "model-5lb", "--vary", "wing.span_in=7:8:2",
+                         flag, value)
+    assert code == EXIT_BAD_INPUT and flag in _one_line(err) and out == ""
+    assert os.listdir(tmp_path) == []
+
+
+def _must_not_run(*args, **kw):
+    raise AssertionError("the work ran although its output was refused")
+
+
+# an output that is one of the inputs
+
+@pytest.mark.parametrize("argv", [
+    ["mjcf", "{cfg}", "-o", "{cfg}"], ["mjcf", "{cfg}", "-o", "{link}"],
+    ["mjcf", "{link}", "-o", "{cfg}"], ["mjcf", "{cfg}", "-o", "{hard}"],
+    ["drop", "{cfg}", "--rrd", "{cfg}"], ["drop", "{cfg}", "--rrd", "{link}"],
+    ["drop", "{cfg}", "--no-rrd", "--csv", "{hard}"], ["drop", "{cfg}", "--png", "{cfg}"],
+    ["drop", "{cfg}", "--no-rrd", "--parquet", "{link}"], ["compare", "{cfg}", "--rrd", "{hard}"],
+], ids=lambda a: "-".join(x.strip("{}") for x in a))
+def test_an_output_that_is_an_input_is_refused_and_the_input_kept(capsys, tmp_path, monkeypatch,
+                                                                   argv):
+    monkeypatch.chdir(tmp_path)
+    cfg = tmp_path / "cfg.toml"
+    text = dump_toml(_cfg())
+    cfg.write_text(text, encoding="utf-8")
+    os.symlink("cfg.toml", tmp_path / "link.toml")
+    os.link(cfg, tmp_path / "hard.toml")
+    names = {"cfg": str(cfg), "link": str(tmp_path / "link.toml"),
+             "hard": str(tmp_path / "hard.toml")}
+    code, out, err = run(capsys, *[a.format(**names) for a in argv])
+    assert code == EXIT_BAD_INPUT and "one of the inputs" in _one_line(err) and out == ""
+    assert cfg.read_text(encoding="utf-8") == text and os.path.islink(tmp_path / "link.toml")
+    assert sorted(os.listdir(tmp_path)) == ["cfg.toml", "hard.toml", "link.toml"]
+
+
+# work lost late: outputs checked up front; a set written whole or not at all; I/O is not input
+
+@pytest.mark.parametrize("command", ["sweep", "figures"])
+def test_a_read_only_out_folder_is_refused_before_the_work(capsys, tmp_path, monkeypatch, tmpfs,
+                                                           command):
+    import samara_mj.cli.studies as studies_cli
+    ro = tmpfs("1m", readonly=True)
+    monkeypatch.setattr(studies_cli, command, _must_not_run)
+    monkeypatch.chdir(tmp_path)
+    argv = (["sweep", "model-5lb", "--vary", "wing.span_in=5:10:3"] if command == "sweep"
+            else ["figures"])
+    t0 = time.perf_counter()
+    code, out, err = run(capsys, *argv, "--out", str(ro / "x"))
+    assert code == EXIT_BAD_INPUT and "--out" in _one_line(err) and "not writable" in err
+    assert time.perf_counter() - t0 < 10
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["mjcf", "model-5lb", "-o", "{ro}/m.xml"], "-o"),
+    (["drop", "model-5lb", "--rrd", "{ro}/d.rrd"], "--rrd"),
+    (["drop", "model-5lb", "--no-rrd", "--csv", "{ro}/d.csv"], "--csv"),
+    (["drop", "model-5lb", "--no-rrd", "--png", "{ro}/d.png"], "--png"),
+    (["compare", "model-5lb", "--rrd", "{ro}/c.rrd"], "--rrd"),
+])
+def test_a_read_only_folder_is_refused_before_the_run(capsys, tmp_path, monkeypatch, tmpfs, argv,
+                                                      flag):
+    import samara_mj.cli.sim as sim_cli
+    ro = tmpfs("1m", readonly=True)
+    monkeypatch.setattr(sim_cli, "run_drop", _must_not_run)
+    monkeypatch.setattr(sim_cli, "compare", _must_not_run)
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *[a.format(ro=ro) for a in argv])
+    assert code == EXIT_BAD_INPUT and flag in _one_line(err) and "writable" in err, err
+    assert out == "" and os.listdir(ro) == []
+
+
+@pytest.mark.parametrize("command", ["sweep", "figures"])
+def test_a_full_disk_under_out_is_one_line_exit_1_before_the_work(capsys, tmp_path, monkeypatch,
+                                                                  tmpfs, command):
+    import samara_mj.cli.studies as studies_cli
+    full = tmpfs("64k")
+    (full / "filler").write_bytes(b"\0" * 60_000)
+    monkeypatch.setattr(studies_cli, command, _must_not_run)
+    monkeypatch.chdir(tmp_path)
+    argv = (["sweep", "model-5lb", "--vary", "wing.span_in=5:10:3"] if command == "sweep"
+            else ["figures"])
+    code, out, err = run(capsys, *argv, "--out", str(full / "o"))
+    assert code == EXIT_FAILED and "the disk is full" in _one_line(err), err
+    assert str(full / "o") in err and out == ""
+
+
+def test_a_sweep_that_cannot_write_its_figure_leaves_none_of_its_files(capsys, tmp_path,
+                                                                         monkeypatch):
+    import samara_mj.studies.sweep.plot as plot
+
+    def full(result, path):
+        Path(path).write_bytes(b"\x89PNG half")
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(plot, "plot_png", full)
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "sweep", "model-5lb", "--vary", "wing.span_in=7:8:2",
+                         "--stability", "none", "--out", "o")
+    assert code == EXIT_FAILED and out == ""  # an I/O failure, not bad input
+    assert _one_line(err) == f"samara: cannot write {Path('o') / 'model-5lb.png'}: No space " \
+                             "left on device\n"
+    assert _tree(tmp_path) in ([], ["o"])  # no csv, no json without the png, no temporary file
+
+
+def test_a_drop_that_cannot_write_one_series_file_leaves_none(capsys, tmp_path, monkeypatch):
+    import samara_mj.sim.export as export
+
+    def full(log, *, title=""):
+        def write(dest):
+            Path(dest).write_bytes(b"half")
+            raise OSError(27, "File too large")
+        return write
+    monkeypatch.setattr(export, "png_writer", full)
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "drop", "model-5lb", "--duration", "0.1", "--no-rrd",
+                         "--csv", "s.csv", "--png", "s.png")
+    assert code == EXIT_FAILED and _one_line(err) == "samara: cannot write s.png: File too large\n"
+    assert os.listdir(tmp_path) == []
+
+
+def _fsize_limit(n_bytes: int):
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (n_bytes, n_bytes))
+    return limit
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["mjcf", "model-5lb", "-o", "m.xml"], "m.xml"),
+    (["drop", "model-5lb", "--duration", "0.5", "--no-rrd", "--png", "d.png"], "d.png"),
+])
+def test_a_file_size_limit_is_a_failure_not_bad_input(tmp_path, argv, name):
+    """ulimit -f: exit 1, one line naming the file; never exit 2 'bad input'."""
+    proc = subprocess.run(_samara() + argv, cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300, preexec_fn=_fsize_limit(2000))
+    assert proc.returncode == EXIT_FAILED, proc.stderr
+    assert _one_line(proc.stderr).startswith(f"samara: cannot write {name}: ")
+    assert os.listdir(tmp_path) == []
+
+
+# a full disk during a drop: stop early, keep what ran, one line
+
+def _check_kept(path: Path, err: str):
+    from samara_mj.sim.reader import read_recording
+
+    assert "Traceback" not in err and "ERROR" not in err and "WARN" not in err, err
+    m = re.search(r"stopped at t = ([0-9.]+) s", err)
+    assert m, err
+    s = read_recording(path)
+    times, _ = s.series["sink_rate_ft_s"]
+    assert 0.2 < times[-1] <= float(m.group(1)) + 1e-9
+    assert s.has_blueprint and all(np.all(np.isfinite(v)) for _, v in s.series.values())
+    return times[-1]
+
+
+def test_a_disk_that_fills_during_a_drop_stops_it_and_keeps_the_recording(tmp_path, tmpfs):
+    disk = tmpfs("3m")  # the whole drop would need about 5 MB
+    t0 = time.monotonic()
+    proc = subprocess.run(_samara() + ["drop", "model-5lb", "--duration", "60", "--rrd",
+                                       str(disk / "d.rrd"), "--json"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == EXIT_FAILED and proc.stdout == ""
+    err = _one_line(proc.stderr)
+    assert err.startswith(f"samara: cannot write {disk / 'd.rrd'}: the disk is full")
+    t_kept = _check_kept(disk / "d.rrd", err)
+    assert t_kept < 50  # it stopped early, not at the end of the 60 s asked for
+    assert os.listdir(disk) == ["d.rrd"] and time.monotonic() - t0 < 120
+
+
+def test_a_file_size_limit_during_a_drop_stops_it_and_keeps_the_recording(tmp_path):
+    limit = 3_000_000  # the whole drop would need about 5 MB
+    proc = subprocess.run(_samara() + ["drop", "model-5lb", "--duration", "60", "--rrd", "d.rrd",
+                                       "--csv", "d.csv"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300, preexec_fn=_fsize_limit(limit))
+    assert proc.returncode == EXIT_FAILED and proc.stdout == ""
+    err = _one_line(proc.stderr)
+    assert err.startswith("samara: cannot write d.rrd: the file-size limit (ulimit -f)")
+    t_kept = _check_kept(tmp_path / "d.rrd", err)
+    assert (tmp_path / "d.rrd").stat().st_size < limit
+    rows = (tmp_path / "d.csv").read_text().splitlines()  # the series of what ran, too
+    assert float(rows[-1].split(",")[0]) >= t_kept - 1e-9
+    assert sorted(os.listdir(tmp_path)) == ["d.csv", "d.rrd"]
+
+
+def test_a_full_disk_before_a_drop_is_one_line_at_once(tmp_path, tmpfs):
+    disk = tmpfs("64k")
+    for argv in (["--rrd", str(disk / "d.rrd")], ["--no-rrd", "--csv", str(disk / "d.csv")]):
+        t0 = time.monotonic()
+        proc = subprocess.run(_samara() + ["drop", "model-5lb", "--duration", "60", *argv],
+                              cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == EXIT_FAILED and proc.stdout == ""
+        assert "the disk is full" in _one_line(proc.stderr) and str(disk) in proc.stderr
+        assert time.monotonic() - t0 < 30 and os.listdir(disk) == []
+
+
+# bad input that once was an internal error
+
+def test_outputs_relative_to_a_deleted_working_directory_are_bad_input(capsys, tmp_path,
+                                                                       monkeypatch):
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    monkeypatch.chdir(gone)
+    gone.rmdir()
+    for argv, flag in ((["drop", "model-5lb"], "--rrd"), (["compare", "model-5lb"], "--rrd"),
+                       (["mjcf", "model-5lb", "-o", "m.xml"], "-o"),
+                       (["drop", "model-5lb", "--no-rrd", "--csv", "d.csv"], "--csv"),
+                       (["sweep", "model-5lb", "--vary", "wing.span_in=7:8:2"], "--out"),
+                       (["figures"], "--out")):
+        code, out, err = run(capsys, *argv)
+        assert code == EXIT_BAD_INPUT and out == "", (argv, err)
+        assert _one_line(err).startswith(f"samara: error: {flag}: the working directory no "
+                                         "longer exists")
+    monkeypatch.chdir(tmp_path)
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("command", ["sweep", "figures"])
+def test_dask_at_a_closed_port_or_an_unknown_host_is_one_line_at_once(capsys, tmp_path,
+                                                                        monkeypatch, command):
+    pytest.importorskip("dask.distributed")
+    monkeypatch.chdir(tmp_path)
+    argv = ["sweep", "model-5lb", "--vary", "wing.span_in=7:8:2"] if command == "sweep" \
+        else ["figures"]
+    for address, words in (("127.0.0.1:1", "nothing listens"), ("tcp://127.0.0.1:1", "refused"),
+                           ("no-such-host.invalid:8786", "unknown host"),
+                           ("127.0.0.1:99999", "65535")):
+        t0 = time.perf_counter()
+        code, out, err = run(capsys, *argv, "--dask", address)
+        assert time.perf_counter() - t0 < 15, address  # not Dask's 20 s of retries
+        assert code == EXIT_BAD_INPUT and out == ""
+        assert _one_line(err).startswith("samara: error: --dask ") and words in err, err
+
+
+def test_a_dask_scheduler_without_workers_is_a_bounded_wait_with_a_message(monkeypatch):
+    distributed = pytest.importorskip("dask.distributed")
+    from samara_mj.studies import parallel
+
+    monkeypatch.setattr(parallel, "DASK_TIMEOUT", 1.0)
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as cl:
+        t0 = time.perf_counter()
+        with pytest.raises(ValueError, match=r"--dask .*: the scheduler has no workers"):
+            parallel.dask_client(cl.scheduler_address)
+        assert time.perf_counter() - t0 < 10
+
+
+def test_a_400_digit_number_is_not_reported_as_inf(capsys):
+    big = "9" * 400
+    for argv in (["steady", "model-5lb", "--set", f"wing.span_in={big}"],
+                 ["drop", "model-5lb", "--duration", big],
+                 ["design", "design-a", "--sink", "100", "--spin", "25", "--cone", "30",
+                  "--fix", f"span_in={big}"],
+                 ["design", "design-a", "--sink", big, "--spin", "25", "--cone", "30"],
+                 ["sweep", "model-5lb", "--vary", f"wing.span_in=5:{big}:3"]):
+        code, out, err = run(capsys, *argv)
+        assert code == EXIT_BAD_INPUT, (argv, err)
+        assert "inf" not in _one_line(err).replace("information", "") and big not in err, err
+        assert len(err) < 300, err
+    code, out, err = run(capsys, "steady", "model-5lb", "--set", f"wing.span_in={big}")
+    assert "an integer of 400 digits" in err
+
+
+def test_an_unreachable_design_gives_no_numbers(capsys):
+    argv = ["design", "design-a", "--sink", "500", "--spin", "2", "--cone", "80"]
+    code, out, err = run(capsys, *argv, "--json")
+    assert code == EXIT_FAILED and err == ""
+    d = strict_json(out)
+    assert d["converged"] is False and d["status"] == "unreachable"
+    for key in ("span_in", "tip_mass_lbm", "tip_cg_pct_chord", "sink_rate_ft_s", "spin_rate_hz",
+                "cone_angle_deg", "branch", "stable"):
+        assert d[key] is None, key
+    assert d["nearest"]["span_in"] > 0  # the nearest achievable wing is under its own key
+    code, out, err = run(capsys, *argv)
+    assert code == EXIT_FAILED and "NOT CONVERGED (unreachable)" in out
+    assert "span  " not in out and "nearest:" in out  # no table of a wing that does not exist
+
+
+def test_control_characters_never_reach_the_terminal_raw(capsys, tmp_path):
+    weird = tmp_path / "a\x1b[31mred\x07.toml"
+    (tmp_path / "f\x1b").write_text("a file")
+    for argv in (["steady", str(weird)], ["mjcf", "model-5lb", "-o", str(tmp_path / "f\x1b/m")],
+                 ["drop", "model-5lb", "--rrd", str(tmp_path / "no\x1b[2J/d.rrd")]):
+        code, out, err = run(capsys, *argv)
+        assert code == EXIT_BAD_INPUT, (argv, err)
+        assert "\x1b" not in err and "\x07" not in err and "\\x1b" in _one_line(err), err
+    # an odd but printable name is escaped in the MJCF: well-formed XML
+    code, xml, err = run(capsys, "mjcf", "model-5lb", "--set", "name=<\"'&> caf\u00e9 \u2603")
+    assert code == EXIT_OK and ET.fromstring(xml).get("model").endswith("<\"'&> caf\u00e9 \u2603")
+
+
+def test_a_device_that_never_ends_as_a_configuration_is_refused_quickly(capsys, devices):
+    t0 = time.perf_counter()
+    code, out, err = run(capsys, "steady", str(devices["zero"]))
+    assert code == EXIT_BAD_INPUT and "larger than" in _one_line(err)
+    assert time.perf_counter() - t0 < 10
+
+
+# stdout that fails: one line and exit 1; silence on a broken pipe
+
+STDOUT_COMMANDS = [["steady", "model-5lb"], ["steady", "model-5lb", "--json"],
+                   ["mjcf", "model-5lb"], ["mjcf", "model-5lb", "--json"], ["--help"],
+                   ["--version"], ["steady", "--help"]]
+
+
+@pytest.mark.parametrize("argv", STDOUT_COMMANDS, ids=" ".join)
+def test_a_full_stdout_is_one_line_and_exit_1(tmp_path, argv):
+    full = _make_devices(tmp_path / "dev")["full"]
+    with open(full, "w") as stdout:
+        proc = subprocess.run(_samara() + argv, cwd=tmp_path, stdout=stdout,
+                              stderr=subprocess.PIPE, text=True, timeout=300)
+    assert proc.returncode == EXIT_FAILED
+    assert _one_line(proc.stderr) == "samara: cannot write standard output: No space left on " \
+                                     "device\n"
+    assert "Exception ignored" not in proc.stderr
+
+
+@pytest.mark.parametrize("argv", [["mjcf", "model-5lb"], ["--help"],
+                                  ["drop", "model-5lb", "--duration", "0.05", "--no-rrd",
+                                   "--json"]], ids=" ".join)
+def test_a_broken_pipe_is_silent(tmp_path, argv):
+    proc = subprocess.Popen(_samara() + argv, cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before anything is written (| head -c 0)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == EXIT_FAILED and err == b"", err
+
+
+@pytest.mark.parametrize("argv", [["steady", "model-5lb"], ["--version"]], ids=" ".join)
+def test_a_closed_stdout_is_one_line_and_exit_1(tmp_path, argv):
+    proc = subprocess.run(_samara() + argv, cwd=tmp_path, stderr=subprocess.PIPE, text=True,
+                          timeout=300, preexec_fn=lambda: os.close(1))
+    assert proc.returncode == EXIT_FAILED
+    assert "standard output" in _one_line(proc.stderr)
+
+
+# stray stderr
+
+@pytest.mark.parametrize("argv", [
+    ["drop", "model-5lb", "--spin", "1000", "--duration", "0.3", "--no-rrd", "--json"],
+    ["drop", "model-5lb", "--sink", "30000", "--duration", "0.3", "--no-rrd", "--json"],
+    ["design", "design-a", "--sink", "0.1", "--spin", "25", "--cone", "30", "--json"],
+    ["steady", "model-5lb", "--set", "wing.span_in=1e-30", "--json"],
+], ids=lambda a: "-".join(a[:4]))
+def test_extreme_but_accepted_values_leave_stderr_empty(capfd, tmp_path, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capfd, *argv)
+    assert code == EXIT_FAILED and err == "", err  # numpy/scipy warnings never leak
+    d = strict_json(out)
+    if argv[0] == "drop" and d["status"] == "diverged":  # the advice fits the cause
+        assert "--dt" not in d["message"] and ("--spin" in d["message"] or
+                                               "--sink" in d["message"]), d["message"]
+
+
+def test_a_read_only_home_gives_no_matplotlib_warning(tmp_path):
+    home = tmp_path / "home"
+    home.write_text("a file, not a folder: nothing can be made under it")
+    env = {**os.environ, "HOME": str(home), "NUMBA_CACHE_DIR": os.environ["NUMBA_CACHE_DIR"]}
+    for key in ("MPLCONFIGDIR", "XDG_CONFIG_HOME", "XDG_CACHE_HOME"):
+        env.pop(key, None)
+    proc = subprocess.run(_samara() + ["drop", "model-5lb", "--duration", "0.2", "--no-rrd",
+                                       "--png", "d.png"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == EXIT_FAILED and proc.stderr == "", proc.stderr
+    assert (tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_long_name_records_to_its_default_path_quietly(capfd, tmp_path, monkeypatch):
+    from samara_mj.sim.reader import read_recording
+
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capfd, "drop", "model-5lb", "--duration", "0.1", "--set",
+                         "name=" + "\u00e9n" * 200, "--json")
+    assert code == EXIT_FAILED and err == "", err
+    path = Path(strict_json(out)["rrd"])
+    assert path.parent == Path("recordings") and len(path.name.encode()) < 255
+    assert read_recording(tmp_path / path).n_times > 0
+
+
+# caches
+
+def test_an_unwritable_numba_cache_dir_falls_back_to_a_temporary_folder_once(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "afile" / "cache"),
+           "TMPDIR": str(tmp_path / "tmp")}
+    (tmp_path / "tmp").mkdir()
+    proc = subprocess.run([sys.executable, "-c", "import os, samara_mj; "
+                           "print(os.environ['NUMBA_CACHE_DIR'])"], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    folder = Path(proc.stdout.strip())
+    assert folder.is_relative_to(tmp_path / "tmp") and folder.is_dir()
+    assert _one_line(proc.stderr).startswith(f"samara: NUMBA_CACHE_DIR={tmp_path / 'afile'}")
+    assert str(folder) in proc.stderr
+
+
+@pytest.mark.parametrize("home", ["", "/", "relative/home"])
+def test_no_usable_home_puts_no_cache_at_the_root_or_in_the_sources(tmp_path, home):
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
+    env.update(HOME=home, TMPDIR=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", "import os, samara_mj; "
+                           "print(os.environ['NUMBA_CACHE_DIR'])"], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    folder = Path(proc.stdout.strip())
+    assert folder.is_relative_to(tmp_path), folder  # the temporary folder, not / nor the sources
+    assert "no usable home" in _one_line(proc.stderr) and str(folder) in proc.stderr
+
+
+def test_a_shared_temporary_cache_folder_of_another_user_is_not_used(tmp_path):
+    if os.getuid() != 0:
+        pytest.skip("needs root to give a folder to another user")
+    from samara_mj.core.numba_cache import cache_key
+
+    theirs = tmp_path / f"samara_mj-{os.getuid()}" / f"numba-{cache_key()}"
+    theirs.mkdir(parents=True)
+    (theirs / "planted.nbi").write_text("not ours")
+    os.chown(theirs, 65534, 65534)
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
+    env.update(HOME="", TMPDIR=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", "import os, samara_mj; "
+                           "print(os.environ['NUMBA_CACHE_DIR'])"], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    folder = Path(proc.stdout.strip())
+    assert folder != theirs and folder.is_relative_to(tmp_path) and folder.stat().st_uid == 0
+
+
+# small ones
+
+def test_the_small_ones(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    # -o LINK writes the link's target; the link stays a link
+    (tmp_path / "t.xml").write_text("old")
+    os.symlink("t.xml", tmp_path / "link.xml")
+    code, out, err = run(capsys, "mjcf", "model-5lb", "-o", "link.xml")
+    assert code == EXIT_OK and err == "" and out == ""
+    assert os.path.islink(tmp_path / "link.xml") and (tmp_path / "t.xml").read_text().startswith(
+        "<mujoco")
+    # a loop of links is refused in one line
+    os.symlink("loop2", tmp_path / "loop1")
+    os.symlink("loop1", tmp_path / "loop2")
+    code, out, err = run(capsys, "mjcf", "model-5lb", "-o", "loop1")
+    assert code == EXIT_BAD_INPUT and "-o" in _one_line(err)
+    # --dask errors name the flag (and say what a port must be)
+    code, out, err = run(capsys, "sweep", "model-5lb", "--vary", "wing.span_in=7:8:2", "--dask",
+                         "host:port")
+    assert code == EXIT_BAD_INPUT and _one_line(err).startswith("samara: error: --dask ")
+    # view of an empty name, of a folder
+    code, out, err = run(capsys, "view", "")
+    assert code == EXIT_BAD_INPUT and "empty" in _one_line(err)
+    (tmp_path / "d.rrd").mkdir()
+    code, out, err = run(capsys, "view", "d.rrd")
+    assert code == EXIT_BAD_INPUT and "directory" in _one_line(err)
+
+
+@pytest.mark.parametrize("value", ["0", "", "no", "false", "off"])
+def test_samara_debug_off_means_no_traceback(capsys, monkeypatch, value):
+    import samara_mj.cli.steady as steady_cli
+
+    def boom(args):
+        raise RuntimeError("boom")
+    monkeypatch.setattr(steady_cli, "cmd_steady", boom)
+    monkeypatch.setenv("SAMARA_DEBUG", value)
+    code, out, err = run(capsys, "steady", "model-5lb")
+    assert code == EXIT_FAILED and "internal error (RuntimeError): boom" in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_an_ascii_terminal_with_a_non_ascii_name(tmp_path):
+    env = {**os.environ, "PYTHONIOENCODING": "ascii"}
+    for argv, code in ((["steady", "model-5lb", "--set", "name=caf\u00e9 \u2603"], EXIT_OK),
+                       (["steady", "model-5lb", "--set", "name=caf\u00e9", "--json"], EXIT_OK),
+                       (["steady", "caf\u00e9.toml"], EXIT_BAD_INPUT)):
+        proc = subprocess.run(_samara() + argv, cwd=tmp_path, env=env, capture_output=True,
+                              timeout=300)
+        assert proc.returncode == code, proc.stderr
+        assert b"internal error" not in proc.stderr and b"Traceback" not in proc.stderr
+        if code == EXIT_OK and "--json" in argv:
+            assert strict_json(proc.stdout.decode("ascii"))["name"] == "caf\u00e9"
+        elif code == EXIT_OK:
+            assert b"caf\\xe9 \\u2603" in proc.stdout
+
+
+# pickle over the network: documented
+
+def test_the_docs_say_a_dask_scheduler_must_be_trusted():
+    root = Path(__file__).resolve().parents[1]
+    for page in (root / "README.md", root / "docs" / "errors.md"):
+        text = " ".join(page.read_text(encoding="utf-8").split())
+        assert "pickle" in text and "trusted like code you run" in text, page.name
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    assert "## Running on a Dask cluster" in readme
+
+
+def test_a_sweep_over_two_keys_plots_without_a_warning(capfd, tmp_path, monkeypatch):
+    """More than eight curves get a colorbar: its layout is no news on stderr."""
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capfd, "sweep", "model-5lb", "--vary", "wing.span_in=7:8:9", "--vary",
+                         "wing.tip_mass_lbm=0.1:0.12:2", "--stability", "none", "--workers", "1",
+                         "--out", "o", "--json")
+    assert code == EXIT_OK and err == "", err
+    assert (tmp_path / "o" / "model-5lb.png").read_bytes()[:4] == b"\x89PNG"

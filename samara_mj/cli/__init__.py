@@ -17,20 +17,13 @@ from typing import Sequence
 from samara_mj import __version__
 from samara_mj.core import numba_cache
 from samara_mj.core.config import ConfigError
+from samara_mj.core.signals import STOP_SIGNALS, Terminated, raise_terminated
 
-from .common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput, Parser
-
-
-class Terminated(BaseException):
-    """A run stopped by SIGTERM or SIGHUP (handled like Ctrl-C: what ran is kept)."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
+from .common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput, Parser, cannot_write
 
 
-def _on_signal(signum, frame):  # noqa: ARG001
-    raise Terminated(signum)
+#: the signals main() turns into Terminated (SIGINT stays Python's KeyboardInterrupt)
+_TERMINATING = tuple(sig for sig in STOP_SIGNALS if sig != signal.SIGINT)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,12 +47,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _printable(text: str) -> str:
+    """A message made safe for a terminal: control characters (from a path or a value the user
+    gave) shown as escapes, never sent raw."""
+    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii")
+                   for ch in text)
+
+
 def _write_err(text: str) -> None:
+    """One line on stderr (`text` ends with its newline); nothing when stderr is gone."""
+    body, newline = (text[:-1], "\n") if text.endswith("\n") else (text, "")
     try:
-        sys.stderr.write(text)
+        sys.stderr.write(_printable(body) + newline)
         sys.stderr.flush()
     except (OSError, ValueError, AttributeError):
         pass
+
+
+def _calm() -> None:
+    """After the first stop signal: further ones are ignored while the one line is written
+    (main() puts every handler back when it returns)."""
+    for sig in STOP_SIGNALS:
+        try:
+            signal.signal(sig, signal.SIG_IGN)
+        except (ValueError, OSError):
+            pass
 
 
 def _silence_stdout() -> None:
@@ -78,7 +90,9 @@ def _debug() -> bool:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
-    if sys.stdout is None or sys.stderr is None:
+    if sys.stdout is None or sys.stderr is None:  # started with stdout (or stderr) closed
+        if sys.stderr is not None:
+            _write_err("samara: error: standard output is closed; nothing can be printed\n")
         return EXIT_FAILED
     for stream in (sys.stdout, sys.stderr):  # a non-ASCII name on an ASCII terminal
         try:
@@ -86,12 +100,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         except (AttributeError, ValueError):
             pass
     previous = {}
-    for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
-        if sig is not None:
-            try:
-                previous[sig] = signal.signal(sig, _on_signal)
-            except (ValueError, OSError):  # not the main thread
-                pass
+    for sig in STOP_SIGNALS:
+        try:
+            previous[sig] = signal.getsignal(sig)
+            if sig in _TERMINATING and previous[sig] is signal.SIG_DFL:  # nohup's SIGHUP stays
+                signal.signal(sig, raise_terminated)                     # ignored
+        except (ValueError, OSError):  # not the main thread
+            previous.pop(sig, None)
     try:
         args_list = list(sys.argv[1:] if argv is None else argv)
         if not numba_cache.is_warm() and not {"-h", "--help", "--version"} & set(args_list):
@@ -103,11 +118,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         _write_err(f"samara: error: {err}\n")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as err:  # a drop says when; its recording keeps what ran
+        _calm()
         detail = " ".join(str(err).split())
         _write_err(f"samara: {detail or 'interrupted'}\n")
         return 130
-    except Terminated as err:
-        _write_err(f"samara: stopped by {err} (what ran was kept)\n")
+    except Terminated as err:  # the same for SIGTERM and SIGHUP
+        _calm()
+        detail = f" {err.detail}" if err.detail else ""
+        _write_err(f"samara: stopped by {err.name}{detail}\n")
         return 128 + err.signum
     except BrokenPipeError:
         _silence_stdout()
@@ -116,8 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if err.errno == errno.EPIPE:
             _silence_stdout()
             return EXIT_FAILED
-        where = f" {err.filename}" if getattr(err, "filename", None) else ""
-        _write_err(f"samara: cannot write{where}: {err.strerror or err}\n")
+        _write_err(f"samara: {cannot_write(err)}\n")
         _silence_stdout()  # stdout itself may be what failed: no second complaint at exit
         return EXIT_FAILED
     except RecursionError:
@@ -133,7 +150,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         for sig, handler in previous.items():
             try:
-                signal.signal(sig, handler)
+                if handler is not None:
+                    signal.signal(sig, handler)
             except (ValueError, OSError, TypeError):
                 pass
 

@@ -23,6 +23,25 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2 (argparse prints usage on two)
         raise BadInput(" ".join(message.split()))
 
+    def _print_message(self, message, file=None):  # --help, --version: a failed write is an error
+        if message:
+            if file is None or file is sys.stdout:
+                write_stdout(message)
+            else:
+                file.write(message)
+
+
+def shown(text: str, limit: int = 40) -> str:
+    """Text the user gave, for a message: as typed, or its start and its length when long."""
+    text = str(text)
+    return text if len(text) <= limit else f"{text[:limit // 2]}... ({len(text)} characters)"
+
+
+def too_large(text: str, v: float) -> bool:
+    """Whether float(text) overflowed: a finite number written with too many digits (400), not
+    'inf' itself."""
+    return math.isinf(v) and "inf" not in text.lower()
+
 
 def number(*, strict: bool, limit: float = 1e12):
     """argparse type: a finite number > 0 (strict) or >= 0, at most `limit`; argparse names the
@@ -31,12 +50,14 @@ def number(*, strict: bool, limit: float = 1e12):
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a number, got {shown(text)!r}") from None
+        if too_large(text, v) and v > 0:
+            raise argparse.ArgumentTypeError(f"must be at most {limit:g}, got {shown(text)}")
         if not (math.isfinite(v) and (v > 0 if strict else v >= 0)):
             raise argparse.ArgumentTypeError(
-                f"must be a finite number {'> 0' if strict else '>= 0'}, got {text}")
+                f"must be a finite number {'> 0' if strict else '>= 0'}, got {shown(text)}")
         if v > limit:
-            raise argparse.ArgumentTypeError(f"must be at most {limit:g}, got {text}")
+            raise argparse.ArgumentTypeError(f"must be at most {limit:g}, got {shown(text)}")
         return v
     return parse
 
@@ -46,9 +67,10 @@ def angle(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a number, got {shown(text)!r}") from None
     if not -90.0 <= v <= 90.0:
-        raise argparse.ArgumentTypeError(f"must be a finite angle within [-90, 90] deg, got {text}")
+        raise argparse.ArgumentTypeError(f"must be a finite angle within [-90, 90] deg, got "
+                                         f"{shown(text)}")
     return v
 
 
@@ -58,10 +80,11 @@ def whole(low: int, limit: int):
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got "
+                                             f"{shown(text)!r}") from None
         if not low <= v <= limit:
             raise argparse.ArgumentTypeError(f"expected an integer from {low} to {limit}, got "
-                                             f"{text}")
+                                             f"{shown(text)}")
         return v
     return parse
 
@@ -104,8 +127,28 @@ def emit(args, payload: dict, text: str) -> None:
         out = json.dumps(payload, indent=2, allow_nan=False, default=_json_default) + "\n"
     else:
         out = text + "\n"
-    sys.stdout.write(out)
-    sys.stdout.flush()
+    write_stdout(out)
+
+
+def write_stdout(text: str) -> None:
+    """Write and flush stdout; a failure (a full disk, a closed stream) is an OSError naming
+    standard output (a broken pipe stays a BrokenPipeError: the command line is then silent)."""
+    try:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except (OSError, ValueError, AttributeError) as err:
+        code = getattr(err, "errno", None)
+        raise OSError(code, getattr(err, "strerror", None) or str(err) or "the stream is closed",
+                      "standard output") from None
+
+
+def cannot_write(err: OSError) -> str:
+    """The line for an output that could not be written: 'cannot write PATH: why'."""
+    where = f" {err.filename}" if getattr(err, "filename", None) else ""
+    why = err.strerror or " ".join(str(err).split()) or type(err).__name__
+    return f"cannot write{where}: {why}"
 
 
 def _json_default(o: Any):
@@ -117,4 +160,5 @@ def _json_default(o: Any):
 
 
 __all__ = ["BadInput", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_OK", "Parser", "add_config",
-           "add_json", "angle", "emit", "inputs", "number", "output_path", "positive_int"]
+           "add_json", "angle", "cannot_write", "emit", "inputs", "number", "output_path",
+           "positive_int", "shown", "too_large", "write_stdout"]

@@ -2,15 +2,20 @@
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
+import errno
 import os
 import secrets
+import shutil
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from samara_mj.core import units
 from samara_mj.core.config import load_params
-from samara_mj.core.files import OutputRefused, write_atomic
+from samara_mj.core.files import (OutputRefused, check_room, is_stream, no_room, room,
+                                  write_atomic)
 from samara_mj.mj.model import mjcf_summary, mjcf_xml
 from samara_mj.sim.drop import DEFAULT_DT, DropOptions, run_drop
 from samara_mj.sim.recording import DropRecorder, default_path
@@ -18,8 +23,20 @@ from samara_mj.sim.series import SeriesLog, Tee, parse_channels
 from samara_mj.studies.compare import compare
 from samara_mj.studies.report import comparison_dict, drop_dict, drop_table
 
-from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, angle, emit, inputs, number,
-                     output_path)
+from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, angle, cannot_write, emit,
+                     inputs, number, output_path, write_stdout)
+
+#: bytes a recording grows by per sample at most (a scene frame is about 0.9 KiB, the series
+#: 0.1 KiB); with the recorder's batch of samples, the most one send can add to the file
+_SAMPLE_BYTES = 1280
+#: bytes kept free for the end of a recording (its footer: a manifest of every chunk), at least
+_RESERVE = 256 * 1024
+#: free bytes below which a recording is sent in smaller batches
+_ROOMY = 64 << 20
+#: the recorder calls between two looks at the room left on the disk
+_WATCH_EVERY = 64
+#: the recorder calls that carry a time (s) first and may add to the file
+_WATCHED = ("add_state", "add_sample", "log_frame", "revolution")
 
 
 def drop_options(args) -> DropOptions:
@@ -45,27 +62,110 @@ def run_id() -> str:
     return f"{time.strftime('%Y%m%dT%H%M%S')}-{secrets.token_hex(3)}"
 
 
+class Recording:
+    """The recording a command writes: a :class:`DropRecorder` on the file that checks, every
+    few samples, that the disk (and ``ulimit -f``) leaves room for the next batch and the file's
+    end. When it does not, the run stops there with an OSError naming the file and the time,
+    and the recording is finished with what ran. A character device or a pipe (``/dev/null``,
+    ``/dev/stdout``) is recorded to a temporary file and copied through at the end: the device
+    node is never replaced. Use as a context manager; hand it to the drop as its recorder.
+
+    path : the file the user named (a link's target). kw : DropRecorder's arguments.
+    """
+
+    def __init__(self, path: Path, **kw):
+        self.path = Path(path)
+        self._folder = Path(tempfile.mkdtemp(prefix="samara-rrd-")) if is_stream(path) else None
+        where = self.path if self._folder is None else self._folder / "recording.rrd"
+        check_room(where, 4 * _RESERVE)       # a full disk is found before the run, not after
+        free, _ = room(where)
+        if free < _ROOMY and "sample_batch" not in kw:  # little room: smaller batches, so that
+            kw["sample_batch"] = max(256, int(free // (8 * _SAMPLE_BYTES)))  # most of it is used
+        try:
+            self.rec = DropRecorder(where, **kw)
+        except BaseException:
+            self._cleanup()
+            raise
+        # the room one batch being written and one waiting need, at most
+        self._need = 2 * getattr(self.rec, "_sample_batch", 8192) * _SAMPLE_BYTES
+        self._calls = 0
+        self._t = 0.0
+
+    def __getattr__(self, name):
+        if name == "rec" or name.startswith("__"):  # not yet made, or asked of the class
+            raise AttributeError(name)
+        attr = getattr(self.rec, name)
+        if name not in _WATCHED:
+            return attr
+
+        def watched(t, *args, **kw):
+            self._t = t
+            self._calls += 1
+            if self._calls % _WATCH_EVERY == 0:
+                self._check()
+            return attr(t, *args, **kw)
+        self.__dict__[name] = watched      # found directly from now on
+        return watched
+
+    def _check(self) -> None:
+        tmp = getattr(self.rec, "_tmp", None)
+        try:
+            size = os.path.getsize(tmp) if tmp is not None else 0
+        except OSError:
+            size = 0
+        free, why = room(tmp if tmp is not None else self.path, size)
+        if free < self._need + _RESERVE + size // 16:
+            raise no_room(self.path, free, why, f"the drop stopped at t = {float(self._t):.3f} s "
+                          "and the recording keeps what ran until then")
+
+    def __enter__(self) -> "Recording":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            self.rec.__exit__(exc_type, exc, tb)   # finishes the file with what ran
+            if self._folder is not None and self.rec.path_written is not None:
+                try:
+                    write_atomic(self.path, self._copy, flag="--rrd")
+                except OSError as err:
+                    if exc_type is None:
+                        raise
+                    sys.stderr.write(f"samara: warning: {cannot_write(err)}\n")
+        finally:
+            self._cleanup()
+
+    def _copy(self, dest: Path) -> None:
+        with open(self.rec.path_written, "rb") as src, open(dest, "wb", buffering=0) as out:
+            shutil.copyfileobj(src, out, 1 << 20)
+
+    def _cleanup(self) -> None:
+        if self._folder is not None:
+            shutil.rmtree(self._folder, ignore_errors=True)
+
+
 def recorder(args, params, label: str):
-    """The recorder the flags ask for (or None); output problems are bad input (exit 2)."""
+    """The recording the flags ask for (a :class:`Recording`, or None); a location that cannot
+    be written is bad input (exit 2), a full disk a failure (exit 1), both before the run."""
     if args.no_rrd:
         return None
     if args.rrd is not None and args.rrd == "":
         raise BadInput("--rrd: the path is empty")
-    path = output_path(args, args.rrd if args.rrd else default_path(f"{params.name}-{label}"),
-                       "--rrd")
+    path = output_path(args, args.rrd if args.rrd else
+                       default_path(f"{params.name[:100]}-{label}"), "--rrd")
     try:
-        return DropRecorder(path, name=f"{params.name} {label}",
-                            recording_id=f"{params.name}-{label}-{run_id()}",
-                            vehicle_size_m=params.root_y + params.span)
+        return Recording(path, name=f"{params.name} {label}",
+                         recording_id=f"{params.name}-{label}-{run_id()}",
+                         vehicle_size_m=params.root_y + params.span)
     except OSError as err:
-        raise BadInput(f"--rrd: {err}") from None
+        if err.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EIO):
+            raise
+        raise BadInput(f"--rrd: {' '.join(str(err).split())}") from None
 
 
-def _drop(params, options, rec):
-    if rec is None:
-        return run_drop(params, options)
-    with rec:
-        return run_drop(params, options, recorder=rec)
+def _sink(*recorders):
+    """What a drop records into: None, the one recorder, or a Tee of them."""
+    chosen = [r for r in recorders if r is not None]
+    return None if not chosen else chosen[0] if len(chosen) == 1 else Tee(*chosen)
 
 
 def _series_outputs(args) -> dict:
@@ -78,6 +178,9 @@ def _series_outputs(args) -> dict:
             raise BadInput(f"--{key}: the path is empty")
         paths[key] = None if value is None else output_path(args, value, f"--{key}")
     chosen = [p for p in paths.values() if p is not None]
+    for p in chosen:
+        if not is_stream(p):
+            check_room(p, 4 * _RESERVE)  # a full disk: one line (exit 1) before the drop runs
     if len({os.path.realpath(p) for p in chosen}) < len(chosen):
         raise BadInput("--csv, --parquet, --png: two outputs name the same file")
     if args.rrd and any(os.path.realpath(p) == os.path.realpath(args.rrd) for p in chosen):
@@ -104,6 +207,30 @@ def _write_series(args, params, log: SeriesLog, outputs: dict) -> dict:
     return {k: (str(v) if v is not None else None) for k, v in written.items()}
 
 
+def _keep_series(args, params, log, outputs) -> None:
+    """A drop stopped (Ctrl-C, a signal, a full disk) or failed: keep the series of what ran,
+    as the recording does."""
+    if log is not None and len(log):
+        try:
+            _write_series(args, params, log, outputs)
+        except (OSError, BadInput) as err:
+            sys.stderr.write(f"samara: warning: the series files were not written: {err}\n")
+
+
+def _recorded(rec, run):
+    """(result, error) of run(recorder) with the recording `rec` (or None): a failure to finish
+    the recording after the run ended is returned, not raised, so that the result is shown."""
+    result = None
+    try:
+        with rec if rec is not None else contextlib.nullcontext():
+            result = run(rec)
+    except OSError as err:
+        if result is None:
+            raise
+        return result, err
+    return result, None
+
+
 def cmd_drop(args) -> int:
     params = load_params(args.config, args.overrides)
     options = drop_options(args)
@@ -113,27 +240,20 @@ def cmd_drop(args) -> int:
     rec = recorder(args, params, "drop")
     log = SeriesLog() if any(outputs["paths"].values()) else None
     try:
-        if log is None:
-            result = _drop(params, options, rec)
-        elif rec is None:
-            result = run_drop(params, options, recorder=log)
-        else:
-            with rec:
-                result = run_drop(params, options, recorder=Tee(rec, log))
+        result, failed = _recorded(rec, lambda r: run_drop(params, options,
+                                                           recorder=_sink(r, log)))
     except BaseException:
-        # stopped (Ctrl-C, a signal) or failed: keep the series of what ran, as the recording does
-        if log is not None and len(log):
-            try:
-                _write_series(args, params, log, outputs)
-            except (OSError, BadInput) as err:
-                sys.stderr.write(f"samara: warning: the series files were not written: {err}\n")
+        _keep_series(args, params, log, outputs)
         raise
     d = drop_dict(result)
-    d["rrd"] = str(rec.path) if rec is not None else None
+    d["rrd"] = str(rec.path) if rec is not None and failed is None else None
     files = _write_series(args, params, log, outputs) if log is not None else {}
     for key in ("csv", "parquet", "png"):
         d[key] = files.get(key)
     emit(args, d, drop_table(d))
+    if failed is not None:  # the result is shown; the recording that failed is named
+        sys.stderr.write(f"samara: {cannot_write(failed)}\n")
+        return EXIT_FAILED
     if args.open and rec is not None:
         from .view import open_recording
         started, line = open_recording(rec.path)
@@ -147,14 +267,14 @@ def cmd_compare(args) -> int:
     params = load_params(args.config, args.overrides)
     options = drop_options(args)
     rec = recorder(args, params, "compare")
-    if rec is None:
-        c = compare(params, options, cant=units.deg_to_rad(args.cant))
-    else:
-        with rec:
-            c = compare(params, options, recorder=rec, cant=units.deg_to_rad(args.cant))
+    c, failed = _recorded(rec, lambda r: compare(params, options, recorder=r,
+                                                 cant=units.deg_to_rad(args.cant)))
     out = comparison_dict(c)
-    out["transient"]["rrd"] = str(rec.path) if rec is not None else None
+    out["transient"]["rrd"] = str(rec.path) if rec is not None and failed is None else None
     emit(args, out, compare_text(out))
+    if failed is not None:
+        sys.stderr.write(f"samara: {cannot_write(failed)}\n")
+        return EXIT_FAILED
     return EXIT_OK if c.converged else EXIT_FAILED
 
 
@@ -215,8 +335,7 @@ def cmd_mjcf(args) -> int:
     elif args.json:
         emit(args, {"path": None, **mjcf_summary(params, xml), "xml": xml}, "")
     else:
-        sys.stdout.write(xml)
-        sys.stdout.flush()
+        write_stdout(xml)
     return EXIT_OK
 
 

@@ -11,7 +11,7 @@ import re
 from pathlib import Path
 
 from samara_mj.core.config import ConfigError
-from samara_mj.core.files import OutputRefused
+from samara_mj.core.files import OutputRefused, check_folder, check_room
 from samara_mj.steady import METHODS
 from samara_mj.studies.design import design, design_by_matrix
 from samara_mj.studies.design.common import VARIABLES
@@ -21,31 +21,40 @@ from samara_mj.studies.sweep import sweep, to_dict, write_all
 from samara_mj.studies.sweep.plan import STABILITY_MODES
 from samara_mj.studies.parallel import dask_client
 
-from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, add_json, emit, positive_int)
+from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, add_json, emit, positive_int,
+                     shown, too_large)
 
 _EXAMPLE = "e.g. --vary wing.span_in=5:10:11"
+#: the most points a sweep from the command line may have, all --vary together (planning alone
+#: takes about 2 s per 100,000 points, and the solves at least 10 ms each)
+MAX_SWEEP_POINTS = 100_000
 #: a file-name stem: letters, digits, dot, dash, underscore (no folders, no leading dot)
 _STEM = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9._-]{0,120}$")
+#: bytes an output folder must have free before a study starts (its files are a few hundred KiB)
+MIN_ROOM = 1 << 20
 
 
 def parse_vary(text: str) -> tuple[str, float, float, int]:
     """``KEY=START:STOP:N`` -> (key, start, stop, n); BadInput on a malformed item."""
     key, eq, spec = text.partition("=")
     parts = spec.split(":")
+    item = shown(text, 60)
     if not eq or not key.strip() or len(parts) != 3:
-        raise BadInput(f"--vary {text!r}: expected KEY=START:STOP:N, {_EXAMPLE}")
+        raise BadInput(f"--vary {item!r}: expected KEY=START:STOP:N, {_EXAMPLE}")
     try:
         start, stop = float(parts[0]), float(parts[1])
     except ValueError:
-        raise BadInput(f"--vary {text!r}: START and STOP must be numbers, {_EXAMPLE}") from None
+        raise BadInput(f"--vary {item!r}: START and STOP must be numbers, {_EXAMPLE}") from None
     try:
         n = int(parts[2])
     except ValueError:
-        raise BadInput(f"--vary {text!r}: N must be an integer, {_EXAMPLE}") from None
+        raise BadInput(f"--vary {item!r}: N must be an integer, {_EXAMPLE}") from None
+    if too_large(parts[0], start) or too_large(parts[1], stop):
+        raise BadInput(f"--vary {item!r}: START and STOP must be within [-1e308, 1e308]")
     if not (math.isfinite(start) and math.isfinite(stop)):
-        raise BadInput(f"--vary {text!r}: START and STOP must be finite")
-    if not 1 <= n <= 100_000:
-        raise BadInput(f"--vary {text!r}: N must be from 1 to 100000")
+        raise BadInput(f"--vary {item!r}: START and STOP must be finite")
+    if not 1 <= n <= MAX_SWEEP_POINTS:
+        raise BadInput(f"--vary {item!r}: N must be from 1 to {MAX_SWEEP_POINTS}")
     return key.strip(), start, stop, n
 
 
@@ -65,18 +74,18 @@ def safe_stem(name: str) -> str:
 
 
 def out_dir(text: str, flag: str = "--out") -> Path:
-    """An output folder that is one or can be made one, writable: checked before the work."""
+    """An output folder that is one or can be made one, writable: checked before the work (a
+    file, a read-only folder, a relative path in a deleted working directory are bad input)."""
     if not text:
         raise BadInput(f"{flag}: the path is empty")
-    out = Path(text)
-    p = out
-    while not p.exists() and p != p.parent:
-        p = p.parent
-    if p.exists() and not p.is_dir():
-        raise BadInput(f"{flag}: {p} is not a directory")
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise BadInput(f"{flag}: {p} is not writable")
-    return out
+    if "\0" in text:
+        raise BadInput(f"{flag}: the path holds a NUL character")
+    try:
+        check_folder(text, flag)
+    except OutputRefused as err:
+        raise BadInput(str(err)) from None
+    check_room(text, MIN_ROOM)  # a full disk: one line (exit 1) before the work, not after it
+    return Path(text)
 
 
 def _check_dask(args) -> None:
@@ -91,6 +100,10 @@ def _check_dask(args) -> None:
 
 def cmd_sweep(args) -> int:
     vary = [parse_vary(v) for v in args.vary]
+    n_points = math.prod(n for _, _, _, n in vary)
+    if n_points > MAX_SWEEP_POINTS:
+        raise BadInput(f"--vary: the grid has {n_points} points; at most {MAX_SWEEP_POINTS} "
+                       "(fewer values per key, or several sweeps)")
     out = out_dir(args.out)
     stem = stem_of(args.stem, "--stem") if args.stem else None
     _check_dask(args)
@@ -139,16 +152,17 @@ def _pairs(items, flag: str, *, ranged: bool) -> dict:
         if key and "." not in key:
             key = f"wing.{key}"
         if not eq or key not in VARIABLES:
-            raise BadInput(f"{flag} {item!r}: expected KEY={'LO:HI' if ranged else 'VALUE'} with "
-                           f"KEY one of {', '.join(VARIABLES)}")
+            raise BadInput(f"{flag} {shown(item, 60)!r}: expected KEY={'LO:HI' if ranged else 'VALUE'}"
+                           f" with KEY one of {', '.join(VARIABLES)}")
+        texts = value.partition(":")[::2] if ranged else (value,)
         try:
-            if ranged:
-                lo, _, hi = value.partition(":")
-                out[key] = (float(lo), float(hi))
-            else:
-                out[key] = float(value)
+            numbers = tuple(float(t) for t in texts)
         except ValueError:
-            raise BadInput(f"{flag} {item!r}: expected numbers") from None
+            raise BadInput(f"{flag} {shown(item, 60)!r}: expected numbers") from None
+        if any(too_large(t, v) for t, v in zip(texts, numbers)):
+            raise BadInput(f"{flag} {key}: {shown(value)} is far outside the range of the wing "
+                           "variable")
+        out[key] = numbers if ranged else numbers[0]
     return out
 
 
@@ -269,9 +283,11 @@ def _number(flag: str):
         try:
             v = float(text)
         except ValueError:
-            raise BadInput(f"{flag}: expected a number, got {text!r}") from None
+            raise BadInput(f"{flag}: expected a number, got {shown(text)!r}") from None
+        if too_large(text, v):
+            raise BadInput(f"{flag}: must be within [-1e308, 1e308], got {shown(text)}")
         if not math.isfinite(v):
-            raise BadInput(f"{flag}: must be finite, got {text!r}")
+            raise BadInput(f"{flag}: must be finite, got {shown(text)!r}")
         return v
     return conv
 

@@ -443,8 +443,11 @@ def _typed(spec: _Key, v: Any, source: str | None) -> Any:
 
 
 def _digits(v: int) -> int:
-    """Decimal digits of a (huge) integer, without converting it to text."""
-    return max(1, math.floor(abs(v).bit_length() * math.log10(2)) + 1)
+    """Decimal digits of a (huge) integer, without converting it to text (exactly: the estimate
+    from the bit length is off by one at most, and one power of ten settles it)."""
+    v = abs(v)
+    d = math.floor((v.bit_length() - 1) * math.log10(2)) + 1 if v else 1
+    return d + 1 if v >= 10 ** d else d
 
 
 def _missing_wing(missing: list[str], name: str, source: str | None) -> ConfigError:

@@ -8,14 +8,19 @@ ever loaded. :func:`configure` runs once, from ``samara_mj/__init__.py``, before
 compiled.
 
 An unusable folder (no home, read-only, ``NUMBA_CACHE_DIR`` pointing nowhere writable) falls back
-to a folder under the system's temporary directory, with one line on stderr saying so; the
-package source tree is never written to.
+to a folder of this user's own under the system's temporary directory (a fresh one when that
+name is taken by another user or is writable by others), with one line on stderr saying so; the
+package source tree is never written to. :func:`matplotlib_config` does the same, silently, for
+matplotlib's font cache when the home folder is read-only.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.metadata
+import logging
 import os
+import stat
 import sys
 import tempfile
 from pathlib import Path
@@ -77,6 +82,21 @@ def _writable(folder: Path) -> bool:
         return False
 
 
+def _own(folder: Path) -> bool:
+    """Whether a folder in the shared temporary directory is this user's alone (compiled
+    kernels are loaded from it: another user's folder could hand us their code)."""
+    if not hasattr(os, "getuid"):  # pragma: no cover - Windows: a per-user temporary folder
+        return True
+    try:
+        for f in (folder.parent, folder):
+            st = os.lstat(f)
+            if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o022:
+                return False
+    except OSError:
+        return False
+    return True
+
+
 def _base() -> Path | None:
     """The user's cache folder ($XDG_CACHE_HOME, else ~/.cache), or None without a usable home."""
     xdg = os.environ.get("XDG_CACHE_HOME", "")
@@ -100,8 +120,8 @@ def configure() -> Path:
         folder = base / "samara_mj" / f"numba-{key}" if base is not None else None
         why = "no usable home folder for the compiled-kernel cache"
     if folder is None or not _writable(folder):
-        fallback = Path(tempfile.gettempdir()) / f"samara_mj-{os.getuid() if hasattr(os, 'getuid') else 0}" / f"numba-{key}"
-        if not _writable(fallback):
+        fallback = _user_temp() / f"numba-{key}"
+        if not (_writable(fallback) and _own(fallback)):
             fallback = Path(tempfile.mkdtemp(prefix="samara_mj-numba-"))
         sys.stderr.write(f"samara: {why}; compiled kernels are cached in {fallback}\n")
         folder = fallback
@@ -111,10 +131,44 @@ def configure() -> Path:
     return folder
 
 
+def matplotlib_config() -> None:
+    """Give matplotlib a writable config and cache folder when its own (``MPLCONFIGDIR``, else
+    ``~/.config/matplotlib``) cannot be written: a temporary one of this user's, so that it does
+    not warn on stderr."""
+    given = os.environ.get("MPLCONFIGDIR", "")
+    if given:
+        return
+    base = os.environ.get("XDG_CONFIG_HOME", "")
+    home = os.environ.get("HOME", "")
+    if not (base and os.path.isabs(base)):
+        base = os.path.join(home, ".config") if home and os.path.isabs(home) and home != os.sep \
+            else ""
+    if base:
+        probe = Path(base) / "matplotlib"
+        while not probe.exists() and probe != probe.parent:
+            probe = probe.parent
+        if probe.is_dir() and os.access(probe, os.W_OK | os.X_OK):
+            return
+    folder = _user_temp() / "matplotlib"
+    if not (_writable(folder) and _own(folder)):
+        folder = Path(tempfile.mkdtemp(prefix="samara_mj-matplotlib-"))
+    os.environ["MPLCONFIGDIR"] = str(folder)
+    # a fresh folder has no font cache yet: building it is no news for the user
+    logging.getLogger("matplotlib.font_manager").setLevel(logging.ERROR)
+
+
+def _user_temp() -> Path:
+    """This user's folder under the system's temporary directory (made 0700 if missing)."""
+    user = Path(tempfile.gettempdir()) / f"samara_mj-{os.getuid() if hasattr(os, 'getuid') else 0}"
+    with contextlib.suppress(OSError):
+        user.mkdir(mode=0o700, exist_ok=True)
+    return user
+
+
 def is_warm(folder: Path | None = None) -> bool:
     """Whether the cache folder already holds compiled kernels (so nothing needs compiling)."""
     folder = Path(os.environ.get("NUMBA_CACHE_DIR", "")) if folder is None else folder
     return folder.is_dir() and any(folder.rglob("*.nbi"))
 
 
-__all__ = ["cache_key", "configure", "is_warm", "kernel_sources"]
+__all__ = ["cache_key", "configure", "is_warm", "kernel_sources", "matplotlib_config"]

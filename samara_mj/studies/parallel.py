@@ -10,6 +10,8 @@ import sys
 import threading
 
 from samara_mj.core.lunar import first_guess_rates, start_from
+from samara_mj.core.progress import note
+from samara_mj.core.signals import STOP_SIGNALS
 from samara_mj.steady import paper
 
 #: seconds to wait for a Dask scheduler and its first worker
@@ -32,9 +34,14 @@ def _mp_context():
 
 def worker_init() -> None:
     """In a pool worker: die with the parent (Linux PR_SET_PDEATHSIG), leave SIGINT to the
-    parent (which stops the pool), and take SIGTERM's default."""
+    parent (which stops the pool), and take the default of SIGTERM and SIGHUP (a worker has
+    nothing of its own to keep)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if hasattr(signal, "SIGHUP"):
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    if hasattr(signal, "pthread_sigmask"):  # held since the fork (process_pool): delivered now
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -58,16 +65,29 @@ def _warm_up(params) -> None:
 
 
 def process_pool(n: int, first_params=None) -> cf.ProcessPoolExecutor:
-    """A pool of n local worker processes that die with this one (every command's pool)."""
+    """A pool of n local worker processes that die with this one (every command's pool).
+
+    Forked workers are started here, with the stop signals held until :func:`worker_init` has
+    given them their defaults: a SIGTERM to the whole process group at that moment would
+    otherwise find the parent's handler in them."""
     ctx = _mp_context()
-    if first_params is not None and ctx.get_start_method() == "fork":
+    forked = ctx.get_start_method() == "fork"
+    if first_params is not None and forked:
         _warm_up(first_params)
-    return cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=worker_init)
+    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=worker_init)
+    if forked and hasattr(signal, "pthread_sigmask"):
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+        try:
+            pool.submit(int)  # with fork, the first task starts every worker
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
+    return pool
 
 
 def shutdown(pool: cf.ProcessPoolExecutor) -> None:
     """Stop a pool now: queued work cancelled, workers terminated (on an error or a signal)."""
     procs = list(getattr(pool, "_processes", {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in procs:
         if proc.is_alive():
@@ -76,11 +96,36 @@ def shutdown(pool: cf.ProcessPoolExecutor) -> None:
         proc.join(timeout=2)
         if proc.is_alive():
             proc.kill()
+    if manager is not None:  # let the pool's own thread finish, so that nothing of it is left
+        manager.join(timeout=5)  # for the interpreter's exit to trip over
+
+
+def _reachable(host: str, port: int, address: str) -> None:
+    """A quick look before Dask's own connection, which retries for DASK_TIMEOUT s: an unknown
+    host or a port where nothing listens is one line at once (ValueError naming --dask)."""
+    import socket
+    host = host.strip("[]") or "127.0.0.1"
+    try:
+        socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError, OSError) as err:
+        raise ValueError(f"--dask {address}: unknown host {host!r} "
+                         f"({getattr(err, 'strerror', None) or err})") from None
+    try:
+        with socket.create_connection((host, port), timeout=5.0):
+            pass
+    except ConnectionRefusedError:
+        raise ValueError(f"--dask {address}: nothing listens at {host}:{port} (connection "
+                         "refused); start the scheduler first (dask scheduler)") from None
+    except OSError:  # a timeout or a route that is down: left to Dask's own wait and message
+        pass
 
 
 def dask_client(address):
     """A Dask distributed Client for `address` (or the Client given), checked to answer and to
-    have a worker within DASK_TIMEOUT s; ValueError naming --dask otherwise."""
+    have a worker within DASK_TIMEOUT s; ValueError naming --dask otherwise.
+
+    Dask sends the work and its results as pickled Python objects: the scheduler and its workers
+    must be trusted like code you run."""
     try:
         from dask.distributed import Client
     except ImportError:  # pragma: no cover - depends on the environment
@@ -88,9 +133,15 @@ def dask_client(address):
     if not isinstance(address, str):
         return address, False
     text = address.strip()
-    host, _, port = text.rpartition(":") if "://" not in text else text.split("://", 1)[1].rpartition(":")
-    if not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"--dask {address!r}: expected HOST:PORT with a port from 1 to 65535")
+    scheme, sep, rest = text.partition("://")
+    if not sep or scheme in ("tcp", "tls"):  # other schemes (inproc://, ucx://) are Dask's own
+        host, _, port = (rest if sep else text).rpartition(":")
+        if not port.isdigit() or not 0 < int(port) < 65536:
+            raise ValueError(f"--dask {address!r}: expected HOST:PORT with a port from 1 to "
+                             "65535")
+        _reachable(host, int(port), text)
+    note(f"connecting to the Dask scheduler at {text} (up to {DASK_TIMEOUT:g} s, and as long "
+         "again for its first worker)")
     try:
         client = Client(text, timeout=f"{DASK_TIMEOUT:g}s")
     except Exception as err:

@@ -7,6 +7,7 @@ drawn across a jump to another branch or across a failed point (red cross on the
 from __future__ import annotations
 
 import textwrap
+import warnings
 
 import numpy as np
 from matplotlib import colormaps
@@ -109,7 +110,9 @@ def figure(result: SweepResult, *, title: str | None = None):
                if result.n_failed else ""))
     head = textwrap.fill(title or result.title, 90)
     fig.suptitle(f"{head}\n{result.method} method; {note}", fontsize=8.5)
-    fig.tight_layout(rect=(0, 0, 0.82 if 1 < curves <= 8 else 1, 0.95))
+    with warnings.catch_warnings():  # the colorbar's axes: tight_layout lays out the rest and
+        warnings.simplefilter("ignore", UserWarning)  # would say so on stderr
+        fig.tight_layout(rect=(0, 0, 0.82 if 1 < curves <= 8 else 1, 0.95))
     return fig
 
 
