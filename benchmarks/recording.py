@@ -1,16 +1,23 @@
-"""Cost of recording a drop (samara_mj.sim.recording.DropRecorder), printed.
+"""Cost of recording a drop (samara_mj.sim.recording.DropRecorder), printed, with its target.
 
-Run by hand: ``python benchmarks/recording.py [--sim-s 60] [--sample-dt 1e-3] [--rate 60] [--real S]``.
+Run by hand: ``python benchmarks/recording.py [--sim-s 60] [--sample-dt 2e-3] [--real 5]
+[--repeats 3] [--quick]`` (``--quick``: 2 s synthetic, 0.5 s unbatched, a 1 s real drop once; a
+few seconds). Target: recording adds at most 10 % to the wall time of a drop of 5 s or more (the
+recorder's open and close included; they cost ~15 ms whatever the length).
 
-(a) Synthetic: `--sim-s` seconds of precomputed fake drop data (so only the recorder is timed),
-    a sample every `--sample-dt` s with the ten series of a drop, a scene frame at `--rate` Hz.
-    Prints the wall time per sample (add_sample, the batched send_columns included) and per
-    frame (log_frame, batched sends included), close() (the final sends, the footer, the check
-    and the rename), the file size, and read_recording() of it.
+(a) Synthetic: `--sim-s` seconds of a fake drop's raw states (precomputed, so only the recorder is
+    timed), a sample every `--sample-dt` s, fed to ``add_state`` as a drop does. Prints the wall
+    time per sample (the copy into the state buffer, and the sends of full buffers), close() (the
+    bulk work on the rest: the conversions, the choice of the frames, the scene, the sends; then
+    the footer, the check and the rename), the frames, the file size, and
+    ``samara_mj.sim.reader.read_recording()`` of it.
 (b) For comparison, the unbatched way: one ``rr.log`` per series per sample and one ``rr.log``
     per scene entity per frame, on a short run.
-(c) With ``--real S``: a real ``model-5lb`` drop of S s sim time, run without and with a
-    recorder, alternately, 3 times each; prints the median wall times and the difference.
+(c) A real ``model-5lb`` drop of ``--real`` s (default 5; 0: skipped), run without and with a
+    recorder, alternately, ``--repeats`` times each; prints the best and the median wall times,
+    the overhead in %, and whether the target is met.
+The first line gives the machine and the load average the figures were taken under (on a loaded
+machine, and more so on two cores, the overhead swings by several per cent from run to run).
 """
 from __future__ import annotations
 
@@ -26,9 +33,80 @@ from pathlib import Path
 
 import numpy as np
 
-from samara_mj.sim.recording import DropRecorder, read_recording
+from samara_mj.core import geometry
+from samara_mj.core.config import load_params
+from samara_mj.core.layout import O, O_SIZE
+from samara_mj.sim.reader import read_recording
+from samara_mj.sim.recording import DropRecorder
+from samara_mj.sim.series import DropLayout
 
+#: recording adds at most this much to the wall time of a drop of TARGET_SIM_S s or more
+OVERHEAD_TARGET = 0.10
+TARGET_SIM_S = 5.0
 CORDS = ("leading_edge", "trailing_edge", "diagonal_le_te", "diagonal_te_le")
+
+
+def fake_layout() -> DropLayout:
+    """model-5lb's sites and bodies, fake cord springs."""
+    p = load_params("model-5lb")
+    return DropLayout(nq=14, ntendon=4, tendons=np.arange(4), cord_stiffness=np.full(4, 800.0),
+                      cord_rest=np.full(4, 0.3), root_sites=geometry.root_sites(p),
+                      tip_sites=geometry.tip_sites(p), body_radius=0.5 * p.body_diameter,
+                      body_height=p.body_height, rod_length=p.chord)
+
+
+def fake_states(n: int, dt: float) -> list[tuple]:
+    """n samples of a wing spinning up from 3 Hz, coned 20 deg, sinking at 3 m/s: the arguments
+    of add_state, (t, qpos (14,), ten_length (4,), motion (3,), kernel row (O_SIZE,))."""
+    out = []
+    for i in range(1, n + 1):
+        t = i * dt
+        spin = 2 * math.pi * (3.0 + 0.05 * t)
+        psi = 2 * math.pi * (3.0 * t + 0.025 * t * t)
+        cone = math.radians(20.0) + 0.01 * math.sin(t)
+        c, s = math.cos(psi / 2), math.sin(psi / 2)
+        cc, sc = math.cos(cone / 2), math.sin(cone / 2)
+        q = np.array([c * cc, c * sc, s * sc, s * cc])        # about z by psi, then x by cone
+        x1 = np.array([0.0, 0.0, 600.0 - 3.0 * t])
+        x2 = x1 + np.array([0.2 * math.cos(psi), 0.2 * math.sin(psi), 0.05])
+        kernel = np.zeros(O_SIZE)
+        kernel[[O.INFLOW, O.FLAP, O.TWIST]] = (0.5, 0.07, -0.03)
+        out.append((t, np.concatenate([x1, q, x2, q]), 0.3 + 0.01 * (1 + np.sin(t + np.arange(4))),
+                    np.array([3.0, spin, cone]), kernel))
+    return out
+
+
+def synthetic(sim_s, sample_dt, folder):
+    n = int(round(sim_s / sample_dt))
+    states = fake_states(n, sample_dt)
+    path = Path(folder) / "bench.rrd"
+    DropRecorder(Path(folder) / "warm.rrd", name="warm-up").abort()   # import rerun: not timed
+    clock = time.perf_counter
+    t_open = clock()
+    rec = DropRecorder(path, name="bench")
+    rec.start(fake_layout())
+    t_open = clock() - t_open
+    a = clock()
+    for state in states:
+        rec.add_state(*state)
+    t_s = clock() - a
+    a = clock()
+    rec.close()
+    t_close = clock() - a
+    a = clock()
+    s = read_recording(path)
+    t_read = clock() - a
+    assert s.n_times == n
+    print(f"(a) synthetic states, {sim_s:g} s sim time: {n} samples every {sample_dt:g} s, "
+          f"{rec.n_frames} frames ({rec.n_frames / sim_s:.0f} a second)")
+    print(f"    open (checks, file, blueprint) {t_open * 1e3:8.2f} ms")
+    print(f"    per sample (add_state)         {t_s / n * 1e6:8.2f} us   (total {t_s * 1e3:.1f} ms, "
+          f"the sends of full buffers included)")
+    print(f"    close (the bulk work, sends)   {t_close * 1e3:8.2f} ms")
+    print(f"    recording cost per sim second  {(t_open + t_s + t_close) / sim_s * 1e3:8.2f} ms")
+    print(f"    file                           {path.stat().st_size / 1e6:8.2f} MB "
+          f"({path.stat().st_size / sim_s / 1e3:.0f} kB per sim second)")
+    print(f"    read_recording                 {t_read * 1e3:8.1f} ms")
 
 
 def fake_samples(n, dt):
@@ -51,48 +129,8 @@ def fake_frame(t):
     x1 = np.array([0.0, 0.0, 600.0 - 3.0 * t])
     x2 = x1 + R @ [0.0, 0.25, 0.05]
     ends = np.stack([np.stack([x1 + R @ [0.05 * k, 0.06, 0.05], x2 + R @ [0.02 * k, 0, 0]]) for k in range(4)])
-    return dict(body_pos=x1, body_rot=R, tip_pos=x2, tip_rot=R, cord_ends=ends,
-                cord_tensions=np.array([1.0, 2.0, 3.0, 4.0]), wing_corners=ends[[0, 1, 1, 0], [0, 0, 1, 1]],
-                body_radius=0.0635, body_height=0.11, rod_length=0.1016,
+    return dict(body_pos=x1, body_rot=R, tip_pos=x2, cord_ends=ends, wing_corners=ends[[0, 1, 1, 0], [0, 0, 1, 1]],
                 scan_point=np.array([x1[0] + 1.0, x1[1], 0.0]))
-
-
-def synthetic(sim_s, sample_dt, rate, folder):
-    n = int(round(sim_s / sample_dt))
-    samples = fake_samples(n, sample_dt)
-    path = Path(folder) / "bench.rrd"
-    t_open = time.perf_counter()
-    rec = DropRecorder(path, name="bench", display_rate_hz=rate)
-    t_open = time.perf_counter() - t_open
-    t_s = t_f = 0.0
-    clock = time.perf_counter
-    for t, v in samples:
-        a = clock()
-        rec.add_sample(t, **v)
-        due = rec.frame_due(t)
-        t_s += clock() - a
-        if due:
-            fr = fake_frame(t)          # the fake physics is not timed
-            b = clock()
-            rec.log_frame(t, **fr)
-            t_f += clock() - b
-    a = clock()
-    rec.close()
-    t_close = clock() - a
-    a = clock()
-    s = read_recording(path)
-    t_read = clock() - a
-    assert s.n_times == n
-    print(f"(a) synthetic, {sim_s:g} s sim time: {n} samples every {sample_dt:g} s "
-          f"({len(samples[0][1])} series), {rec.n_frames} frames at {rate:g} Hz")
-    print(f"    open (checks, file, blueprint) {t_open * 1e3:8.2f} ms")
-    print(f"    per sample (with frame_due)    {t_s / n * 1e6:8.2f} us   (total {t_s * 1e3:.1f} ms)")
-    print(f"    per frame                      {t_f / rec.n_frames * 1e6:8.2f} us   (total {t_f * 1e3:.1f} ms)")
-    print(f"    close                          {t_close * 1e3:8.2f} ms")
-    print(f"    recording cost per sim second  {(t_s + t_f) / sim_s * 1e3:8.2f} ms")
-    print(f"    file                           {path.stat().st_size / 1e6:8.2f} MB "
-          f"({path.stat().st_size / sim_s / 1e3:.0f} kB per sim second)")
-    print(f"    read_recording                 {t_read * 1e3:8.1f} ms")
 
 
 def unbatched(sample_dt, rate, folder, sim_s=2.0):
@@ -117,7 +155,7 @@ def unbatched(sample_dt, rate, folder, sim_s=2.0):
             fr = fake_frame(t)
             b = clock()
             rec.log("/world/centerbody", rr.Transform3D(translation=fr["body_pos"], mat3x3=fr["body_rot"]))
-            rec.log("/world/tip", rr.Transform3D(translation=fr["tip_pos"], mat3x3=fr["tip_rot"]))
+            rec.log("/world/tip", rr.Transform3D(translation=fr["tip_pos"], mat3x3=fr["body_rot"]))
             rec.log("/world/cords", rr.LineStrips3D(fr["cord_ends"], colors=[(255, 0, 0)] * 4))
             rec.log("/world/wing", rr.Mesh3D(vertex_positions=fr["wing_corners"], triangle_indices=[[0, 1, 2], [0, 2, 3]]))
             rec.log("/world/sensor_ray", rr.LineStrips3D([[fr["body_pos"], fr["scan_point"]]]))
@@ -129,18 +167,19 @@ def unbatched(sample_dt, rate, folder, sim_s=2.0):
     rec.disconnect()
     t_close = clock() - a
     print(f"(b) unbatched rr.log, {sim_s:g} s sim time: per sample {t_s / n * 1e6:.1f} us "
-          f"(one rr.log per series), per frame {t_f / nf * 1e6:.1f} us (5 rr.log), "
-          f"flush+close {t_close * 1e3:.1f} ms")
+          f"(one rr.log per series), per frame {t_f / nf * 1e6:.1f} us (5 rr.log, {rate:g} frames "
+          f"a second), flush+close {t_close * 1e3:.1f} ms")
 
 
-def real(sim_s, folder):
-    from samara_mj.config import load_params
+def real(sim_s, folder, repeats=3):
     from samara_mj.sim.drop import DropOptions, run_drop
-    p = load_params("model-5lb", [])
-    opts = DropOptions(duration=sim_s)
-    run_drop(p, DropOptions(duration=0.05), progress=False)      # compile / warm caches
+    p = load_params("model-5lb")
+    opts = DropOptions(duration=sim_s, min_time=1e9)             # the whole sim_s, never steady
+    run_drop(p, DropOptions(duration=0.1), progress=False)       # compile / warm caches
+    with DropRecorder(Path(folder) / "warm.rrd", name="warm-up") as rec:   # import rerun
+        run_drop(p, DropOptions(duration=0.1), recorder=rec, progress=False)
     plain, recorded = [], []
-    for k in range(3):
+    for k in range(repeats):
         t0 = time.perf_counter()
         run_drop(p, opts, progress=False)
         plain.append(time.perf_counter() - t0)
@@ -148,27 +187,50 @@ def real(sim_s, folder):
         with DropRecorder(Path(folder) / f"real{k}.rrd", name="model-5lb") as rec:
             run_drop(p, opts, progress=False, recorder=rec)
         recorded.append(time.perf_counter() - t0)
-    a, b = statistics.median(plain), statistics.median(recorded)
-    print(f"(c) real model-5lb drop, {sim_s:g} s sim time (dt {opts.dt:g} s, samples every "
-          f"{opts.sample_dt:g} s): without recorder {a:.3f} s, with {b:.3f} s (median of 3, "
-          f"recorder included close): +{(b - a) * 1e3:.0f} ms = {100 * (b - a) / a:+.1f} %")
+    a, b = min(plain), min(recorded)
+    over = b / a - 1.0
+    if sim_s >= TARGET_SIM_S:
+        verdict = "met" if over <= OVERHEAD_TARGET else "NOT met"
+    else:   # the open and the close (~15 ms) weigh more on a short drop
+        verdict = f"not judged on a drop shorter than {TARGET_SIM_S:g} s"
+    print(f"(c) real model-5lb drop, {sim_s:g} s sim time (dt {opts.dt:g} s, a sample every "
+          f"{opts.sample_dt:g} s, {rec.n_frames} frames), the recorder's open and close included:")
+    print(f"    plain {a:.3f} s, recorded {b:.3f} s, +{100 * over:.0f} % (best of {repeats}; target "
+          f"at most +{100 * OVERHEAD_TARGET:.0f} %: {verdict})")
+    if repeats > 1:
+        ma, mb = statistics.median(plain), statistics.median(recorded)
+        print(f"    medians: plain {ma:.3f} s, recorded {mb:.3f} s, +{100 * (mb / ma - 1):.0f} %")
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sim-s", type=float, default=60.0)
-    ap.add_argument("--sample-dt", type=float, default=1e-3)
-    ap.add_argument("--rate", type=float, default=60.0)
-    ap.add_argument("--real", type=float, default=0.0, metavar="S")
+    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog=__doc__.partition("\n\n")[2])
+    ap.add_argument("--sim-s", type=float, default=60.0, help="s of synthetic drop states")
+    ap.add_argument("--sample-dt", type=float, default=2e-3,
+                    help="s between samples (a drop's default, DropOptions.sample_dt)")
+    ap.add_argument("--rate", type=float, default=60.0,
+                    help="scene frames per sim second of the unbatched comparison (b), Hz")
+    ap.add_argument("--real", type=float, default=5.0, metavar="S",
+                    help="s of the real model-5lb drop timed without and with a recorder (0: none)")
+    ap.add_argument("--repeats", type=int, default=3, help="timings of each in (c); the best is the figure")
+    ap.add_argument("--quick", action="store_true",
+                    help="a few seconds: 2 s synthetic, 0.5 s unbatched, a 1 s real drop once")
     args = ap.parse_args(argv)
+    unbatched_s = 2.0
+    if args.quick:
+        args.sim_s, args.real, unbatched_s, args.repeats = 2.0, 1.0, 0.5, 1
     import rerun
-    print(f"python {platform.python_version()}, rerun-sdk {rerun.__version__}, numpy {np.__version__}, "
-          f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
+    la = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, python {platform.python_version()}, rerun-sdk "
+          f"{rerun.__version__}, numpy {np.__version__}; load average {la[0]:.2f} {la[1]:.2f} "
+          f"{la[2]:.2f} (1, 5, 15 min)")
     with tempfile.TemporaryDirectory() as d:
-        synthetic(args.sim_s, args.sample_dt, args.rate, d)
-        unbatched(args.sample_dt, args.rate, d)
+        synthetic(args.sim_s, args.sample_dt, d)
+        unbatched(args.sample_dt, args.rate, d, sim_s=unbatched_s)
         if args.real > 0:
-            real(args.real, d)
+            real(args.real, d, max(1, args.repeats))
     return 0
 
 

@@ -21,20 +21,22 @@ import mujoco
 import numpy as np
 
 from samara_mj.core import geometry, units
-from samara_mj.core.layout import O
 from samara_mj.core.lunar import first_guess_rates
 from samara_mj.core.params import Params
 from samara_mj.core.progress import Progress, ProgressArg
+from samara_mj.core.signals import Terminated
 from samara_mj.core.status import Status
 from samara_mj.mj import callback
 from samara_mj.mj import model as mjmodel
 from samara_mj.core.wind import W_SIZE
 from samara_mj.mj.state import move_rigidly, set_lunar_state, tendon_ids
 from samara_mj.mj.stepping import bad_state, blow_up, collect_warnings
+from samara_mj.mj.userdata import U
 
 from .detect import SPREAD_CONE, SPREAD_SPIN, K, RevolutionMeans, advance, new_track, start_tunnel
 from .air import blow
 from .scenarios import SCENARIOS, Carrier, in_tunnel, release
+from .series import DropLayout
 
 #: the largest time step the cords allow (stiffest mode ~1 kHz; RK4 is stable below ~4e-4 s)
 MAX_DT = 1e-3
@@ -110,8 +112,8 @@ class DropResult:
     one of REASONS ("" when it is). time_to_steady : s of simulated time. last_window : the means
     (sink m/s, spin rad/s, cone rad) over the last window of whole revolutions, whatever the
     status (None before there is one). steps : MuJoCo steps. wall_s : s. realtime_factor :
-    simulated / wall time. max_tension : the largest cord tension seen, N (at the ends of
-    revolutions, and every sample when recorded). altitude_lost : m the system c.g. fell from the
+    simulated / wall time. max_tension : the largest cord tension seen at the ends of
+    revolutions, N. altitude_lost : m the system c.g. fell from the
     release to lunar rotation (or to the end of the run). drift_velocity : the mean horizontal
     velocity (vx, vy) of the c.g. over the last window, m/s. revolutions : (t_end, sink, spin,
     cone) of each whole revolution.
@@ -295,10 +297,13 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
 
     recorder : None, or what receives the drop's series and scene (a
         :class:`samara_mj.sim.recording.DropRecorder`, a :class:`samara_mj.sim.series.SeriesLog`,
-        or several in a :class:`samara_mj.sim.series.Tee`): ``add_sample(t, **values)`` every
-        sample (paper units, the key names the unit), ``frame_due(t, spin)`` and
-        ``log_frame(t, ...)`` for the scene, ``revolution(t, sink=, spin=, cone=)`` (SI) at the end
-        of each whole revolution. progress : see
+        or several in a :class:`samara_mj.sim.series.Tee`; the interface is in
+        :mod:`samara_mj.sim.series`): ``start(layout)`` once, ``add_state(t, qpos, ten_length,
+        motion, userdata)`` every sample (the raw state, SI: a recorder converts and draws it
+        in bulk), ``revolution(t, sink=, spin=, cone=)`` (SI) at the end of each whole
+        revolution and ``add_sample(t, **values)`` with the window's means (paper units, the
+        key names the unit). Recording reads the state and changes nothing in the drop: its
+        result is the unrecorded one's. progress : see
     :mod:`samara_mj.core.progress` (default a bar when stderr is a terminal). start_q : release at
     this lunar-rotation state (the 11 unknowns) instead of the scenario's, e.g. at a Newton
     solution to check that it is steady. carrier, wind : see :class:`Flight`.
@@ -309,6 +314,8 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
     track = new_track([[p.body_mass, p.tip_mass]])
     winds = None if flight.wind is None else np.zeros((1, W_SIZE))
     flight.start(data, track, 0, winds)
+    if recorder is not None:
+        sources = _record_start(recorder, flight, data, track[0])
     # the data's arrays as the one-row batch that the detection pass takes
     qpos, qvel = data.qpos, data.qvel
     rows = (qpos.reshape(1, -1), qvel.reshape(1, -1), data.userdata.reshape(1, -1))
@@ -336,25 +343,45 @@ def run_drop(p: Params, options: DropOptions = DropOptions(), *, recorder=None,
                     break
                 done = flight.sampled(t, row, data.ten_length)
                 if recorder is not None:
-                    _record_sample(recorder, flight, data, row, done)
+                    _record_sample(recorder, flight, sources, done)
                 if done:
                     bar.set(t, f"{units.rad_s_to_hz(row[K.SPIN]):5.1f} Hz "
                                f"{units.m_s_to_ft_s(row[K.SINK]):6.1f} ft/s")
     except KeyboardInterrupt:
         raise KeyboardInterrupt(f"interrupted at t = {flight.t:.3f} s of simulated time") from None
+    except Terminated as err:  # SIGTERM, SIGHUP: the same, with the signal's name
+        raise Terminated(err.signum, f"at t = {flight.t:.3f} s of simulated time") from None
     finally:
         bar.close()
         wall = time.perf_counter() - wall0
     return flight.result(wall, data.qpos, data.qvel)
 
 
-def _record_sample(recorder, flight: Flight, data, row, done: bool) -> None:
-    """The recorder's share of a sample: the series, a frame when due, the revolution's means."""
+def _record_start(recorder, flight: Flight, data: mujoco.MjData, row: np.ndarray) -> tuple:
+    """Hand the recorder the drop's constants: the sites, bodies and cords it draws the scene
+    with and the cords' springs it computes the tensions with (Flight's own arrays).
+
+    Returns what :func:`_record_sample` hands over every sample: views, made once, of the arrays
+    that the stepping and the detection overwrite in place (qpos, ten_length, the track row's
+    SINK, SPIN, CONE (adjacent slots) and userdata, where the kernel's output lies at the
+    layout's kernel_offset)."""
+    p, model = flight.p, flight.model
+    recorder.start(DropLayout(
+        nq=model.nq, ntendon=model.ntendon, tendons=flight.tendons.copy(),
+        cord_stiffness=flight._stiffness.copy(), cord_rest=flight._rest.copy(),
+        root_sites=geometry.root_sites(p), tip_sites=geometry.tip_sites(p),
+        body_radius=0.5 * p.body_diameter, body_height=p.body_height, rod_length=p.chord,
+        scan_cant=flight.options.scan_cant, kernel_offset=U.OUT))
+    return data.qpos, data.ten_length, row[K.SINK:K.CONE + 1], data.userdata
+
+
+def _record_sample(recorder, flight: Flight, sources: tuple, done: bool) -> None:
+    """The recorder's share of a sample: the raw state (`sources` of :func:`_record_start`,
+    which the recorder copies; it converts, picks the frames and draws in bulk) and, at the end
+    of a revolution, its means and the window's. Nothing here writes to the flight: a recorded
+    drop is the unrecorded one."""
     t = flight.t
-    tensions = flight.tensions(data.ten_length)
-    flight.max_tension = max(flight.max_tension, float(np.max(tensions)))
-    _record(recorder, t, flight.p, data, tensions, row[K.SINK], row[K.SPIN], row[K.CONE],
-            flight.options.scan_cant)
+    recorder.add_state(t, *sources)
     if done:
         _, r_sink, r_spin, r_cone = flight.revs.done[-1]
         recorder.revolution(t, sink=r_sink, spin=r_spin, cone=r_cone)
@@ -406,49 +433,6 @@ def _why_not_steady(revs: RevolutionMeans, options: DropOptions) -> tuple[str, s
             f"ft/s, {units.rad_s_to_hz(drift[1]):+.4f} Hz, {math.degrees(drift[2]):+.4f} deg per "
             "window): try a longer --duration")
     return "settling", message + "; try a longer --duration"
-
-
-def _scan_point(x1, R1, cant):
-    """Where the sensor boresight (down the centerbody axis, -z1, canted about x1) meets z = 0."""
-    axis = -(math.cos(cant) * R1[:, 2] + math.sin(cant) * R1[:, 1])
-    if axis[2] >= -1e-9:
-        return None
-    s = -x1[2] / axis[2]
-    return x1 + s * axis
-
-
-def _record(recorder, t, p, data, tensions, sink, spin, cone, cant):
-    """One sample of the series, and a scene frame when one is due."""
-    diag = callback.diagnostics(data)
-    samples = {
-        "sink_rate_ft_s": units.m_s_to_ft_s(sink),
-        "spin_rate_hz": units.rad_s_to_hz(spin),
-        "cone_angle_deg": math.degrees(cone),
-        "flap_angle_deg": math.degrees(diag[O.FLAP]),
-        "tip_twist_deg": math.degrees(diag[O.TWIST]),
-        "inflow_ft_s": units.m_s_to_ft_s(diag[O.INFLOW]),
-    }
-    for name, ten in zip(geometry.CORD_NAMES, tensions):
-        samples[f"tension_{name}_lbf"] = units.n_to_lbf(ten)
-    recorder.add_sample(t, **samples)
-    if recorder.frame_due(t, spin):
-        _log_frame(recorder, t, p, data, tensions, cant)
-
-
-def _log_frame(recorder, t, p, data, tensions, cant):
-    """One scene frame: both bodies, the cords coloured by tension, the wing, the scan."""
-    x1 = data.qpos[0:3].copy()
-    R1 = mjmodel.matrix_from_quat(data.qpos[3:7])
-    x2 = data.qpos[7:10].copy()
-    R2 = mjmodel.matrix_from_quat(data.qpos[10:14])
-    roots = x1 + geometry.root_sites(p) @ R1.T
-    tips = x2 + geometry.tip_sites(p) @ R2.T
-    ends = np.array([[roots[r], tips[k]] for _, r, k in geometry.CORDS])
-    corners = np.array([roots[0], roots[1], tips[1], tips[0]])
-    recorder.log_frame(t, body_pos=x1, body_rot=R1, tip_pos=x2, tip_rot=R2, cord_ends=ends,
-                       cord_tensions=tensions, wing_corners=corners,
-                       body_radius=0.5 * p.body_diameter, body_height=p.body_height,
-                       rod_length=p.chord, scan_point=_scan_point(x1, R1, cant))
 
 
 __all__ = ["DEFAULT_DT", "DropOptions", "DropResult", "Flight", "MAX_DT", "REASONS", "TUMBLE_CONE",

@@ -1,11 +1,18 @@
 """Rerun recordings of drops: the scene on a sim-time timeline, the time series, a blueprint.
 
-A :class:`DropRecorder` writes one ``.rrd`` file (Rerun SDK 0.41). Everything logged while the
-simulation runs is buffered in Python and sent in columns (``RecordingStream.send_columns``, the
-strip components built directly as Arrow arrays), so the SDK is called once per entity per batch
-(every ``sample_batch`` samples / ``frame_batch`` frames, and at close), not once per value. The file is written under a temporary name beside the target (``.NAME.PID.part``),
-finished (footer and chunk manifest), checked by reading its manifest back, and only then renamed
-onto the target: an interrupted run leaves either the complete recording of what ran or nothing.
+A :class:`DropRecorder` writes one ``.rrd`` file (Rerun SDK 0.41). A drop hands it its raw state
+every sample (``add_state``, the interface of :mod:`samara_mj.sim.series`), which is only copied
+into preallocated arrays; when the buffer is full (every ``sample_batch`` samples) and at close,
+everything else is done in bulk, vectorized: the unit conversions, the choice of the samples that
+get a scene frame (:meth:`DropRecorder.frame_due`'s rule, run over the buffered spins), the
+rotations, cord ends, wing corners and scan points of those frames, the trail and the scan. It is
+all sent in columns (``RecordingStream.send_columns``, the columns built from numpy as Arrow
+arrays of the SDK's own types), so the SDK is called once per entity per batch, not once per
+value. ``add_sample``/``frame_due``/``log_frame`` drive the same recording by hand.
+
+The file is written under a temporary name beside the target (``.NAME.PID.part``), finished
+(footer and chunk manifest), checked by reading its manifest back, and only then renamed onto the
+target: an interrupted run leaves either the complete recording of what ran or nothing.
 
 Units: the scene is in metres (SI, world axes, +z up, the ground at z = 0); the series are in the
 user's units, named by their key (``sink_rate_ft_s``, ``spin_rate_hz``, ``cone_angle_deg``,
@@ -34,10 +41,12 @@ fills the view); a second 3D view on ``/world`` shows the trail and the scan; si
 angles, the cord tensions and the in-flow each have a time-series plot of their own (one unit per
 plot), legends in the lower right corner.
 
-Frames: the scene is logged at ``frames_per_revolution`` frames per revolution of the spin given to
-:meth:`DropRecorder.frame_due` (24 by default, never fewer than 20 at the fastest spin), at least
-``display_rate_hz`` (the slow start) and at most ``max_frame_rate_hz`` (frames only come at
-samples anyway: every 2 ms in a drop).
+Frames: the scene is logged at ``frames_per_revolution`` frames per revolution of the spin (each
+state's, or the one given to :meth:`DropRecorder.frame_due`; 24 by default, never fewer than 20 at
+the fastest spin), at least ``display_rate_hz`` (the slow start) and at most ``max_frame_rate_hz``
+(frames only come at samples anyway: every 2 ms in a drop). The rule is the same whether it runs
+sample by sample or over a batch of states, and its state carries from batch to batch, so the
+frames do not depend on where the batches end.
 
 The trail and the scan grow: each is a polyline cut into segments of ``_SEGMENT`` display points
 logged on a ring of entity slots, so a frame re-sends only the open segment and the visible line
@@ -53,21 +62,24 @@ UUIDs and its own ``log_time``; none of these is settable through the 0.41 Pytho
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import pathlib
 import re
 import shutil
-import signal
 import sys
-import threading
 import warnings
 from datetime import timedelta
 from glob import escape as glob_escape
 
 import numpy as np
 
-from samara_mj.core import units
+from samara_mj.core import geometry, units
+from samara_mj.core.signals import deferred
+
+from .series import (MEAN_CHANNELS, REVOLUTION_CHANNELS, SAMPLE_CHANNELS, DropLayout, StateBuffer,
+                     _NoDrop, sample_columns)
 
 APPLICATION_ID = "samara_mj"
 TIMELINE = "sim_time"
@@ -104,6 +116,10 @@ _UNITS = (("_ft_s", "ft/s"), ("_m_s", "m/s"), ("_hz", "Hz"), ("_deg", "deg"), ("
           ("_lbf", "lbf"), ("_n", "N"), ("_ft", "ft"), ("_m", "m"), ("_s", "s"))
 _PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
             (140, 86, 75), (227, 119, 194), (127, 127, 127))
+
+# series key -> palette index: the drop's keys in a fixed order (the one a drop's batches used to
+# meet them in), any other key after them as it comes
+_COLOUR_INDEX = {k: i for i, k in enumerate(SAMPLE_CHANNELS + REVOLUTION_CHANNELS + MEAN_CHANNELS)}
 
 _BODY_RGB = (140, 148, 158)
 _TIP_RGB = (217, 115, 38)
@@ -215,6 +231,41 @@ def _quats_xyzw(R: np.ndarray) -> np.ndarray:
     return q
 
 
+def _unit_quats(q: np.ndarray) -> np.ndarray:
+    """MuJoCo quaternions (n, 4) (w, x, y, z) normalised (as ``mjmodel.matrix_from_quat`` does
+    before its matrix)."""
+    q = np.asarray(q, dtype=float).reshape(-1, 4)
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def _matrices(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) (columns = body axes) of unit quaternions (n, 4) (w, x, y, z):
+    ``mju_quat2Mat``'s arithmetic, vectorized."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    ww, wx, wy, wz = w * w, w * x, w * y, w * z
+    xx, xy, xz, yy, yz, zz = x * x, x * y, x * z, y * y, y * z, z * z
+    R = np.empty((len(q), 3, 3))
+    R[:, 0, 0] = ww + xx - yy - zz
+    R[:, 1, 1] = ww - xx + yy - zz
+    R[:, 2, 2] = ww - xx - yy + zz
+    R[:, 0, 1] = 2.0 * (xy - wz)
+    R[:, 0, 2] = 2.0 * (xz + wy)
+    R[:, 1, 0] = 2.0 * (xy + wz)
+    R[:, 1, 2] = 2.0 * (yz - wx)
+    R[:, 2, 0] = 2.0 * (xz - wy)
+    R[:, 2, 1] = 2.0 * (yz + wx)
+    return R
+
+
+def _xyzw(q: np.ndarray) -> np.ndarray:
+    """Unit quaternions (n, 4) (w, x, y, z) as Rerun's (x, y, z, w), with the sign
+    :func:`_quats_xyzw` gives the rotation (its largest component positive), so a frame's
+    quaternion is the same whether it came from the state or from a rotation matrix."""
+    big = np.argmax(np.abs(q), axis=1)          # w, x, y, z: the order of Shepperd's four cases
+    sign = np.where(q[np.arange(len(q)), big] < 0.0, -1.0, 1.0)
+    return q[:, [1, 2, 3, 0]] * sign[:, None]
+
+
 def _quat_z_to(d: np.ndarray) -> np.ndarray:
     """The quaternion (x, y, z, w) turning +z onto the unit vector d."""
     z = np.array([0.0, 0.0, 1.0])
@@ -227,7 +278,9 @@ def _quat_z_to(d: np.ndarray) -> np.ndarray:
 
 
 def _tension_colors(tensions: np.ndarray, scales: np.ndarray) -> np.ndarray:
-    """RGB (n*4, 3) uint8: blue at zero tension to red at the scale, grey when slack."""
+    """RGB (n*4, 3) uint8: blue at zero tension to red at the scale, grey when slack.
+
+    tensions (n, 4) N; scales (n,) N, the tension drawn full red in each row."""
     T = np.asarray(tensions, dtype=float).reshape(-1)
     s = np.repeat(np.asarray(scales, dtype=float), 4)
     frac = np.clip(np.where(s > 0, T / np.where(s > 0, s, 1.0), 0.0), 0.0, 1.0)
@@ -236,84 +289,320 @@ def _tension_colors(tensions: np.ndarray, scales: np.ndarray) -> np.ndarray:
     return np.rint(rgb).astype(np.uint8)
 
 
-def _strips_array(strips):
-    """LineStrip3D components as one Arrow array built in numpy (the SDK converts strip by strip)."""
+def _packed_rgba(rgb: np.ndarray) -> np.ndarray:
+    """Opaque colours (n, 3) uint8 packed as Rerun's Color component, 0xRRGGBBAA (n,) uint32."""
+    c = np.asarray(rgb, dtype=np.uint32)
+    return (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | np.uint32(255)
+
+
+# -- columns as Arrow arrays ------------------------------------------------------------------
+# The archetypes' ``columns()`` convert (and check) every value in Python, about 0.1-1 ms a call;
+# the columns here are built straight from numpy as Arrow arrays of the types the SDK's own
+# conversion gives (asked once, on a one-row sample, so the data are what the archetypes write),
+# and handed to ``send_columns`` as ``rr.ComponentColumn``.
+
+class _Batch:
+    """A prebuilt Arrow array as a component batch (what ``rr.ComponentColumn`` partitions)."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array):
+        self.array = array
+
+    def as_arrow_array(self):
+        return self.array
+
+
+@functools.cache
+def _components() -> dict:
+    """Component name -> (descriptor, Arrow type) of the columns this module sends."""
+    import rerun as rr
+    found = {}
+    for cols in (rr.Transform3D.columns(translation=np.zeros((1, 3)), quaternion=[[0.0, 0.0, 0.0, 1.0]]),
+                 rr.LineStrips3D.columns(strips=[np.zeros((2, 3))], colors=[[0, 0, 0]]),
+                 rr.Mesh3D.columns(vertex_positions=np.zeros((1, 3))),
+                 rr.Scalars.columns(scalars=np.zeros(1))):
+        for c in cols:
+            d = c.component_descriptor()
+            found[str(d)] = (d, c.component_batch.as_arrow_array().type)
+    return found
+
+
+def _column(name: str, values, offsets: np.ndarray | None = None):
+    """The column of component `name` (e.g. ``Transform3D:translation``): values (n, k) or (n,)
+    numbers (cast to the component's type), one row each, or rows split at offsets (m + 1,)."""
     import pyarrow as pa
-    from rerun.components import LineStrip3DBatch
-    dtype = LineStrip3DBatch._ARROW_DATATYPE
-    if isinstance(strips, np.ndarray):                 # (m, k, 3): m strips of k points
-        m, k = strips.shape[0], strips.shape[1]
+    import rerun as rr
+    desc, typ = _components()[name]
+    if pa.types.is_fixed_size_list(typ):               # float32 vectors (n, k)
+        flat = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
+        arr = pa.FixedSizeListArray.from_arrays(_arrow(flat), type=typ)
+    elif pa.types.is_list(typ):
+        arr = values                                   # built by _strips_array
+    else:                                              # numbers (n,): float64 scalars, uint32 colours
+        arr = _arrow(np.asarray(values, dtype=typ.to_pandas_dtype()))
+    if offsets is None:
+        offsets = np.arange(len(arr) + 1, dtype=np.int32)
+    return rr.ComponentColumn(desc, _Batch(arr), offsets=np.asarray(offsets, dtype=np.int32))
+
+
+def _arrow(values: np.ndarray, kind: str = ""):
+    """A flat Arrow array over a numpy array's memory, without a copy or a conversion (much
+    cheaper than ``pa.array``): float32, float64, int32, or int64 (kind "duration": ns)."""
+    import pyarrow as pa
+    values = np.ascontiguousarray(values)
+    typ = pa.duration("ns") if kind == "duration" else pa.from_numpy_dtype(values.dtype)
+    return pa.Array.from_buffers(typ, len(values), [None, pa.py_buffer(values)])
+
+
+def _offsets(lengths: np.ndarray) -> np.ndarray:
+    """Row offsets (m + 1,) int32 from row lengths (m,)."""
+    out = np.zeros(len(lengths) + 1, dtype=np.int32)
+    np.cumsum(lengths, out=out[1:])
+    return out
+
+
+def _strips_array(points: np.ndarray, lens=None):
+    """LineStrip3D components as one Arrow array built in numpy (the SDK converts strip by strip).
+
+    points : (m, k, 3), m strips of k points each (lens None); or (P, 3), the points of strips of
+    lengths lens (r,) one after the other.
+    """
+    import pyarrow as pa
+    dtype = _components()["LineStrips3D:strips"][1]
+    points = np.asarray(points, dtype=np.float32)
+    if lens is None:
+        m, k = points.shape[0], points.shape[1]
         offsets = np.arange(0, (m + 1) * k, k, dtype=np.int32)
-        flat = np.ascontiguousarray(strips, dtype=np.float32).reshape(-1)
     else:
-        lens = np.fromiter((len(x) for x in strips), dtype=np.int32, count=len(strips))
-        offsets = np.zeros(len(strips) + 1, dtype=np.int32)
-        np.cumsum(lens, out=offsets[1:])
-        flat = (np.concatenate([np.asarray(x, dtype=np.float32).reshape(-1) for x in strips])
-                if len(strips) else np.zeros(0, dtype=np.float32))
-    inner = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), type=dtype.value_type)
-    return pa.ListArray.from_arrays(pa.array(offsets), inner, type=dtype)
+        offsets = _offsets(lens)
+    inner = pa.FixedSizeListArray.from_arrays(_arrow(points.reshape(-1)), type=dtype.value_type)
+    return pa.ListArray.from_arrays(_arrow(offsets), inner, type=dtype)
+
+
+# The static styles, as the component batches rec.log takes: made once per process, since an
+# archetype's conversion (and its as_component_batches, ~0.2 ms) costs far more than the log.
+
+@functools.lru_cache(maxsize=None)
+def _series_style(key: str, colour: int) -> tuple:
+    """The static style of a series entity: a line named with its unit in palette colour
+    `colour`, or, for the strobe (colour -1), diamond markers."""
+    import rerun as rr
+    if colour < 0:
+        style = rr.SeriesPoints(names=series_label(key), colors=[(20, 20, 20)],
+                                markers=["diamond"], marker_sizes=[4.0])
+    else:
+        style = rr.SeriesLines(names=series_label(key), colors=[_PALETTE[colour % len(_PALETTE)]])
+    return tuple(style.as_component_batches())
+
+
+@functools.lru_cache(maxsize=None)
+def _slot_style(rgb: tuple) -> tuple:
+    """The static style of a trail or scan slot: its colour, a thin line."""
+    import rerun as rr
+    return tuple(rr.LineStrips3D.from_fields(colors=[rgb], radii=rr.Radius.ui_points(1.5))
+                 .as_component_batches())
+
+
+@functools.cache
+def _scene_styles() -> tuple:
+    """(entity, batches) of the static scene logged when a recording opens."""
+    import rerun as rr
+    styles = (
+        ("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP),
+        (VEHICLE, rr.ViewCoordinates.RIGHT_HAND_Z_UP),   # the vehicle view's origin: up is +z too
+        (f"{VEHICLE}/cords", rr.LineStrips3D.from_fields(
+            labels=["leading edge", "trailing edge", "diagonal LE-TE", "diagonal TE-LE"])),
+        (f"{VEHICLE}/wing", rr.Mesh3D.from_fields(
+            triangle_indices=[[0, 1, 2], [0, 2, 3]], albedo_factor=_WING_RGBA,
+            face_rendering=rr.components.MeshFaceRendering.DoubleSided)),
+        ("/world/sensor_ray", rr.LineStrips3D.from_fields(colors=[_RAY_RGB],
+                                                          radii=rr.Radius.ui_points(1.0))),
+    )
+    return tuple((entity, tuple(style.as_component_batches())) for entity, style in styles)
+
+
+@functools.lru_cache(maxsize=16)
+def _body_styles(radius: float, height: float, length: float, start: tuple, quat: tuple) -> tuple:
+    """(entity, batches) of the static bodies: the centerbody cylinder (m), the tip rod capsule
+    of the given length (m) from start (3,) along the quaternion's z (x, y, z, w), tip frame."""
+    import rerun as rr
+    return ((f"{VEHICLE}/centerbody/body", tuple(rr.Cylinders3D(
+                lengths=[height], radii=[radius], colors=[_BODY_RGB]).as_component_batches())),
+            (f"{VEHICLE}/tip/rod", tuple(rr.Capsules3D(
+                lengths=[length], radii=[max(0.03 * length, 1e-4)], translations=[start],
+                quaternions=[rr.Quaternion(xyzw=quat)], colors=[_TIP_RGB]).as_component_batches())))
+
+
+class _Times:
+    """A sim_time index column (``rr.TimeColumn``'s interface) made straight from integer
+    nanoseconds, without the SDK's conversions."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, times_ns: np.ndarray):
+        self.array = _arrow(np.asarray(times_ns, dtype=np.int64), "duration")
+
+    def timeline_name(self) -> str:
+        return TIMELINE
+
+    def as_arrow_array(self):
+        return self.array
+
+
+def _ranges(starts: np.ndarray, lens: np.ndarray) -> np.ndarray:
+    """The indices of the ranges [start, start + len) one after the other (int64)."""
+    total = int(lens.sum())
+    if not total:
+        return np.zeros(0, dtype=np.int64)
+    first = np.cumsum(lens) - lens               # where each range starts in the output
+    return np.repeat(starts - first, lens) + np.arange(total)
 
 
 class _RingPolyline:
     """A growing polyline cut into segments on a ring of entity slots.
 
-    ``add(point or None)`` returns (slot, strips) for this frame: the strips of the open segment
-    (None breaks the line). Completed segments stay visible in the viewer (latest-at) until their
-    slot is reused ``n_slots`` segments later, which bounds the visible line. A segment's points
-    live in one array written in place; the strips handed out are views of its filled part, which
-    later points never overwrite (each segment gets a fresh array).
+    Every frame re-sends the strips of its segment so far (a break in the line closes a strip),
+    on the segment's slot. Completed segments stay visible in the viewer (latest-at) until their
+    slot is reused ``n_slots`` segments later, which bounds the visible line; each segment but
+    the first starts at the last point of the one before, when the line was not broken there.
+
+    :meth:`add_many` takes a batch of frames at once (vectorized within each segment);
+    :meth:`add` one frame, the same way.
     """
 
     def __init__(self, max_points: int, segment: int = _SEGMENT):
         self.segment = max(2, int(segment))
         self.n_slots = max(2, math.ceil(max(1, int(max_points)) / self.segment) + 1)
-        self.count = self.segment          # forces a fresh segment on the first point
-        self.index = -1
-        self.buf = np.empty((0, 3), dtype=np.float32)
+        self.count = self.segment          # frames in this segment: full, so the first opens one
+        self.index = -1                    # the segment's number (its slot: index % n_slots)
+        self.buf = np.empty((0, 3), dtype=np.float32)   # this segment's points
         self.n = 0                         # points in buf
         self.start = 0                     # where the open strip starts in buf
+        self.closed = np.zeros((0, 2), dtype=np.int64)   # (start, end) of the closed strips
 
     def add(self, p) -> tuple[int, list[np.ndarray]]:
-        if self.count >= self.segment:     # open the next segment, continuing the line
-            buf = np.empty((self.segment + 1, 3), dtype=np.float32)
-            carry = self.n > self.start    # the open strip had a point: continue from it
-            if carry:
-                buf[0] = self.buf[self.n - 1]
-            self.buf, self.n, self.start = buf, int(carry), 0
-            self.closed: list[np.ndarray] = []
-            self.index += 1
-            self.count = 0
-        if p is None:
-            if self.n > self.start:        # break the line: close the open strip
-                if self.n - self.start >= 2:
-                    self.closed.append(self.buf[self.start:self.n])
-                self.start = self.n
-        else:
-            self.buf[self.n] = p
-            self.n += 1
-        self.count += 1
-        strips = list(self.closed)
-        if self.n - self.start >= 2:
-            strips.append(self.buf[self.start:self.n])
-        return self.index % self.n_slots, strips
+        """One frame's point (3,) or None (a break): (slot, the strips (k, 3) to send)."""
+        row = np.full((1, 3), np.nan) if p is None else np.asarray(p, dtype=float).reshape(1, 3)
+        slot, _, counts, lens, flat = self.add_many(row, np.zeros(1, dtype=np.int64))[0]
+        ends = np.cumsum(lens)
+        return slot, [flat[e - k:e] for e, k in zip(ends.tolist(), lens.tolist())]
+
+    def add_many(self, points: np.ndarray, times: np.ndarray) -> list[tuple]:
+        """A batch of frames, in order: points (m, 3) (a row with a NaN: no point, a break) at
+        times (m,) (any per-frame tag, handed back). Returns one piece per segment touched:
+        (slot, times (k,), strips per frame (k,), strip lengths (r,), the strips' points
+        (sum of lengths, 3) float32, frame by frame)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        pieces, i, m = [], 0, len(points)
+        if m and self.count < self.segment:              # first the rest of the open segment
+            i = min(m, self.segment - self.count)
+            pieces.append(self._fill(points[:i], times[:i]))
+        if i < m and np.isfinite(points[i:]).all():       # the usual case: no break at all
+            return pieces + self._fresh_segments(points[i:], times[i:])
+        while i < m:
+            if self.count >= self.segment:
+                self._open_segment()
+            k = min(m - i, self.segment - self.count)
+            pieces.append(self._fill(points[i:i + k], times[i:i + k]))
+            i += k
+        return pieces
+
+    def _fresh_segments(self, points: np.ndarray, times: np.ndarray) -> list[tuple]:
+        """Frames (m, 3), all with a point, from a segment boundary on: every segment at once.
+
+        Without a break each segment's strip is one run: the carried point (the last one of the
+        segment before, if its strip was open) and the segment's points so far. Frame f's strip
+        is ext[first(f) : f + off + 1] of ext = [carried point] + points, off = 1 with the carried
+        point, 0 without."""
+        S, m = self.segment, len(points)
+        carry = self.n > self.start
+        ext = np.empty((m + carry, 3), dtype=np.float32)
+        if carry:
+            ext[0] = self.buf[self.n - 1]
+        ext[carry:] = points
+        f = np.arange(m)
+        q = f // S                                       # the segment of each frame (from 0)
+        first = np.where(q > 0, q * S + carry - 1, 0)   # segments after the first carry a point
+        grown = f + carry + 1 - first                    # the strip's points after each frame
+        has = grown >= 2
+        counts = has.astype(np.int64)
+        lens = grown[has]
+        flat = np.take(ext, _ranges(first[has], lens), axis=0)   # (take: ~5x a fancy index)
+        # one piece per segment: its frames, strips and points
+        n_seg = int(q[-1]) + 1
+        cut_f = np.arange(1, n_seg) * S
+        cut_s = np.cumsum(counts)[cut_f - 1] if n_seg > 1 else np.zeros(0, dtype=np.int64)
+        ends = np.cumsum(lens)
+        cut_p = ends[cut_s - 1] if n_seg > 1 else np.zeros(0, dtype=np.int64)
+        slots = (self.index + 1 + np.arange(n_seg)) % self.n_slots
+        pieces = list(zip(slots.tolist(), np.split(times, cut_f), np.split(counts, cut_f),
+                          np.split(lens, cut_s), np.split(flat, cut_p)))
+        # the open segment is the last one: its points so far, its strip from 0
+        k = m - (n_seg - 1) * S
+        self.buf = np.empty((S + 1, 3), dtype=np.float32)
+        last = ext[first[-1]:m + carry]
+        self.buf[:len(last)] = last
+        self.n, self.start = len(last), 0
+        self.closed = np.zeros((0, 2), dtype=np.int64)
+        self.index += n_seg
+        self.count = k
+        return pieces
+
+    def _open_segment(self) -> None:
+        buf = np.empty((self.segment + 1, 3), dtype=np.float32)
+        carry = self.n > self.start        # the open strip had a point: continue from it
+        if carry:
+            buf[0] = self.buf[self.n - 1]
+        self.buf, self.n, self.start = buf, int(carry), 0
+        self.closed = np.zeros((0, 2), dtype=np.int64)
+        self.index += 1
+        self.count = 0
+
+    def _fill(self, points: np.ndarray, times: np.ndarray) -> tuple:
+        """k frames that all fall in the open segment."""
+        k = len(points)
+        ok = np.isfinite(points).all(axis=1)
+        n0, s0 = self.n, self.start
+        if not len(self.closed) and ok.all():            # the usual case: one strip, growing
+            self.buf[n0:n0 + k] = points
+            grown = np.arange(n0 + 1 - s0, n0 + k + 1 - s0)   # the open strip after each frame
+            counts = (grown >= 2).astype(np.int64)
+            lens = grown[grown >= 2]
+            flat = np.take(self.buf, _ranges(np.full(len(lens), s0), lens), axis=0)
+            self.n += k
+            self.count += k
+            return self.index % self.n_slots, times, counts, lens, flat
+        n = n0 + np.cumsum(ok)                           # points in buf after each frame
+        self.buf[n0:n[-1]] = points[ok]
+        # the open strip's start after each frame: a break moves it past the points so far
+        start = np.maximum.accumulate(np.where(ok, s0, n))
+        # a break closes the strip open before it, if that has two points or more
+        n_before = np.concatenate([[n0], n[:-1]])
+        s_before = np.concatenate([[s0], start[:-1]])
+        closes = ~ok & (n_before - s_before >= 2)
+        closed = np.concatenate([self.closed, np.stack([s_before[closes], n_before[closes]], 1)])
+        n_closed = len(self.closed) + np.cumsum(closes)  # closed strips by each frame
+        has_open = n - start >= 2
+        counts = n_closed + has_open
+        # every frame's strips, frame by frame: its closed ones, then its open one
+        frame = np.repeat(np.arange(k), counts)
+        j = np.arange(len(frame)) - np.repeat(np.cumsum(counts) - counts, counts)
+        is_closed = j < n_closed[frame]
+        cj = np.minimum(j, max(len(closed) - 1, 0))
+        lo = np.where(is_closed, closed[cj, 0] if len(closed) else 0, start[frame])
+        hi = np.where(is_closed, closed[cj, 1] if len(closed) else 0, n[frame])
+        lens = hi - lo
+        flat = np.take(self.buf, _ranges(lo, lens), axis=0)   # a copy: later points cannot change it
+        self.n, self.start, self.closed = int(n[-1]), int(start[-1]), closed
+        self.count += k
+        return self.index % self.n_slots, times, counts, lens, flat
 
 
-@contextlib.contextmanager
 def _sigint_deferred():
-    """Hold off Ctrl-C (in the main thread) while a batch is sent or the file is finished."""
-    if threading.current_thread() is not threading.main_thread() or \
-            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        yield
-        return
-    hit = []
-    previous = signal.signal(signal.SIGINT, lambda *_: hit.append(True))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if hit:
-        raise KeyboardInterrupt
+    """Hold off Ctrl-C, and SIGTERM and SIGHUP where the command line handles them (in the main
+    thread), while a batch is sent or the file is finished (:func:`samara_mj.core.signals.deferred`)."""
+    return deferred()
 
 
 def _check_output(path: pathlib.Path) -> None:
@@ -366,15 +655,26 @@ class DropRecorder:
     recording_id : the Rerun recording id (default: `name`; the same id gives the same recording).
     display_rate_hz : the fewest scene frames per simulated second, Hz (the slow start of a
         drop; also the rate when frame_due is given no spin).
-    frames_per_revolution : scene frames per revolution of the spin given to :meth:`frame_due`
-        (at least 20, so the wing's turn reads as motion, not as a strobe).
+    frames_per_revolution : scene frames per revolution of the spin (each state's, or the one
+        given to :meth:`frame_due`; at least 20, so the wing's turn reads as motion, not as a
+        strobe).
     max_frame_rate_hz : the most scene frames per simulated second, Hz (keeps a fast spin's
         recording light; frames only come at samples anyway).
     vehicle_size_m : how far the wing reaches from the centerbody, m (frames the vehicle view;
         see :func:`blueprint`).
     tension_scale_n : cord tension drawn full red (default: the largest seen so far).
     trail_points : about how many display points of the trail and the scan stay visible.
-    sample_batch, frame_batch : samples / frames buffered before they are sent.
+    sample_batch : samples buffered before they are sent: the states of :meth:`add_state` (the
+        buffer is preallocated at this size, 8192 states ~ 3 MB, 16 s of a drop; their frames go
+        with them: each send has a fixed cost, so fewer and larger batches are cheaper) and,
+        separately, the rows of :meth:`add_sample`. frame_batch : frames of :meth:`log_frame`
+        buffered.
+
+    A drop feeds it through :meth:`start` and :meth:`add_state` (see :mod:`samara_mj.sim.series`):
+    a sample costs a copy into the state buffer, and when that is full the series, the choice of
+    the frames (:meth:`frame_due`'s rule, run over the buffered spins) and the scene are computed
+    in bulk and sent. :meth:`add_sample`, :meth:`frame_due` and :meth:`log_frame` drive the same
+    recording by hand (one call per value or frame).
 
     The output location is checked here, before any simulation: a missing or non-writable
     directory raises an ``OSError`` subclass naming the path. Use as a context manager: on normal
@@ -386,7 +686,7 @@ class DropRecorder:
                  display_rate_hz: float = 30.0, frames_per_revolution: float = 24.0,
                  max_frame_rate_hz: float = 600.0, vehicle_size_m: float | None = None,
                  tension_scale_n: float | None = None, trail_points: int = 10000,
-                 sample_batch: int = 2000, frame_batch: int = 120):
+                 sample_batch: int = 8192, frame_batch: int = 120):
         import rerun as rr
         self._rr = rr
         self._closed = True                  # until the stream is open (abort/__del__ safety)
@@ -424,17 +724,23 @@ class DropRecorder:
         self._max_tension = 0.0
         self._sample_batch = max(1, int(sample_batch))
         self._frame_batch = max(1, int(frame_batch))
-        self._rows: list[tuple[int, dict]] = []        # buffered samples
-        self._frames: list[tuple] = []                  # buffered frames
+        self._layout: DropLayout | None = None
+        self._states = _NoDrop("DropRecorder.add_state before start(layout)")
+        self._n_states = 0                              # states processed (sent or pending)
+        self._rows: list[tuple[int, dict]] = []        # buffered add_sample calls
+        self._n_rows = 0                                # add_sample calls, all told
+        self._series: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}   # key -> (t ns, values)
+        self._blocks: list[dict] = []                   # buffered scene frames, in blocks
+        self._n_logged = 0                              # frames of log_frame in the blocks
         self._revs: list[tuple] = []                    # buffered revolutions (t ns, values)
         self.n_revolutions = 0
-        self._keys_seen: dict[str, int] = {}            # series key -> colour index
+        self._keys_seen: set[str] = set()               # series keys styled
+        self._colour_index = dict(_COLOUR_INDEX)        # series key -> palette index
         self._valid_keys: set[str] = set()
         self._slots_styled: set[tuple[str, int]] = set()
         self._static_done = False
         self._trail = _RingPolyline(trail_points)
         self._scan = _RingPolyline(trail_points)
-        self.n_samples = 0
         self.n_frames = 0
         self.path_written: pathlib.Path | None = None
 
@@ -455,21 +761,18 @@ class DropRecorder:
         self._closed = False
         rec = self._rec
         rec.send_recording_name(self.name)
-        rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        # the vehicle view's own origin: its camera's up is +z too
-        rec.log(VEHICLE, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        rec.log(f"{VEHICLE}/cords", rr.LineStrips3D.from_fields(
-            labels=["leading edge", "trailing edge", "diagonal LE-TE", "diagonal TE-LE"]), static=True)
-        rec.log(f"{VEHICLE}/wing", rr.Mesh3D.from_fields(
-            triangle_indices=[[0, 1, 2], [0, 2, 3]], albedo_factor=_WING_RGBA,
-            face_rendering=rr.components.MeshFaceRendering.DoubleSided), static=True)
-        rec.log("/world/sensor_ray", rr.LineStrips3D.from_fields(
-            colors=[_RAY_RGB], radii=rr.Radius.ui_points(1.0)), static=True)
+        for entity, batches in _scene_styles():
+            rec.log(entity, batches, static=True)
 
     # -- time ---------------------------------------------------------------------------------
     @staticmethod
     def _ns(t: float) -> int:
         return int(round(float(t) * _NS))
+
+    @property
+    def n_samples(self) -> int:
+        """Samples taken: states of :meth:`add_state` and calls of :meth:`add_sample`."""
+        return self._n_states + self._states.n + self._n_rows
 
     def revolution(self, t: float, *, sink: float, spin: float, cone: float) -> None:
         """The end of a whole revolution at sim time t (s): the means over it, SI (sink m/s,
@@ -492,8 +795,10 @@ class DropRecorder:
 
         The first call is due. Frames are spaced 1/rate apart on average (the next one is due a
         frame interval after the previous one was due, not after it came), so a rate that is not
-        a whole fraction of the sample rate is still kept.
+        a whole fraction of the sample rate is still kept. (The states of :meth:`add_state` get
+        their frames by the same rule, in bulk: :meth:`_due_rows`.)
         """
+        self._process_states()           # the rule's state as the states before this left it
         if spin is not None:
             w = abs(float(spin))
             if math.isfinite(w):
@@ -502,73 +807,175 @@ class DropRecorder:
                     self.max_spin = w
         return self._next_frame_ns is None or self._ns(t) >= self._next_frame_ns
 
-    # -- scene --------------------------------------------------------------------------------
-    def log_frame(self, t, *, body_pos, body_rot, tip_pos, tip_rot, cord_ends, cord_tensions,
-                  wing_corners, body_radius, body_height, rod_length, scan_point) -> None:
-        """Buffer one display frame of the scene at sim time t, s (world metres; rotations'
-        columns = body axes); a frame logged before it was due leaves the next one where it was."""
-        self._require_open()
-        tn = self._ns(t)
-        x1 = np.array(body_pos, dtype=float).reshape(3)
-        R1 = np.array(body_rot, dtype=float).reshape(3, 3)
-        x2 = np.array(tip_pos, dtype=float).reshape(3)
-        R2 = np.array(tip_rot, dtype=float).reshape(3, 3)
-        # relative to the centerbody in double precision, then float32 (the scene's type): at
-        # 600 m a float32 world coordinate is good to ~60 um only, the relative one to ~0.01 um
-        ends = (np.array(cord_ends, dtype=float).reshape(4, 2, 3) - x1).astype(np.float32)
-        ten = np.array(cord_tensions, dtype=float).reshape(4)
-        corners64 = np.array(wing_corners, dtype=float).reshape(4, 3)
-        corners = (corners64 - x1).astype(np.float32)
-        if not self._static_done:
-            self._log_bodies(x2, R2, corners64, float(body_radius), float(body_height), float(rod_length))
-        finite = ten[np.isfinite(ten)]
-        if finite.size:
-            self._max_tension = max(self._max_tension, float(finite.max()))
-        scale = self._tension_scale if self._tension_scale is not None else self._max_tension
-        trail = self._trail.add(x1)
-        scan = None if scan_point is None else np.array(scan_point, dtype=float).reshape(3)
-        if scan is not None and not np.all(np.isfinite(scan)):
-            scan = None
-        scan_row = self._scan.add(scan)
-        ray = [] if scan is None else [np.array([x1, scan], dtype=np.float32)]
-        # the vehicle's parts relative to the centerbody c.m. (the vehicle view's frame)
-        self._frames.append((tn, x1, R1, x2 - x1, R2, ends, ten, scale, corners, trail,
-                             scan_row, ray))
-        self.n_frames += 1
-        step = max(1, int(round(_NS / self.frame_rate())))
+    def _advance_frame_clock(self, tn: int, step: int) -> None:
+        """A frame at tn (ns) with the frame interval step (ns): when the next one is due."""
         due = self._next_frame_ns
         if due is None or tn >= due + step:     # the first frame, or late by a whole interval
             self._next_frame_ns = tn + step
         elif tn >= due:                          # due: the next one an interval after this one was due
             self._next_frame_ns = due + step
-        if len(self._frames) >= self._frame_batch:
+
+    def _due_rows(self, tn: np.ndarray, spin: np.ndarray) -> np.ndarray:
+        """The rows of a batch of samples (times tn (n,) ns, spins (n,) rad/s, in order) that get
+        a scene frame: :meth:`frame_due` and the frame interval of :meth:`log_frame`, sample by
+        sample, with the rule's state (the next frame's time, the last finite spin, the fastest
+        spin) carried from batch to batch. The rates are vectorized (the same arithmetic as
+        :meth:`frame_rate`); only the walk from one due frame to the next is a loop, over Python
+        ints."""
+        w = np.abs(np.asarray(spin, dtype=float))
+        ok = np.isfinite(w)
+        if not ok.all():                 # a non-finite spin leaves the last finite one in force
+            last = np.maximum.accumulate(np.where(ok, np.arange(len(w)), -1))
+            w = np.where(last >= 0, w[np.maximum(last, 0)], self._spin)
+        if ok.any():
+            self.max_spin = max(self.max_spin, float(w[ok].max()))
+        if len(w):
+            self._spin = float(w[-1])
+        rate = np.minimum(self._max_rate, np.maximum(self._rate, self._per_rev * w / (2.0 * math.pi)))
+        steps = np.maximum(1, np.rint(_NS / rate)).astype(np.int64).tolist()
+        due, rows = self._next_frame_ns, []
+        for i, t in enumerate(tn.tolist()):
+            if due is None or t >= due:
+                rows.append(i)
+                step = steps[i]
+                due = t + step if due is None or t >= due + step else due + step
+        self._next_frame_ns = due
+        return np.asarray(rows, dtype=np.int64)
+
+    # -- a drop's states ----------------------------------------------------------------------
+    def start(self, layout: DropLayout) -> None:
+        """The drop's constants (:class:`samara_mj.sim.series.DropLayout`), before its first
+        :meth:`add_state`; the state buffer is allocated here (``sample_batch`` rows)."""
+        self._require_open()
+        self._process_states()
+        self._layout = layout
+        self._states = StateBuffer(self._sample_batch, nq=layout.nq, ntendon=layout.ntendon,
+                                   kernel_offset=layout.kernel_offset)
+
+    def add_state(self, t, qpos, ten_length, motion, userdata) -> None:
+        """One sample's raw state at sim time t, s (arguments: :meth:`StateBuffer.append`, SI):
+        copied into the state buffer, which is processed and sent when full."""
+        if self._states.append(t, qpos, ten_length, motion, userdata):
             self._flush()
 
-    def _log_bodies(self, x2, R2, corners, radius, height, rod_length) -> None:
-        rr = self._rr
-        self._rec.log(f"{VEHICLE}/centerbody/body", rr.Cylinders3D(
-            lengths=[height], radii=[radius], colors=[_BODY_RGB]), static=True)
-        # the tip rod in the tip's frame: along its leading-edge -> trailing-edge line (rigid)
-        le = R2.T @ (corners[3] - x2)
-        te = R2.T @ (corners[2] - x2)
-        d = te - le
+    def _process_states(self) -> None:
+        """Turn the buffered states into series columns and scene frames (queued to be sent),
+        in bulk, and empty the buffer."""
+        if self._states.n:
+            with _sigint_deferred():     # no Ctrl-C half-way: no state is processed twice
+                self._process_buffer()
+
+    def _process_buffer(self) -> None:
+        b = self._states
+        n = b.n
+        lay = self._layout
+        tn = np.rint(b.t[:n] * _NS).astype(np.int64)      # as _ns: round half to even
+        tensions = lay.tensions(b.lengths[:n])
+        for k, v in sample_columns(b.motion[:n], b.kernel[:n], tensions).items():
+            self._series.setdefault(k, []).append((tn, v))
+        rows = self._due_rows(tn, b.motion[:n, 1])
+        if len(rows):
+            self._blocks.append(self._state_frames(tn[rows], b.qpos[rows], tensions[rows]))
+        self._n_states += n
+        b.n = 0
+
+    def _state_frames(self, tn: np.ndarray, qpos: np.ndarray, tensions: np.ndarray) -> dict:
+        """Scene frames (m of them) from states: times tn (m,) ns, qpos (m, nq), cord tensions
+        (m, 4) N. The centerbody c.m. x1 and rotation R1, the tip's x2 and R2 from qpos; the cord
+        ends, the wing corners and the scan point from the layout's sites, all vectorized."""
+        lay = self._layout
+        if not self._static_done:
+            self._log_bodies(lay.tip_sites[0], lay.tip_sites[1], lay.body_radius, lay.body_height,
+                             lay.rod_length)
+        x1, x2 = qpos[:, 0:3], qpos[:, 7:10]
+        q1, q2 = _unit_quats(qpos[:, 3:7]), _unit_quats(qpos[:, 10:14])
+        R1, R2 = _matrices(q1), _matrices(q2)
+        # relative to the centerbody, computed so (not as a difference of world points): the
+        # vehicle view's frame, and float32 keeps ~0.01 um there where it has ~60 um at 600 m
+        roots = lay.root_sites @ R1.transpose(0, 2, 1)                          # (m, 2, 3)
+        tips = (x2 - x1)[:, None, :] + lay.tip_sites @ R2.transpose(0, 2, 1)   # (m, 2, 3)
+        ends = np.stack([roots[:, geometry.CORD_ROOT], tips[:, geometry.CORD_TIP]], axis=2)
+        corners = np.stack([roots[:, 0], roots[:, 1], tips[:, 1], tips[:, 0]], axis=1)
+        # the boresight (down the centerbody axis -z1, canted about x1) where it meets z = 0
+        c = lay.scan_cant
+        axis = -(math.cos(c) * R1[:, :, 2] + math.sin(c) * R1[:, :, 1])
+        down = axis[:, 2] < -1e-9
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scan = x1 + (-x1[:, 2] / np.where(down, axis[:, 2], -1.0))[:, None] * axis
+        scan[~down] = np.nan
+        return self._frames_block(tn, x1, _xyzw(q1), x2 - x1, _xyzw(q2), ends, tensions,
+                                  corners, scan)
+
+    def _frames_block(self, tn, x1, q1, tip, q2, ends, tensions, corners, scan) -> dict:
+        """m frames, columnar, ready to send: times tn (m,) ns; x1 (m, 3) world m; q1, q2 (m, 4)
+        (x, y, z, w); tip (m, 3) m, ends (m, 4, 2, 3) m and corners (m, 4, 3) m relative to x1;
+        tensions (m, 4) N; scan (m, 3) world m, NaN where the boresight misses. The tension
+        colours, the trail and the scan (in frame order: they carry state) are made here."""
+        fin = np.where(np.isfinite(tensions), tensions, -np.inf).max(axis=1)
+        peak = np.maximum.accumulate(np.concatenate([[self._max_tension], fin]))[1:]
+        self._max_tension = float(peak[-1])
+        scale = peak if self._tension_scale is None else np.full(len(tn), self._tension_scale)
+        hit = np.isfinite(scan).all(axis=1)
+        ray = np.stack([x1[hit], scan[hit]], axis=1).astype(np.float32)       # (h, 2, 3)
+        self.n_frames += len(tn)
+        return {"tn": tn, "pos": np.asarray(x1, dtype=float), "q1": q1, "tip": tip, "q2": q2,
+                "ends": np.asarray(ends, dtype=np.float32),
+                "colors": _tension_colors(tensions, scale),
+                "corners": np.asarray(corners, dtype=np.float32),
+                "trail": self._trail.add_many(x1, tn), "scan": self._scan.add_many(scan, tn),
+                "rays": hit.astype(np.int64), "ray_points": ray}
+
+    # -- scene, by hand -----------------------------------------------------------------------
+    def log_frame(self, t, *, body_pos, body_rot, tip_pos, tip_rot, cord_ends, cord_tensions,
+                  wing_corners, body_radius, body_height, rod_length, scan_point) -> None:
+        """Buffer one display frame of the scene at sim time t, s (world metres; rotations'
+        columns = body axes); a frame logged before it was due leaves the next one where it was."""
+        self._require_open()
+        self._process_states()
+        tn = self._ns(t)
+        x1 = np.array(body_pos, dtype=float).reshape(3)
+        R1 = np.array(body_rot, dtype=float).reshape(3, 3)
+        x2 = np.array(tip_pos, dtype=float).reshape(3)
+        R2 = np.array(tip_rot, dtype=float).reshape(3, 3)
+        ends = np.array(cord_ends, dtype=float).reshape(1, 4, 2, 3) - x1
+        ten = np.array(cord_tensions, dtype=float).reshape(1, 4)
+        corners64 = np.array(wing_corners, dtype=float).reshape(4, 3)
+        if not self._static_done:        # the tip rod in the tip's frame: along its LE-TE line
+            self._log_bodies(R2.T @ (corners64[3] - x2), R2.T @ (corners64[2] - x2),
+                             float(body_radius), float(body_height), float(rod_length))
+        scan = np.full((1, 3), np.nan)
+        if scan_point is not None:
+            scan[0] = np.array(scan_point, dtype=float).reshape(3)
+        self._blocks.append(self._frames_block(
+            np.array([tn], dtype=np.int64), x1[None], _quats_xyzw(R1), (x2 - x1)[None],
+            _quats_xyzw(R2), ends, ten, (corners64 - x1)[None], scan))
+        self._n_logged += 1
+        self._advance_frame_clock(tn, max(1, int(round(_NS / self.frame_rate()))))
+        if self._n_logged >= self._frame_batch:
+            self._flush()
+
+    def _log_bodies(self, le, te, radius, height, rod_length) -> None:
+        """The static bodies: the centerbody cylinder; the tip rod from its leading-edge end le
+        (3,) to its trailing-edge end te (3,) in the tip frame, m (rod_length, when positive,
+        drawn centred on that line)."""
+        d = np.asarray(te, dtype=float) - np.asarray(le, dtype=float)
         n = float(np.linalg.norm(d))
         u = d / n if n > 0 else np.array([0.0, 0.0, 1.0])
-        length = rod_length if rod_length > 0 else n
-        start = 0.5 * (le + te) - 0.5 * length * u
-        self._rec.log(f"{VEHICLE}/tip/rod", rr.Capsules3D(
-            lengths=[length], radii=[max(0.03 * length, 1e-4)], translations=[start],
-            quaternions=[rr.Quaternion(xyzw=_quat_z_to(u))], colors=[_TIP_RGB]), static=True)
+        length = float(rod_length) if rod_length > 0 else n
+        start = 0.5 * (np.asarray(le) + np.asarray(te)) - 0.5 * length * u
+        for entity, batches in _body_styles(float(radius), float(height), length,
+                                            tuple(start.tolist()), tuple(_quat_z_to(u).tolist())):
+            self._rec.log(entity, batches, static=True)
         self._static_done = True
 
-    # -- series -------------------------------------------------------------------------------
+    # -- series, by hand ----------------------------------------------------------------------
     def add_sample(self, t, **values: float) -> None:
         """Buffer one sample of the time series at sim time t (keys: see the module docstring)."""
         self._require_open()
         if not values.keys() <= self._valid_keys:
             self._check_keys(values)
         self._rows.append((self._ns(t), values))
-        self.n_samples += 1
+        self._n_rows += 1
         if len(self._rows) >= self._sample_batch:
             self._flush()
 
@@ -581,34 +988,52 @@ class DropRecorder:
             self._valid_keys.add(k)
 
     # -- sending ------------------------------------------------------------------------------
-    def _time(self, times_ns) -> list:
-        arr = np.asarray(times_ns, dtype=np.int64).astype("timedelta64[ns]")
-        return [self._rr.TimeColumn(TIMELINE, duration=arr)]
+    @staticmethod
+    def _time(times_ns) -> list:
+        """The indexes of send_columns: the sim_time column of times (n,) ns."""
+        return [_Times(times_ns)]
 
     def _flush(self) -> None:
         with _sigint_deferred():
-            self._send_samples()
-            self._send_revolutions()
-            self._send_frames()
+            self._send_all()
+
+    def _send_all(self) -> None:
+        self._rows_to_series()           # first: a bad value fails here, before anything is sent
+        self._process_states()
+        self._send_series()
+        self._send_revolutions()
+        self._send_frames()
+
+    def _style(self, key: str) -> None:
+        """The static style of a series entity, once: a line in its palette colour (by a fixed
+        key order, so a key's colour does not depend on when the batches went), or the strobe's
+        markers."""
+        if key in self._keys_seen:
+            return
+        self._keys_seen.add(key)
+        if key in STROBE:
+            style = _series_style(key, -1)
+        else:
+            style = _series_style(key, self._colour_index.setdefault(key, len(self._colour_index)))
+        self._rec.log(series_entity(key), style, static=True)
 
     def _send_revolutions(self) -> None:
-        revs, rr, rec = self._revs, self._rr, self._rec
+        revs = self._revs
         if not revs:
             return
         ts = np.fromiter((r[0] for r in revs), dtype=np.int64, count=len(revs))
         vals = np.array([r[1] for r in revs], dtype=np.float64).reshape(-1, 3)
+        T = self._time(ts)
         for j, key in enumerate(STROBE):
-            if key not in self._keys_seen:
-                self._keys_seen[key] = len(self._keys_seen)
-                rec.log(series_entity(key), rr.SeriesPoints(
-                    names=series_label(key), colors=[(20, 20, 20)], markers=["diamond"],
-                    marker_sizes=[4.0]), static=True)
-            rec.send_columns(series_entity(key), indexes=self._time(ts),
-                             columns=rr.Scalars.columns(scalars=np.ascontiguousarray(vals[:, j])))
+            self._style(key)
+            self._rec.send_columns(series_entity(key), indexes=T,
+                                   columns=[_column("Scalars:scalars", vals[:, j])])
         self._revs = []
 
-    def _send_samples(self) -> None:
-        rows, rr, rec = self._rows, self._rr, self._rec
+    def _rows_to_series(self) -> None:
+        """The buffered add_sample calls as columns, queued by key; a value that is not a number
+        fails the batch (naming it and its time), which is then dropped: what was sent stays."""
+        rows = self._rows
         if not rows:
             return
         keys = tuple(rows[0][1])
@@ -642,56 +1067,66 @@ class DropRecorder:
                     c[1].append(v)
             for k, (t, v) in per.items():
                 cols[k] = (np.asarray(t, dtype=np.int64), np.asarray(v, dtype=np.float64))
-        for k, (t, v) in cols.items():
-            if k not in self._keys_seen:
-                self._keys_seen[k] = len(self._keys_seen)
-                rec.log(series_entity(k), rr.SeriesLines(
-                    names=series_label(k), colors=[_PALETTE[self._keys_seen[k] % len(_PALETTE)]]),
-                    static=True)
-            rec.send_columns(series_entity(k), indexes=self._time(t),
-                             columns=rr.Scalars.columns(scalars=np.ascontiguousarray(v)))
+        for k, tv in cols.items():
+            self._series.setdefault(k, []).append(tv)
         self._rows = []
 
+    def _send_series(self) -> None:
+        """One send_columns per series key of everything queued (the states' and add_sample's);
+        keys queued with the same times (a batch of states) share one index column."""
+        index: dict[tuple, list] = {}
+        for k, parts in self._series.items():
+            if not parts:
+                continue
+            ids = tuple(id(p[0]) for p in parts)
+            T = index.get(ids)
+            if T is None:
+                T = index[ids] = self._time(np.concatenate([p[0] for p in parts]))
+            v = parts[0][1] if len(parts) == 1 else np.concatenate([p[1] for p in parts])
+            self._style(k)
+            self._rec.send_columns(series_entity(k), indexes=T,
+                                   columns=[_column("Scalars:scalars", np.asarray(v, dtype=np.float64))])
+            parts.clear()
+
     def _send_frames(self) -> None:
-        frames, rr, rec = self._frames, self._rr, self._rec
-        if not frames:
+        """The buffered frames, one send_columns per scene entity (and per trail/scan slot)."""
+        blocks, rec = self._blocks, self._rec
+        if not blocks:
             return
-        n = len(frames)
-        tn = [f[0] for f in frames]
+
+        def cat(name):
+            return blocks[0][name] if len(blocks) == 1 else np.concatenate([b[name] for b in blocks])
+        tn = cat("tn")
+        n = len(tn)
         T = self._time(tn)
-        rec.send_columns(VEHICLE, indexes=T, columns=rr.Transform3D.columns(
-            translation=np.array([f[1] for f in frames])))
-        rec.send_columns(f"{VEHICLE}/centerbody", indexes=T, columns=rr.Transform3D.columns(
-            quaternion=_quats_xyzw(np.array([f[2] for f in frames]))))
-        rec.send_columns(f"{VEHICLE}/tip", indexes=T, columns=rr.Transform3D.columns(
-            translation=np.array([f[3] for f in frames]),
-            quaternion=_quats_xyzw(np.array([f[4] for f in frames]))))
-        ends = np.concatenate([f[5] for f in frames])        # (4n, 2, 3)
-        colors = _tension_colors(np.array([f[6] for f in frames]), np.array([f[7] for f in frames]))
-        rec.send_columns(f"{VEHICLE}/cords", indexes=T, columns=rr.LineStrips3D.columns(
-            strips=_strips_array(ends), colors=colors).partition([4] * n))
-        rec.send_columns(f"{VEHICLE}/wing", indexes=T, columns=rr.Mesh3D.columns(
-            vertex_positions=np.concatenate([f[8] for f in frames])).partition([4] * n))
-        for base, idx in (("/world/trail", 9), ("/world/scan", 10)):
-            by_slot: dict[int, tuple[list, list, list]] = {}
-            for f in frames:
-                slot, strips = f[idx]
-                b = by_slot.setdefault(slot, ([], [], []))
-                b[0].append(f[0])
-                b[1].extend(strips)
-                b[2].append(len(strips))
-            for slot, (ts, strips, lens) in by_slot.items():
+        by_four = np.arange(0, 4 * n + 1, 4, dtype=np.int32)   # four cords, four corners a frame
+        rec.send_columns(VEHICLE, indexes=T, columns=[_column("Transform3D:translation", cat("pos"))])
+        rec.send_columns(f"{VEHICLE}/centerbody", indexes=T,
+                         columns=[_column("Transform3D:quaternion", cat("q1"))])
+        rec.send_columns(f"{VEHICLE}/tip", indexes=T, columns=[
+            _column("Transform3D:translation", cat("tip")), _column("Transform3D:quaternion", cat("q2"))])
+        rec.send_columns(f"{VEHICLE}/cords", indexes=T, columns=[
+            _column("LineStrips3D:strips", _strips_array(cat("ends").reshape(4 * n, 2, 3)), by_four),
+            _column("LineStrips3D:colors", _packed_rgba(cat("colors")), by_four)])
+        rec.send_columns(f"{VEHICLE}/wing", indexes=T, columns=[
+            _column("Mesh3D:vertex_positions", cat("corners").reshape(4 * n, 3), by_four)])
+        for base, key, rgb in (("/world/trail", "trail", _TRAIL_RGB), ("/world/scan", "scan", _SCAN_RGB)):
+            by_slot: dict[int, list[tuple]] = {}
+            for b in blocks:
+                for piece in b[key]:
+                    by_slot.setdefault(piece[0], []).append(piece)
+            for slot, pieces in by_slot.items():
                 if (base, slot) not in self._slots_styled:
                     self._slots_styled.add((base, slot))
-                    rec.log(f"{base}/{slot}", rr.LineStrips3D.from_fields(
-                        colors=[_TRAIL_RGB if base == "/world/trail" else _SCAN_RGB],
-                        radii=rr.Radius.ui_points(1.5)), static=True)
-                rec.send_columns(f"{base}/{slot}", indexes=self._time(ts),
-                                 columns=rr.LineStrips3D.columns(strips=_strips_array(strips)).partition(lens))
-        rays = [s for f in frames for s in f[11]]
-        rec.send_columns("/world/sensor_ray", indexes=T, columns=rr.LineStrips3D.columns(
-            strips=_strips_array(rays)).partition([len(f[11]) for f in frames]))
-        self._frames = []
+                    rec.log(f"{base}/{slot}", _slot_style(rgb), static=True)
+                ts, counts, lens, flat = pieces[0][1:] if len(pieces) == 1 else (
+                    np.concatenate([p[i] for p in pieces]) for i in range(1, 5))
+                rec.send_columns(f"{base}/{slot}", indexes=self._time(ts), columns=[
+                    _column("LineStrips3D:strips", _strips_array(flat, lens), _offsets(counts))])
+        rec.send_columns("/world/sensor_ray", indexes=T, columns=[
+            _column("LineStrips3D:strips", _strips_array(cat("ray_points")), _offsets(cat("rays")))])
+        self._blocks = []
+        self._n_logged = 0
 
     # -- finishing ----------------------------------------------------------------------------
     def _require_open(self) -> None:
@@ -711,9 +1146,8 @@ class DropRecorder:
         with _sigint_deferred():
             self._closed = True
             try:
-                self._send_samples()
-                self._send_revolutions()
-                self._send_frames()
+                self._send_all()
+                self._states = _NoDrop(f"the recording {self.path} is closed")
                 self._rec.flush()
                 self._rec.disconnect()
                 _validate_rrd(self._tmp, self.recording_id)
@@ -744,6 +1178,7 @@ class DropRecorder:
         if self._closed:
             return
         self._closed = True
+        self._states = _NoDrop(f"the recording {self.path} is closed")
         self._discard()
 
     def _discard(self) -> None:

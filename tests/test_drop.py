@@ -60,6 +60,32 @@ def test_a_drop_that_runs_out_of_time_says_so_and_where_it_got_to():
     assert "still settling" in r.message or "varies within each revolution" in r.message
 
 
+def test_a_recorded_drop_is_the_unrecorded_one(tmp_path):
+    # the recorders only read the state: every field of the result but the timing is the same,
+    # to the bit (the stepping, the detection and the maximum tension alike)
+    import dataclasses
+
+    from samara_mj.sim.recording import DropRecorder
+    from samara_mj.sim.series import SeriesLog, Tee
+    opts = DropOptions(duration=1.5, min_time=1.0, window_time=0.5)
+    plain = run_drop(params("model-5lb"), opts, progress=False)
+    log = SeriesLog()
+    with DropRecorder(tmp_path / "d.rrd", name="d") as rec:
+        recorded = run_drop(params("model-5lb"), opts, recorder=Tee(rec, log), progress=False)
+    for f in dataclasses.fields(plain):
+        if f.name in ("wall_s", "realtime_factor"):
+            continue
+        a, b = getattr(plain, f.name), getattr(recorded, f.name)
+        if isinstance(a, np.ndarray):
+            assert np.array_equal(a, b), f.name
+        else:
+            assert a == b, f.name
+    assert len(plain.revolutions) > 3
+    assert len(log) == 750 and rec.n_frames > 20 * len(plain.revolutions)
+    rr = read_recording(tmp_path / "d.rrd")
+    assert rr.n_frames == rec.n_frames and len(rr.series["rev_spin_rate_hz"][0]) == len(plain.revolutions)
+
+
 def test_a_time_step_too_large_for_the_cords_is_refused():
     with pytest.raises(ValueError, match="dt"):
         DropOptions(dt=5e-3)

@@ -85,6 +85,49 @@ def test_tee_fans_out_and_frames_go_only_where_due():
     assert log.keys == ("sink_rate_ft_s",) + REVOLUTION_CHANNELS
 
 
+def test_states_give_the_series_that_samples_gave():
+    """A drop's raw states (start, add_state: converted in bulk when read) give the log, and so
+    the files, that the same values converted one sample at a time gave."""
+    from .test_recording import STATE_DT, by_hand, state, state_layout
+    layout = state_layout()
+    bulk, hand = SeriesLog(), SeriesLog()
+    bulk.start(layout)
+    for i in range(1, 5001):                                # past the buffer's first size: it grows
+        t = i * STATE_DT
+        bulk.add_state(t, *state(t))
+        by_hand(hand, layout, t, *state(t))
+        if i % 50 == 0:                                     # a revolution and the window's means
+            for log in (bulk, hand):
+                log.revolution(t, sink=3.0, spin=20.0, cone=0.3)
+                log.add_sample(t, mean_sink_rate_ft_s=10.0, mean_spin_rate_hz=3.0, mean_cone_angle_deg=17.0)
+        if i == 2500:                                       # read half-way: converted, then more come
+            assert len(bulk.series("spin_rate_hz")[0]) == 2500
+    assert len(bulk) == len(hand) == 5000 and bulk.keys == hand.keys == CHANNELS
+    assert export.csv_text(bulk) == export.csv_text(hand)   # the same numbers, to the last digit
+
+
+def test_tee_hands_the_states_to_every_member():
+    class Counting:
+        def __init__(self):
+            self.layouts, self.states = [], 0
+
+        def start(self, layout):
+            self.layouts.append(layout)
+
+        def add_state(self, t, qpos, ten_length, motion, userdata):
+            self.states += 1
+    from .test_recording import state, state_layout
+    counting, log = Counting(), SeriesLog()
+    tee = Tee(counting, log)
+    layout = state_layout()
+    tee.start(layout)
+    for i in range(1, 4):
+        tee.add_state(i * 2e-3, *state(i * 2e-3))
+    assert counting.layouts == [layout] and counting.states == 3 and len(log) == 3
+    with pytest.raises(RuntimeError, match="start"):
+        SeriesLog().add_state(0.002, *state(0.002))     # a log told nothing of the drop
+
+
 def test_channels_are_parsed_and_checked():
     assert parse_channels(" spin_rate_hz,sink_rate_ft_s,spin_rate_hz ") == ("spin_rate_hz", "sink_rate_ft_s")
     assert parse_channels("t_s,cone_angle_deg") == ("cone_angle_deg",)

@@ -4,6 +4,10 @@ Synthetic runs: 3 s of fake data sampled every 1 ms, scene frames at 24 per revo
 3-3.3 Hz spin, a strobe point every whole revolution, values known in closed form, so the
 read-back can be checked exactly (the series are stored as float64, the sim time as integer
 nanoseconds; the scene as float32).
+
+A drop's raw states (``start``/``add_state``, processed in bulk): 1.2 s of a synthetic spinning,
+coning vehicle whose recording must be the one the per-sample path (``add_sample``, ``frame_due``,
+``log_frame``, the conversions a drop used to do sample by sample) makes of the same states.
 """
 from __future__ import annotations
 
@@ -19,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from samara_mj.core.layout import O_SIZE
 from samara_mj.sim import recording
 from samara_mj.sim.reader import content_digest, read_recording
 from samara_mj.sim.recording import DropRecorder, _RingPolyline, _quats_xyzw, default_path
@@ -612,3 +617,230 @@ def test_digest_does_not_depend_on_the_recording_id(tmp_path):
     run(b, recording_id="model-5lb-drop-20250101T000001-bbbbbb", duration=0.5)
     assert read_recording(a).recording_id != read_recording(b).recording_id
     assert content_digest(a) == content_digest(b)
+
+
+# --- a drop's raw states (add_state): the same recording, made in bulk ----------------------------
+
+KERNEL_AT = 5          # where the kernel's output row starts in the synthetic userdata
+STATE_DT = 2e-3        # a drop's sample step
+
+
+def state_layout(cant: float = 0.3):
+    from samara_mj.sim.series import DropLayout
+    return DropLayout(
+        nq=14, ntendon=4, tendons=np.array([2, 0, 3, 1]),
+        cord_stiffness=np.array([900.0, 800.0, 700.0, 600.0]), cord_rest=np.array([0.30, 0.31, 0.32, 0.33]),
+        root_sites=np.array([[-0.05, 0.06, 0.05], [0.05, 0.06, 0.05]]),
+        tip_sites=np.array([[0.0, 0.0, -0.025], [0.0, 0.0, 0.075]]),
+        body_radius=0.0635, body_height=0.11, rod_length=0.1016, scan_cant=cant,
+        kernel_offset=KERNEL_AT)
+
+
+def quat_mul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def state(t: float):
+    """A synthetic raw state at time t: (qpos (14,), ten_length (4,), motion (3,), userdata).
+
+    The centerbody spins at 3-4 Hz about z, tilted by the cone; from 0.5 s to 0.6 s it tilts past
+    the horizontal, so the canted boresight misses the ground (the scan breaks). The quaternions
+    are not normalised (as MuJoCo's may drift), one cord is slack from 0.4 s on."""
+    spin = 2 * math.pi * (3.0 + t)
+    psi = 2 * math.pi * (3.0 * t + 0.5 * t * t)
+    cone = 1.9 if 0.5 <= t < 0.6 else 0.3 + 0.1 * math.sin(5 * t)
+    q1 = quat_mul([math.cos(psi / 2), 0, 0, math.sin(psi / 2)],
+                  [math.cos(cone / 2), math.sin(cone / 2), 0, 0])
+    q2 = quat_mul(q1, [math.cos(0.2), 0, math.sin(0.2), 0])
+    x1 = np.array([0.1 * t, -0.2 * t, 600.0 - 3.0 * t])
+    x2 = x1 + np.array([0.2 * math.cos(psi), 0.2 * math.sin(psi), 0.05])
+    qpos = np.concatenate([x1, 1.001 * q1, x2, 0.999 * q2])
+    lengths = np.array([0.32 + 0.01 * math.sin(t), 0.30 + 0.02 * t, 0.33 + 0.001 * t,
+                        0.29 if t >= 0.4 else 0.34])
+    motion = np.array([10.0 * FT + math.sin(t), spin, cone])
+    userdata = np.full(KERNEL_AT + O_SIZE + 3, np.nan)
+    userdata[KERNEL_AT:KERNEL_AT + O_SIZE] = np.arange(O_SIZE) * 0.01 + t
+    return qpos, lengths, motion, userdata
+
+
+def by_hand(rec, layout, t, qpos, lengths, motion, userdata):
+    """What a drop did before add_state, sample by sample (the reference): the series converted
+    in Python, frame_due with the spin, the frame's geometry from MuJoCo's quaternion-to-matrix."""
+    from samara_mj.core import geometry, units
+    from samara_mj.core.layout import O
+    from samara_mj.mj import model as mjmodel
+    tensions = layout.cord_stiffness * np.maximum(lengths[layout.tendons] - layout.cord_rest, 0.0)
+    k = userdata[layout.kernel_offset:]
+    values = {"sink_rate_ft_s": units.m_s_to_ft_s(motion[0]), "spin_rate_hz": units.rad_s_to_hz(motion[1]),
+              "cone_angle_deg": math.degrees(motion[2]), "flap_angle_deg": math.degrees(k[O.FLAP]),
+              "tip_twist_deg": math.degrees(k[O.TWIST]), "inflow_ft_s": units.m_s_to_ft_s(k[O.INFLOW])}
+    for name, ten in zip(geometry.CORD_NAMES, tensions):
+        values[f"tension_{name}_lbf"] = units.n_to_lbf(ten)
+    rec.add_sample(t, **values)
+    if not rec.frame_due(t, motion[1]):
+        return
+    x1, R1 = qpos[0:3], mjmodel.matrix_from_quat(qpos[3:7])
+    x2, R2 = qpos[7:10], mjmodel.matrix_from_quat(qpos[10:14])
+    roots = x1 + layout.root_sites @ R1.T
+    tips = x2 + layout.tip_sites @ R2.T
+    axis = -(math.cos(layout.scan_cant) * R1[:, 2] + math.sin(layout.scan_cant) * R1[:, 1])
+    scan = None if axis[2] >= -1e-9 else x1 + (-x1[2] / axis[2]) * axis
+    rec.log_frame(t, body_pos=x1, body_rot=R1, tip_pos=x2, tip_rot=R2,
+                  cord_ends=np.array([[roots[r], tips[c]] for _, r, c in geometry.CORDS]),
+                  cord_tensions=tensions, wing_corners=np.array([roots[0], roots[1], tips[1], tips[0]]),
+                  body_radius=layout.body_radius, body_height=layout.body_height,
+                  rod_length=layout.rod_length, scan_point=scan)
+
+
+def entity_rows(path) -> dict:
+    """entity -> component -> [(t ns, value)] in time order (static rows at t = -1)."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+    reader = RrdReader(path)
+    out: dict = {}
+    for c in reader.stream(store=next(iter(reader.recordings()))):
+        rb = c.to_record_batch()
+        t = [-1] * rb.num_rows if c.is_static else rb.column("sim_time").cast(pa.int64()).to_pylist()
+        for name in rb.schema.names:
+            if ":" in name:
+                rows = out.setdefault(c.entity_path, {}).setdefault(name, [])
+                rows.extend((ti, v) for ti, v in zip(t, rb.column(name).to_pylist()) if v is not None)
+    for comps in out.values():
+        for rows in comps.values():
+            rows.sort(key=lambda r: r[0])
+    return out
+
+
+def flat(v) -> list:
+    """A component value (nested lists) as one flat list."""
+    return [x for item in v for x in flat(item)] if isinstance(v, (list, tuple)) else [v]
+
+
+def record_states(path, duration=1.2, batch=8192, cant=0.3):
+    layout = state_layout(cant)
+    with DropRecorder(path, name="states", sample_batch=batch) as rec:
+        rec.start(layout)
+        for i in range(1, int(round(duration / STATE_DT)) + 1):
+            rec.add_state(i * STATE_DT, *state(i * STATE_DT))
+    return rec
+
+
+def record_by_hand(path, duration=1.2, cant=0.3):
+    layout = state_layout(cant)
+    with DropRecorder(path, name="states") as rec:
+        for i in range(1, int(round(duration / STATE_DT)) + 1):
+            by_hand(rec, layout, i * STATE_DT, *state(i * STATE_DT))
+    return rec
+
+
+def test_states_make_the_recording_the_samples_and_frames_made(tmp_path):
+    bulk, hand = tmp_path / "bulk.rrd", tmp_path / "hand.rrd"
+    a, b = record_states(bulk), record_by_hand(hand)
+    assert a.n_samples == b.n_samples == 600 and a.n_frames == b.n_frames > 0
+    assert a.max_spin == b.max_spin
+    A, B = entity_rows(bulk), entity_rows(hand)
+    assert A.keys() == B.keys()
+    for entity in A:
+        assert A[entity].keys() == B[entity].keys(), entity
+        for comp, rows in A[entity].items():
+            other = B[entity][comp]
+            assert [r[0] for r in rows] == [r[0] for r in other], (entity, comp)   # same times
+            if entity.startswith("/series/"):
+                assert rows == other, (entity, comp)            # the same float64 numbers
+                continue
+            for (t, x), (_, y) in zip(rows, other):
+                fx, fy = flat(x), flat(y)
+                assert len(fx) == len(fy), (entity, comp, t)
+                if not all(isinstance(v, float) for v in fx):
+                    assert fx == fy, (entity, comp, t)          # colours, labels, indices
+                else:   # float32 geometry, got another way (quaternions without the matrix)
+                    np.testing.assert_allclose(fx, fy, rtol=0, atol=2e-5, err_msg=f"{entity} {comp} {t}")
+    # the scan broke while the boresight pointed up, and the ray was empty then
+    rays = A["/world/sensor_ray"]["LineStrips3D:strips"]
+    missed = [t for t, strips in rays if not strips]
+    assert missed and all(0.5e9 <= t < 0.6e9 + 1 for t in missed)
+
+
+def test_frames_of_states_do_not_depend_on_the_batches(tmp_path):
+    """The frame rule's state carries from batch to batch: a batch of 7 states gives the recording
+    one batch of all of them gives (and the frames keep 24 a revolution)."""
+    whole, small = tmp_path / "whole.rrd", tmp_path / "small.rrd"
+    a, b = record_states(whole), record_states(small, batch=7)
+    assert a.n_frames == b.n_frames
+    assert content_digest(whole) == content_digest(small)
+    s = read_recording(whole)
+    assert s.n_frames == a.n_frames and s.n_times == 600
+    turns = np.sum([3.0 + i * STATE_DT for i in range(600)]) * STATE_DT
+    assert abs(s.n_frames - 24 * turns) <= 3
+
+
+def test_add_state_needs_a_start_and_an_open_recording(tmp_path):
+    rec = DropRecorder(tmp_path / "s.rrd", name="s")
+    with pytest.raises(RuntimeError, match="start"):
+        rec.add_state(0.002, *state(0.002))
+    rec.start(state_layout())
+    rec.add_state(0.002, *state(0.002))
+    assert rec.n_samples == 1
+    rec.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        rec.add_state(0.004, *state(0.004))
+    assert read_recording(tmp_path / "s.rrd").n_frames == 1
+
+
+class _ReferenceRing:
+    """The trail's ring polyline as it was written point by point (the reference for batches)."""
+
+    def __init__(self, max_points, segment):
+        self.segment = segment
+        self.n_slots = max(2, math.ceil(max(1, max_points) / segment) + 1)
+        self.count, self.index, self.n, self.start = segment, -1, 0, 0
+        self.buf = np.empty((0, 3), np.float32)
+
+    def add(self, p):
+        if self.count >= self.segment:
+            buf = np.empty((self.segment + 1, 3), dtype=np.float32)
+            carry = self.n > self.start
+            if carry:
+                buf[0] = self.buf[self.n - 1]
+            self.buf, self.n, self.start, self.closed = buf, int(carry), 0, []
+            self.index += 1
+            self.count = 0
+        if p is None:
+            if self.n - self.start >= 2:
+                self.closed.append(self.buf[self.start:self.n])
+            self.start = self.n
+        else:
+            self.buf[self.n] = p
+            self.n += 1
+        self.count += 1
+        strips = list(self.closed) + ([self.buf[self.start:self.n]] if self.n - self.start >= 2 else [])
+        return self.index % self.n_slots, [s.copy() for s in strips]
+
+
+@pytest.mark.parametrize("miss", [0.0, 0.02, 0.4], ids=["unbroken", "few-breaks", "many-breaks"])
+def test_ring_in_batches_is_the_ring_point_by_point(miss):
+    rng = np.random.default_rng(7)
+    for _ in range(30):
+        m, seg = int(rng.integers(1, 500)), int(rng.integers(2, 30))
+        pts = rng.normal(size=(m, 3)).astype(np.float32).astype(float)
+        gap = rng.random(m) < miss
+        pts[gap] = np.nan
+        ref, ring = _ReferenceRing(200, seg), _RingPolyline(200, seg)
+        want = [ref.add(None if gap[i] else pts[i]) for i in range(m)]
+        got, i = [], 0
+        while i < m:                      # batches of any size, across segment boundaries
+            k = int(rng.integers(1, 80))
+            for slot, times, counts, lens, flat in ring.add_many(pts[i:i + k], np.arange(i, min(m, i + k))):
+                ends, j = np.cumsum(lens), 0
+                for f, c in zip(times, counts):
+                    got.append((slot, [flat[e - n:e] for e, n in zip(ends[j:j + c], lens[j:j + c])]))
+                    j += c
+            i += k
+        assert len(got) == m
+        for (s1, a), (s2, b) in zip(want, got):
+            assert s1 == s2 and len(a) == len(b)
+            for x, y in zip(a, b):
+                np.testing.assert_array_equal(x, y)
