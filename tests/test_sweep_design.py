@@ -12,6 +12,7 @@
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -310,3 +311,53 @@ def test_a_region_without_lunar_rotation_is_searched_every_fourth_point():
         cg = r.value(pt.index, "wing.tip_cg_pct_chord")
         alone = answer("model-1.5lb", "wing.span_in=7.1", f"wing.tip_cg_pct_chord={cg!r}")
         assert not alone.converged, cg
+
+
+def test_unstable_points_do_not_stop_the_search_for_stable_ones():
+    """With the stability computed, points where only unstable states exist (1.5 lb, 7.1 in:
+    37 and 38 % chord) are not a region without lunar rotation: the stable states beyond them
+    (39 and 40 %) are found as by a full search at every point. (A sweep keeps an unstable
+    state it continues onto, marked unstable, as at 36 %; a cold solve answers only stable.)"""
+    vary = [("wing.tip_cg_pct_chord", 35.0, 42.0, 8)]
+    r = sweep("model-1.5lb", ["wing.span_in=7.1"], vary, workers=1, progress=False,
+              stability="all")
+    found = {round(r.value(pt.index, "wing.tip_cg_pct_chord"), 6) for pt in r.points
+             if pt.result.converged}
+    for pt in r.points:  # a stable state that a cold solve finds alone, the sweep finds too
+        cg = r.value(pt.index, "wing.tip_cg_pct_chord")
+        alone = answer("model-1.5lb", "wing.span_in=7.1", f"wing.tip_cg_pct_chord={cg!r}")
+        if alone.converged:
+            assert pt.result.converged, (cg, pt.result.message)
+            assert pt.result.spin_rate == pytest.approx(alone.spin_rate, rel=1e-6), cg
+    assert {39.0, 40.0} <= found and 37.0 not in found  # paper-method states, this model
+
+
+def test_skipped_points_are_continued_back_from_a_branch_that_comes_back(monkeypatch):
+    """A region where the cold search finds nothing (23 % chord here, made barren by a stand-in
+    solver that also fails every forward continuation at 24-26 %) is skipped for SKIP_COLD
+    points; where the search runs again and finds the branch (27 %), the skipped points are
+    continued backwards from it and get the states a solve from that side gives."""
+    real = run_mod.steady_state
+
+    def stand_in(params, *, start=None, cold=True, **kw):
+        cg = round(params.tip_cg_fraction * 100, 6)
+        backwards = start is not None and start.params.tip_cg_fraction > params.tip_cg_fraction
+        if cg == 23.0 or (24.0 <= cg <= 26.0 and not backwards):
+            fail = run_mod._crash(params, "paper", "stand-in: nothing here")
+            return dataclasses.replace(fail, status=Status.NO_START)
+        return real(params, start=start, cold=cold, **kw)
+
+    monkeypatch.setattr(run_mod, "steady_state", stand_in)
+    assert run_mod.SKIP_COLD == 3  # 24, 25, 26 skip the search; 27 searches again
+    r = sweep("model-1.5lb", ["wing.span_in=7.1"], [("wing.tip_cg_pct_chord", 20.0, 28.0, 9)],
+              workers=1, progress=False, stability="none")
+    by_cg = {round(r.value(pt.index, "wing.tip_cg_pct_chord"), 6): pt for pt in r.points}
+    assert [cg for cg, pt in by_cg.items() if not pt.result.converged] == [23.0]
+    for cg in (24.0, 25.0, 26.0):
+        pt = by_cg[cg]
+        assert pt.warm_from == by_cg[cg + 1].index  # continued from the point after it
+        alone = real(params("model-1.5lb", "wing.span_in=7.1", f"wing.tip_cg_pct_chord={cg!r}"))
+        assert alone.converged
+        # the same steady state to the Newton tolerance (residual ~1e-10 of the unknowns)
+        assert pt.result.spin_rate == pytest.approx(alone.spin_rate, rel=1e-6)
+        assert pt.result.sink_rate == pytest.approx(alone.sink_rate, rel=1e-6)

@@ -22,6 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from samara_mj.core.lunar import first_guess_rates, start_from
+from samara_mj.core.params import Params
 from samara_mj.core.progress import Progress, ProgressArg
 from samara_mj.core.status import Status
 from samara_mj.steady import SteadyResult, stability, steady_state
@@ -135,15 +136,17 @@ def run_chunk(task) -> list[SweepPoint]:
     (the first point of the chain too), or cold. Where the cold search already found nothing at
     the point before it in the chain, a point whose warm Newton fails does not search again, up
     to SKIP_COLD points in a row (a region without lunar rotation costs a search every
-    SKIP_COLD + 1 points, not one per point, and a branch that comes back is found within that
-    many); its message says so.
+    SKIP_COLD + 1 points, not one per point); its message says so. When the branch comes back
+    within that many points, the skipped points are continued backwards from where it was found
+    (:func:`_back_fill`).
     """
     method, mode, items, chain_start = task
     solved: dict[int, SteadyResult] = {}
     came_from: dict[int, int | None] = {}
     steps: dict[int, float] = {}  # flat index -> relative change from its own warm start
     barren: dict[int, int] = {}  # points that found nothing -> cold searches skipped in a row
-    out = []
+    unsearched: list[tuple[int, int, Params]] = []  # (place in out, index, params) of the points
+    out = []                                          # that skipped the search, in chain order
     for index, neighbours, params in items:
         start_index = next((n for n in neighbours if n in solved), None)
         if start_index is None and neighbours:
@@ -188,14 +191,47 @@ def run_chunk(task) -> list[SweepPoint]:
         cpu = time.process_time() - cpu
         if r.converged:
             solved[index] = r
-        elif not r.warm:
-            barren[index] = skipped + 1 if skip else 0
+        elif not r.warm and r.status == Status.NO_START:  # nothing at all, stable or not (a
+            barren[index] = skipped + 1 if skip else 0     # stable state may follow unstable ones)
         out.append(SweepPoint(index, _compact(r), start_index if warm else None, jump, cpu,
                               start_index))
+        if skip and not r.converged:
+            unsearched.append((len(out) - 1, index, params))
+        elif r.converged and unsearched and neighbours and unsearched[-1][1] == neighbours[0]:
+            _back_fill(method, mode, unsearched, index, solved, came_from, out)
+            unsearched = []
+        else:   # a point searched in full ends a run of skipped ones
+            unsearched = []
     # a neighbour's stability computed after it was recorded (at a jump) goes in its record
     return [dataclasses.replace(pt, result=_compact(solved[pt.index]))
             if pt.index in solved and solved[pt.index].stability is not None
             and pt.result.stability is None else pt for pt in out]
+
+
+def _back_fill(method: str, mode: str, unsearched: list, found: int, solved: dict,
+               came_from: dict, out: list) -> None:
+    """Continue backwards from the point `found` (solved just after a run of points that skipped
+    the cold search) over that run, nearest first, while the warm Newton converges: a branch
+    that comes back within SKIP_COLD points is then found at every point it covers, as a full
+    search would have."""
+    start_index = found
+    for place, index, params in reversed(unsearched):
+        cpu = time.process_time()
+        try:
+            r = steady_state(params, method=method, start=solved[start_index],
+                             with_stability=(mode == "all"), cold=False)
+        except Exception:  # the point keeps its failed record
+            return
+        if not r.converged:
+            return
+        if mode == "changes" and r.stability is None:
+            r = dataclasses.replace(r, stability=stability(params, r))
+        cpu = out[place].cpu_s + time.process_time() - cpu
+        solved[index] = r
+        came_from[index] = start_index
+        out[place] = SweepPoint(index, _compact(r), start_index,
+                                _changed(solved[start_index], r) > FIRST_JUMP, cpu, start_index)
+        start_index = index
 
 
 def _crash(params, method: str, message: str) -> SteadyResult:
