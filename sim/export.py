@@ -12,6 +12,7 @@ the per-revolution means come once a revolution) is empty in CSV and null in Par
 from __future__ import annotations
 
 import io
+import json
 import math
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -51,9 +52,7 @@ def csv_text(log: SeriesLog, channels: Sequence[str] | None = None) -> str:
 def parquet_writer(log: SeriesLog, channels: Sequence[str] | None = None, *, name: str = ""):
     """A callable writing the log as a Parquet file at the path it is given (for write_atomic):
     float64 columns, nulls where missing, the units in the schema's metadata."""
-    import json
-
-    import pyarrow as pa
+    import pyarrow as pa  # optional and slow to import: only for --parquet
     import pyarrow.parquet as pq
     cols = log.columns(channels)
     arrays = {k: pa.array(v, type=pa.float64(), mask=np.isnan(v)) for k, v in cols.items()}

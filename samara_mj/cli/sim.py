@@ -18,8 +18,9 @@ from samara_mj.core.files import (OutputRefused, check_room, is_stream, no_room,
                                   write_atomic)
 from samara_mj.mj.model import mjcf_summary, mjcf_xml
 from samara_mj.sim.drop import DEFAULT_DT, DropOptions, run_drop
+from samara_mj.sim.export import write_outputs
 from samara_mj.sim.recording import DropRecorder, default_path
-from samara_mj.sim.series import SeriesLog, Tee, parse_channels
+from samara_mj.sim.series import CHANNELS, SeriesLog, Tee, parse_channels
 from samara_mj.studies.compare import compare
 from samara_mj.studies.report import comparison_dict, drop_dict, drop_table
 
@@ -198,7 +199,6 @@ def _series_outputs(args) -> dict:
 
 def _write_series(args, params, log: SeriesLog, outputs: dict) -> dict:
     """Write the series files of a drop; refusals found only now are bad input."""
-    from samara_mj.sim.export import write_outputs
     try:
         written = write_outputs(log, **outputs["paths"], channels=outputs["channels"],
                                 name=params.name, inputs=inputs(args))
@@ -358,7 +358,6 @@ def add_drop_flags(p: argparse.ArgumentParser) -> None:
 
 def add_output_flags(p: argparse.ArgumentParser) -> None:
     """The drop's outputs beyond the recording: series files, a figure, the viewer."""
-    from samara_mj.sim.series import CHANNELS
     p.add_argument("--open", action="store_true",
                    help="open the recording in the Rerun viewer when the drop ends (with a display; "
                         "otherwise print how to open it)")

@@ -20,6 +20,15 @@ import sys
 import time
 from pathlib import Path
 
+import mujoco
+
+from samara_mj.core.config import load_params
+from samara_mj.mj import callback
+from samara_mj.mj import model as mjmodel
+from samara_mj.mj.state import set_lunar_state
+from samara_mj.sim.drop import DEFAULT_DT
+from samara_mj.sim.scenarios import release
+
 from .common import EXIT_FAILED, EXIT_OK, BadInput
 
 #: simulated seconds stepped at most between two viewer frames (a stalled window does not make
@@ -104,7 +113,6 @@ def cmd_view(args) -> int:
             _note(line)
             return EXIT_FAILED
         return EXIT_OK
-    from samara_mj.core.config import load_params
     params = load_params(target, args.overrides)   # a bad configuration is bad input (exit 2)
     if not display_available():
         _note(f"no display here (DISPLAY and WAYLAND_DISPLAY are unset): the MuJoCo viewer needs "
@@ -117,14 +125,6 @@ def cmd_view(args) -> int:
 def flight(params):
     """(model, data, reset) of a still-air drop of `params` with the aerodynamics configured
     (hold over the RK4 stages, as a drop); reset() puts it back at release, 600 m up."""
-    import mujoco
-
-    from samara_mj.mj import callback
-    from samara_mj.mj import model as mjmodel
-    from samara_mj.mj.state import set_lunar_state
-    from samara_mj.sim.drop import DEFAULT_DT
-    from samara_mj.sim.scenarios import release
-
     model = mjmodel.build_model(params, timestep=DEFAULT_DT)
     data = mujoco.MjData(model)
 
@@ -148,7 +148,6 @@ def run_viewer(model, data, viewer, reset, *, speed: float = 1.0, clock=time.per
     ``_MAX_CATCH_UP_S`` of simulated time is stepped per frame; the drop is reset at the ground
     or on a non-finite state.
     """
-    import mujoco
     dt = model.opt.timestep
     wall0, sim0 = clock(), data.time
     frames = 0
@@ -170,10 +169,7 @@ def run_viewer(model, data, viewer, reset, *, speed: float = 1.0, clock=time.per
 
 def fly_in_viewer(params) -> int:
     """Open MuJoCo's passive viewer on a still-air drop of `params` until its window is closed."""
-    import mujoco
-    import mujoco.viewer
-
-    from samara_mj.mj import callback
+    import mujoco.viewer  # GUI toolkit bindings, loaded only when a window is opened
 
     model, data, reset = flight(params)
     try:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import importlib.metadata
+import importlib.util
 import logging
 import os
 import stat
@@ -39,8 +40,6 @@ def _version(dist: str) -> str:
 
 def kernel_sources() -> list[Path]:
     """Every .py file of the package that uses numba, in a stable order."""
-    import importlib.util
-
     folders: list[Path] = []
     root = Path(__file__).resolve().parents[1]  # samara_mj/
     folders.append(root)
