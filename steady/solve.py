@@ -384,7 +384,7 @@ def _correct(fam: _Family, up: np.ndarray, t: np.ndarray, J: np.ndarray):
         except np.linalg.LinAlgError:  # a singular corrector matrix: no point on the family here
             fam.nfev += CORRECTOR_ITERATIONS + 1
             return None
-        fam.nfev += max(it, CORRECTOR_ITERATIONS) + 1
+        fam.nfev += (it if it >= 0 else CORRECTOR_ITERATIONS) + 1  # at most, where it failed
         return None if it < 0 else (un, g, J, it)
     un = up.copy()
     g = fam.full(un)
