@@ -354,14 +354,19 @@ def dispersion_page() -> str:
                                           ds.parse_vary("release.spin_hz=pct:30")),
                                 n=64, seed=1, budget=units.ft_to_m(1500.0)),
          "build tolerances and the release spin, still air"),
-        ("tumble", ds.Study(p, varies=(ds.parse_vary("wing.tip_mass_lbm=pct:2"),),
-                            n=64, seed=2, release="tumble", budget=units.ft_to_m(1500.0)),
-         "a tumbling release: random attitude, rates up to 2 Hz (one tumbling sample's drop, "
-         "for the Rerun viewer: add --record INDEX)"),
+        # from a tumble, lunar rotation takes tens of seconds and thousands of feet: released
+        # high, with time for it
+        ("tumble", ds.Study(p, varies=(ds.parse_vary("wing.tip_mass_lbm=pct:2"),
+                                       ds.parse_vary("release.altitude_ft=30000")),
+                            n=64, seed=2, release="tumble", duration=90.0,
+                            budget=units.ft_to_m(10000.0)),
+         "a tumbling release: random attitude, rates up to 2 Hz, released at 30,000 ft (one "
+         "sample's drop, for the Rerun viewer: add --record INDEX)"),
     ]
     per_drop: list[float] = []
     for stem, study, words in studies:
         t0 = time.perf_counter()
+        budget_ft = units.m_to_ft(study.budget)
         result = ds.run_study(study, progress=False)
         summary = ds.summarize(result)
         ds.write_all(result, summary, out_dir, stem)
@@ -372,9 +377,11 @@ def dispersion_page() -> str:
         lines.append(f"`samara dispersion model-5lb --n {study.n} --seed {study.seed} "
                      + " ".join(f"--vary {v.key}={v.spec()}" for v in study.varies)
                      + (" --release tumble" if study.release == "tumble" else "")
-                     + " --altitude-budget-ft 1500`"
+                     + (f" --duration {study.duration:g}" if study.duration != 40.0 else "")
+                     + f" --altitude-budget-ft {budget_ft:.0f}`"
                      f" ({time.perf_counter() - t0:.0f} s on this machine).\n")
-        lines.append(f"- in lunar rotation: {summary.reached:.0%}; within 1500 ft of the release: "
+        lines.append(f"- in lunar rotation: {summary.reached:.0%}; within {budget_ft:.0f} ft of "
+                     "the release: "
                      f"{summary.within_budget:.0%}; not: "
                      + (", ".join(f"{n} {why}" for why, n in summary.reasons.items()) or "none"))
         for col in ("time_to_steady_s", "altitude_lost_ft", "sink_rate_ft_s", "spin_rate_hz",
@@ -430,7 +437,7 @@ def _capacity(p, per_drop: list[float]) -> list[str]:
     per_flight = (_rss_mb() - before) / k
     cores = default_threads()
     gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
-    t = max(per_drop)
+    t = per_drop[0]   # the still-air release: drops that stop at lunar rotation
     return [
         "## How large a study one machine holds\n",
         f"Measured on this machine ({cores} cores, {gib:.0f} GiB):",
@@ -440,8 +447,8 @@ def _capacity(p, per_drop: list[float]) -> list[str]:
         f"batch keeps {ds.run.SLOTS_PER_THREAD} per thread in flight ({cores} threads: "
         f"{ds.run.SLOTS_PER_THREAD * cores * per_flight:.0f} MB), refilling each slot as its "
         "drop finishes;",
-        f"- a drop to lunar rotation costs {t:.2f} s of wall time in the batch (the slower of the "
-        f"two studies above), so 1,000 drops take about {1000 * t / 60:.0f} min here; a Dask "
+        f"- a drop to lunar rotation costs {t:.2f} s of wall time in the batch (the first study "
+        f"above), so 1,000 drops take about {1000 * t / 60:.0f} min here; a Dask "
         "cluster divides that by its cores (each task a chunk of 64 drops).",
         "",
         "Memory is not what limits a study on one machine; time is.", ""]
