@@ -70,7 +70,7 @@ def figure(log: SeriesLog, *, title: str = ""):
     """A matplotlib Figure (no pyplot) of sink, spin, cone, tip twist and cord tensions against
     time, each on an axis of its unit; the per-revolution means as markers, the window means
     dashed."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # ~0.3 s: only for --png
     from matplotlib.figure import Figure
     panels = (
         ("sink rate (ft/s)", ("sink_rate_ft_s",), "mean_sink_rate_ft_s", "rev_sink_rate_ft_s"),

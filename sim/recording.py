@@ -14,6 +14,10 @@ The file is written under a temporary name beside the target (``.NAME.PID.part``
 (footer and chunk manifest), checked by reading its manifest back, and only then renamed onto the
 target: an interrupted run leaves either the complete recording of what ran or nothing.
 
+rerun and pyarrow are imported inside the functions that use them: the command line imports this
+module at start-up, and the two together take about a second to load, which a command that
+records nothing (``--no-rrd``, ``steady``) should not pay.
+
 Units: the scene is in metres (SI, world axes, +z up, the ground at z = 0); the series are in the
 user's units, named by their key (``sink_rate_ft_s``, ``spin_rate_hz``, ``cone_angle_deg``,
 ``tension_leading_edge_lbf`` ...), the unit also in the plotted series name.

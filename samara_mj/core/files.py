@@ -128,7 +128,7 @@ def room(path: str | os.PathLike, size: int = 0) -> tuple[float, int]:
     except (OSError, AttributeError):  # no statvfs (Windows) or no folder: nothing to tell
         pass
     try:
-        import resource
+        import resource  # POSIX only
         soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
         if soft != resource.RLIM_INFINITY and soft - size < free:
             free, why = float(max(0, soft - size)), errno.EFBIG

@@ -6,6 +6,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
+import socket
 import sys
 import threading
 
@@ -44,7 +45,7 @@ def worker_init() -> None:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
     if sys.platform.startswith("linux"):
         try:
-            import ctypes
+            import ctypes  # Linux only: prctl(PR_SET_PDEATHSIG)
 
             libc = ctypes.CDLL("libc.so.6", use_errno=True)
             libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
@@ -103,7 +104,6 @@ def shutdown(pool: cf.ProcessPoolExecutor) -> None:
 def _reachable(host: str, port: int, address: str) -> None:
     """A quick look before Dask's own connection, which retries for DASK_TIMEOUT s: an unknown
     host or a port where nothing listens is one line at once (ValueError naming --dask)."""
-    import socket
     host = host.strip("[]") or "127.0.0.1"
     try:
         socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
@@ -161,7 +161,7 @@ def run_on_dask(fn, tasks, address, done) -> int:
     """Run fn(task) for every task on a Dask distributed cluster (`address`, or a Client);
     done(k, result) as each finishes; returns the number of workers seen. An error in a task
     is raised here."""
-    from dask.distributed import as_completed
+    from dask.distributed import as_completed  # optional dependency, ~1 s to import
 
     client, own = dask_client(address)
     try:

@@ -191,8 +191,8 @@ def run_chunk(task) -> list[SweepPoint]:
         cpu = time.process_time() - cpu
         if r.converged:
             solved[index] = r
-        elif not r.warm and r.status == Status.NO_START:  # nothing at all, stable or not (a
-            barren[index] = skipped + 1 if skip else 0     # stable state may follow unstable ones)
+        elif not r.warm and r.status != Status.UNSTABLE:  # no lunar rotation at all (a stable
+            barren[index] = skipped + 1 if skip else 0     # state may follow unstable ones)
         out.append(SweepPoint(index, _compact(r), start_index if warm else None, jump, cpu,
                               start_index))
         if skip and not r.converged:

@@ -118,7 +118,7 @@ def read_csv(path) -> tuple[list[str], list[dict[str, str]]]:
 def write_all(result: SweepResult, out_dir, stem: str, *, inputs=()) -> dict[str, Path]:
     """CSV, JSON and PNG of a sweep under out_dir as stem.csv/.json/.png, written as a set
     (all or none); stem must be a plain file name."""
-    from .plot import plot_png
+    from .plot import plot_png  # matplotlib (~0.3 s): loaded only when a sweep's files are written
 
     out = Path(out_dir)
     paths = {"csv": out / f"{stem}.csv", "json": out / f"{stem}.json", "png": out / f"{stem}.png"}
