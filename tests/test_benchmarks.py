@@ -29,6 +29,7 @@ def test_scripts_found():
             "model_choices.py", "recording.py", "steady.py", "sweep.py"} <= set(SCRIPTS)
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 @pytest.mark.parametrize("name", SCRIPTS)
 def test_help(name):
     r = _run(name, "--help", timeout=120)

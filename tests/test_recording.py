@@ -275,6 +275,7 @@ _CTRL_C = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_real_ctrl_c(tmp_path):
     """SIGINT to a recording process: the file is complete and readable, nothing else is left."""
     import signal

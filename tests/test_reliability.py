@@ -606,6 +606,7 @@ def test_a_newton_that_cannot_finish_says_so(capsys, monkeypatch, status):
     assert code == EXIT_FAILED and f"NOT CONVERGED ({status})" in out
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_boresight_that_misses_the_ground_is_not_infinity(capsys, tmp_path, monkeypatch):
     """A cant that points the sensor above the horizon: no radius (null), not Infinity."""
     monkeypatch.chdir(tmp_path)
@@ -625,6 +626,7 @@ def test_a_boresight_that_misses_the_ground_is_not_infinity(capsys, tmp_path, mo
 
 # --- 4. files ---------------------------------------------------------------------------------
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_ctrl_c_during_a_drop_keeps_a_readable_recording(tmp_path):
     """SIGINT to a real `samara drop`: exit 130, one line saying when, the recording complete."""
     from samara_mj.sim.reader import read_recording
@@ -757,6 +759,7 @@ STEADY_TIMING: set = set()
 DROP_TIMING: set = set()
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 @pytest.mark.parametrize("method", ["paper", "mujoco"])
 def test_steady_json_is_the_same_run_after_run(capsys, method):
     argv = ["steady", "model-5lb", "--method", method, "--json"]
@@ -788,6 +791,7 @@ def test_drop_json_and_recording_are_the_same_run_after_run(capsys, tmp_path, mo
     assert content_digest(tmp_path / "a" / "d.rrd") == content_digest(tmp_path / "b" / "d.rrd")
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_mjcf_and_compare_are_the_same_run_after_run(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     first, second = run(capsys, "mjcf", "model-8lb"), run(capsys, "mjcf", "model-8lb")
@@ -1042,6 +1046,7 @@ def test_a_device_node_is_written_through_never_replaced(capsys, tmp_path, monke
         assert not (tmp_path / "s.csv").exists()  # a set: the csv only with the png
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 @pytest.mark.parametrize("via", ["fifo", "/dev/stdout"])
 def test_a_recording_through_a_pipe_is_the_whole_recording(tmp_path, via):
     """--rrd to a named pipe, or to /dev/stdout when stdout is a pipe (``samara drop --rrd
@@ -1281,6 +1286,7 @@ def _fsize_limit(n_bytes: int):
     (["mjcf", "model-5lb", "-o", "m.xml"], "m.xml"),
     (["drop", "model-5lb", "--duration", "0.5", "--no-rrd", "--png", "d.png"], "d.png"),
 ])
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_file_size_limit_is_a_failure_not_bad_input(tmp_path, argv, name):
     """ulimit -f: exit 1, one line naming the file; never exit 2 'bad input'."""
     proc = subprocess.run(_samara() + argv, cwd=tmp_path, capture_output=True, text=True,
@@ -1305,6 +1311,7 @@ def _check_kept(path: Path, err: str):
     return times[-1]
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_disk_that_fills_during_a_drop_stops_it_and_keeps_the_recording(tmp_path, tmpfs):
     disk = tmpfs("3m")  # the whole drop would need about 5 MB
     t0 = time.monotonic()
@@ -1319,6 +1326,7 @@ def test_a_disk_that_fills_during_a_drop_stops_it_and_keeps_the_recording(tmp_pa
     assert os.listdir(disk) == ["d.rrd"] and time.monotonic() - t0 < 120
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_file_size_limit_during_a_drop_stops_it_and_keeps_the_recording(tmp_path):
     limit = 3_000_000  # the whole drop would need about 5 MB
     proc = subprocess.run(_samara() + ["drop", "model-5lb", "--duration", "60", "--rrd", "d.rrd",
@@ -1334,6 +1342,7 @@ def test_a_file_size_limit_during_a_drop_stops_it_and_keeps_the_recording(tmp_pa
     assert sorted(os.listdir(tmp_path)) == ["d.csv", "d.rrd"]
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_full_disk_before_a_drop_is_one_line_at_once(tmp_path, tmpfs):
     disk = tmpfs("64k")
     for argv in (["--rrd", str(disk / "d.rrd")], ["--no-rrd", "--csv", str(disk / "d.csv")]):
@@ -1411,6 +1420,7 @@ def test_a_400_digit_number_is_not_reported_as_inf(capsys):
     assert "an integer of 400 digits" in err
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_an_unreachable_design_gives_no_numbers(capsys):
     argv = ["design", "design-a", "--sink", "500", "--spin", "2", "--cone", "80"]
     code, out, err = run(capsys, *argv, "--json")
@@ -1453,6 +1463,7 @@ STDOUT_COMMANDS = [["steady", "model-5lb"], ["steady", "model-5lb", "--json"],
                    ["--version"], ["steady", "--help"]]
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 @pytest.mark.parametrize("argv", STDOUT_COMMANDS, ids=" ".join)
 def test_a_full_stdout_is_one_line_and_exit_1(tmp_path, argv):
     full = _make_devices(tmp_path / "dev")["full"]
@@ -1468,6 +1479,7 @@ def test_a_full_stdout_is_one_line_and_exit_1(tmp_path, argv):
 @pytest.mark.parametrize("argv", [["mjcf", "model-5lb"], ["--help"],
                                   ["drop", "model-5lb", "--duration", "0.05", "--no-rrd",
                                    "--json"]], ids=" ".join)
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_broken_pipe_is_silent(tmp_path, argv):
     proc = subprocess.Popen(_samara() + argv, cwd=tmp_path, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
@@ -1502,6 +1514,7 @@ def test_extreme_but_accepted_values_leave_stderr_empty(capfd, tmp_path, monkeyp
                                                "--sink" in d["message"]), d["message"]
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_read_only_home_gives_no_matplotlib_warning(tmp_path):
     home = tmp_path / "home"
     home.write_text("a file, not a folder: nothing can be made under it")
@@ -1617,6 +1630,7 @@ def test_samara_debug_off_means_no_traceback(capsys, monkeypatch, value):
     assert err.count("\n") == 1 and "Traceback" not in err
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_an_ascii_terminal_with_a_non_ascii_name(tmp_path):
     env = {**os.environ, "PYTHONIOENCODING": "ascii"}
     for argv, code in ((["steady", "model-5lb", "--set", "name=caf\u00e9 \u2603"], EXIT_OK),

@@ -137,6 +137,7 @@ def _one_line(err: str) -> None:
     ("drop", signal.SIGHUP, False), ("drop", signal.SIGTERM, True),
     ("compare", signal.SIGHUP, False), ("compare", signal.SIGTERM, False),
 ], ids=lambda v: v.name if isinstance(v, signal.Signals) else str(v))
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_signal_keeps_the_recording_of_what_ran(tmp_path, warm, command, sig, series):
     path = tmp_path / "x.rrd"
     extra = ["--csv", "x.csv", "--parquet", "x.parquet", "--png", "x.png"] if series else []
@@ -162,6 +163,7 @@ def test_a_signal_keeps_the_recording_of_what_ran(tmp_path, warm, command, sig, 
         assert (tmp_path / "x.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_second_signal_while_the_recording_is_finished_loses_nothing(tmp_path, warm):
     path = tmp_path / "x.rrd"
     proc = _start(["drop", "model-5lb", *_SLOW, "--rrd", str(path)], tmp_path)
@@ -181,6 +183,7 @@ def test_a_second_signal_while_the_recording_is_finished_loses_nothing(tmp_path,
     assert os.listdir(tmp_path) == ["x.rrd"]
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_hangup_ignored_by_nohup_stays_ignored(tmp_path, warm):
     path = tmp_path / "x.rrd"
     proc = _start(["drop", "model-5lb", *_SLOW, "--rrd", str(path)], tmp_path,
@@ -216,6 +219,7 @@ def _gone(pids, within: float = 5.0) -> list[int]:
     (SWEEP, signal.SIGTERM), (SWEEP, signal.SIGHUP), (SWEEP, signal.SIGINT),
     (DESIGN, signal.SIGTERM), (FIGURES, signal.SIGTERM), (FIGURES, signal.SIGHUP),
 ], ids=lambda v: v.name if isinstance(v, signal.Signals) else v[0])
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_pool_workers_die_with_the_parent(tmp_path, warm, argv, sig):
     proc = _start(argv + ["--out", str(tmp_path / "out")] if argv[0] != "design" else argv,
                   tmp_path)
@@ -231,6 +235,7 @@ def test_pool_workers_die_with_the_parent(tmp_path, warm, argv, sig):
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").rglob("*.part"))
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_workers_die_when_their_parent_is_killed(tmp_path, warm):
     """kill -9 leaves no handler to run: the workers go by the parent-death signal."""
     proc = _start(SWEEP + ["--out", str(tmp_path / "out")], tmp_path)
@@ -241,6 +246,7 @@ def test_workers_die_when_their_parent_is_killed(tmp_path, warm):
     assert _gone(workers) == [], "workers outlived their parent"
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_signal_to_the_whole_process_group(tmp_path, warm):
     """A CI cancel or a closed terminal signals the group: parent and workers together."""
     proc = _start(SWEEP + ["--out", str(tmp_path / "out")], tmp_path, start_new_session=True)

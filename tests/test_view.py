@@ -115,6 +115,7 @@ def test_view_a_configuration_without_a_display(headless, capsys):
     assert err.count("\n") == 1 and "no display" in err and "MuJoCo viewer" in err
 
 
+@pytest.mark.slow  # a fresh process (or several): seconds each
 @needs_headless
 def test_view_without_a_display_in_a_fresh_process():
     """The installed entry point, with no display in its environment: one line, exit 1."""
