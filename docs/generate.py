@@ -15,6 +15,7 @@ import csv
 import importlib.util
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -384,6 +385,19 @@ def dispersion_page() -> str:
                      "the release: "
                      f"{summary.within_budget:.0%}; not: "
                      + (", ".join(f"{n} {why}" for why, n in summary.reasons.items()) or "none"))
+        if study.release == "tumble":  # where the samples that did not settle are at the end
+            tilts = sorted(float(m.group(1)) for r in result.results if r.reason == "tumble"
+                           and (m := re.search(r"lies (\d+) deg from the vertical", r.message)))
+            rates = sorted(float(m.group(1)) / r.sim_time for r in result.results
+                           if r.reason == "tumble" and (m := re.search(r"\((\d+) revolutions\)",
+                                                                        r.message)))
+            if tilts:
+                lines.append(f"- the {len(tilts)} tumbling samples end with the centerbody "
+                             f"{tilts[0]:.0f} to {tilts[-1]:.0f} deg from the vertical (median "
+                             f"{tilts[len(tilts) // 2]:.0f}) and still turning "
+                             f"{rates[0]:.1f} to {rates[-1]:.1f} revolutions a second on average:"
+                             " another motion than lunar rotation, which a tumbling release can "
+                             "fall into and stay in")
         for col in ("time_to_steady_s", "altitude_lost_ft", "sink_rate_ft_s", "spin_rate_hz",
                     "cone_angle_deg"):
             st = d["stats"].get(col)
