@@ -9,6 +9,7 @@ checked against its serial twin bit for bit. Target (issue 11): >= 1.8x over ser
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
 import dataclasses
 import statistics
 import time
@@ -34,6 +35,11 @@ def _identical(a, b) -> bool:
     return True
 
 
+def _one_thread(cases):
+    """A process pool's task: the cases in one batch on one thread."""
+    return run_batch(cases, nthread=1, progress=False)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--drops", type=int, default=8)
@@ -53,7 +59,11 @@ def main() -> None:
     run_batch(cases[:2], nthread=1, progress=False)  # compile and warm the caches
     print(f"{a.drops} drops of model-5lb, {a.duration:g} s of flight each, RK4 dt "
           f"{cases[0].options.dt:g} s; {cores} cores; {a.repeats} repeats")
-    serial_s, one_s, all_s = [], [], []
+    serial_s, one_s, all_s, proc_s = [], [], [], []
+    # processes, for comparison: whether the cores scale apart from MuJoCo's thread pool
+    pool = cf.ProcessPoolExecutor(cores) if cores > 1 else None
+    if pool is not None:
+        list(pool.map(_one_thread, [cases[:1]] * cores))  # start and warm the workers
     ok = True
     for _ in range(a.repeats):
         t = time.perf_counter()
@@ -65,6 +75,10 @@ def main() -> None:
         t = time.perf_counter()
         every = run_batch(cases, nthread=cores, progress=False)
         all_s.append(time.perf_counter() - t)
+        if pool is not None:  # the same drops split over processes, a 1-thread batch each
+            t = time.perf_counter()
+            list(pool.map(_one_thread, [cases[j::cores] for j in range(cores)]))
+            proc_s.append(time.perf_counter() - t)
         ok &= all(_identical(x, y) and _identical(x, z) for x, y, z in zip(serial, one, every))
     flight = sum(r.sim_time for r in serial)
     med = statistics.median
@@ -75,6 +89,11 @@ def main() -> None:
     ratios = [s / b for s, b in zip(serial_s, all_s)]
     print(f"  run_batch, {cores} threads     {med(all_s):7.3f} s  ({med(ratios):5.2f}x serial, "
           f"median of the repeats; best {max(ratios):.2f}x)")
+    if pool is not None:
+        pool.shutdown()
+        pr = [s / b for s, b in zip(serial_s, proc_s)]
+        print(f"  {cores} processes, each a 1-thread batch of 1/{cores} of the drops "
+              f"{med(proc_s):7.3f} s  ({med(pr):5.2f}x serial, median; best {max(pr):.2f}x)")
     print(f"  batched results identical to serial, bit for bit: {'yes' if ok else 'NO'}")
     target = 1.8
     print(f"  target >= {target}x on 2 cores: {'met' if med(ratios) >= target else 'NOT met'}"

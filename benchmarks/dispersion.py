@@ -1,5 +1,6 @@
-"""Dispersion speed: a drop alone against drops in the study's batch, in one run, and the
-1,000-sample tolerance study on the steady fast path.
+"""Dispersion speed: a drop alone against the drops of a study (its local worker processes, each
+stepping its chunks in a 1-thread batch), in one run, and the 1,000-sample tolerance study on the
+steady fast path.
 
 Run by hand: ``python benchmarks/dispersion.py [--drops N] [--full]``. The study varies the tip
 mass (+-3 %) and the release spin (+-20 %) of model-5lb, dropped with the study's tolerances.
@@ -52,10 +53,11 @@ def main() -> None:
     r = ds.run_study(small, workers=cores, progress=False)
     flight = sum(x.sim_time for x in r.results)
     per = r.wall_s / a.drops
-    print(f"  {a.drops} drops in the batch    {r.wall_s:7.2f} s  ({per:.3f} s a drop, "
+    print(f"  {a.drops} drops in the study    {r.wall_s:7.2f} s  ({per:.3f} s a drop on "
+          f"{r.workers} {r.backend} worker(s), "
           f"{flight / a.drops:.1f} s of flight each on average; "
           f"{sum(x.reached for x in r.results)} in lunar rotation)")
-    print(f"  a drop in the batch costs {per / single * alone.sim_time / (flight / a.drops):.2f}"
+    print(f"  a drop in the study costs {per / single * alone.sim_time / (flight / a.drops):.2f}"
           " of a drop alone (per second of flight)")
     print(f"  1,000 drops, projected    {1000 * per / 60:7.2f} min  (target < 10 min: "
           f"{'met' if 1000 * per < 600 else 'NOT met'})")

@@ -457,12 +457,12 @@ def _capacity(p, per_drop: list[float]) -> list[str]:
         f"Measured on this machine ({cores} cores, {gib:.0f} GiB):",
         f"- the plan holds every sample's configuration and release: {per_sample / 1e3:.1f} kB a "
         f"sample, so a million samples take {per_sample * 1e6 / 2**30:.1f} GiB;",
-        f"- a drop in flight (its MuJoCo model and state) takes {per_flight:.2f} MB; the local "
-        f"batch keeps {ds.run.SLOTS_PER_THREAD} per thread in flight ({cores} threads: "
-        f"{ds.run.SLOTS_PER_THREAD * cores * per_flight:.0f} MB), refilling each slot as its "
-        "drop finishes;",
-        f"- a drop to lunar rotation costs {t:.2f} s of wall time in the batch (the first study "
-        f"above), so 1,000 drops take about {1000 * t / 60:.0f} min here; a Dask "
+        f"- a drop in flight (its MuJoCo model and state) takes {per_flight:.2f} MB; each local "
+        f"worker process keeps {ds.run.SLOTS_PER_THREAD} in flight ({cores} workers: "
+        f"{ds.run.SLOTS_PER_THREAD * cores * per_flight:.0f} MB besides the processes "
+        "themselves), refilling each slot as its drop finishes;",
+        f"- a drop to lunar rotation costs {t:.2f} s of wall time in a study (the first "
+        f"study above, on {cores} worker processes), so 1,000 drops take about {1000 * t / 60:.0f} min here; a Dask "
         "cluster divides that by its cores (each task a chunk of 64 drops).",
         "",
         "Memory is not what limits a study on one machine; time is.", ""]

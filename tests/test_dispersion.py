@@ -199,9 +199,10 @@ def gusty_study():
     return ds.Study(p, varies=varies, n=6, seed=11, duration=1.5)
 
 
-def test_the_same_seed_gives_the_same_study_on_one_or_two_threads(gusty_study):
+def test_the_same_seed_gives_the_same_study_in_one_or_two_processes(gusty_study):
     one = ds.run_study(gusty_study, workers=1, chunk=6, progress=False)
     two = ds.run_study(gusty_study, workers=2, chunk=4, progress=False)
+    assert (one.backend, two.backend, two.workers) == ("serial", "processes", 2)
     assert one.results == two.results
     assert any(r.sim_time > 1.0 for r in one.results)
 

@@ -204,6 +204,8 @@ SWEEP = ["sweep", "model-5lb", "--vary", "wing.span_in=5:10:40", "--vary",
 DESIGN = ["design", "design-a", "--sink", "100", "--spin", "25", "--cone", "30", "--approach",
           "matrix", "--workers", "2"]
 FIGURES = ["figures", "--workers", "2"]
+DISPERSION = ["dispersion", "model-5lb", "--n", "16", "--vary", "wing.tip_mass_lbm=pct:2",
+              "--workers", "2"]
 
 
 def _gone(pids, within: float = 5.0) -> list[int]:
@@ -218,6 +220,7 @@ def _gone(pids, within: float = 5.0) -> list[int]:
 @pytest.mark.parametrize("argv, sig", [
     (SWEEP, signal.SIGTERM), (SWEEP, signal.SIGHUP), (SWEEP, signal.SIGINT),
     (DESIGN, signal.SIGTERM), (FIGURES, signal.SIGTERM), (FIGURES, signal.SIGHUP),
+    (DISPERSION, signal.SIGTERM), (DISPERSION, signal.SIGINT),
 ], ids=lambda v: v.name if isinstance(v, signal.Signals) else v[0])
 @pytest.mark.slow  # a fresh process (or several): seconds each
 def test_pool_workers_die_with_the_parent(tmp_path, warm, argv, sig):

@@ -64,7 +64,7 @@ def add_parser(sub) -> None:
     p.add_argument("--stability", action="store_true",
                    help="with --method steady, the stability of every sample's state")
     p.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
-                   help="threads stepping the drops (default every core)")
+                   help="local worker processes stepping the drops (default every core)")
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run the chunks on this Dask scheduler (HOST:PORT) instead")
     p.add_argument("--chunk", type=positive_int(100_000), default=None, metavar="N",

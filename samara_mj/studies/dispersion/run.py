@@ -10,6 +10,7 @@ Results are SI :class:`SampleResult` records; units are converted when the study
 """
 from __future__ import annotations
 
+import concurrent.futures as cf
 import math
 import time
 from dataclasses import dataclass
@@ -22,7 +23,7 @@ from samara_mj.core.status import Status
 from samara_mj.sim.batch import DropCase, default_threads, run_batch
 from samara_mj.sim.drop import DropResult
 from samara_mj.steady import steady_state
-from samara_mj.studies.parallel import run_on_dask
+from samara_mj.studies.parallel import process_pool, run_on_dask, shutdown
 
 from .keys import METHODS
 from .plan import Sample, Study, samples
@@ -32,6 +33,9 @@ DEFAULT_CHUNK = 64
 #: drops in flight at once per thread: a finished drop's slot takes the next, so every thread
 #: stays busy to the end and memory stays bounded (about 0.3 MB a drop)
 SLOTS_PER_THREAD = 8
+#: drops per task of the local process pool at most (smaller chunks balance the workers' load
+#: at the end of a study; each task is one 1-thread batch)
+LOCAL_CHUNK = 16
 
 
 @dataclass(frozen=True)
@@ -83,7 +87,7 @@ class Agreement:
 
 @dataclass(frozen=True)
 class DispersionResult:
-    """A study and its samples' results; backend "threads", "dask" or "steady"; wall_s s."""
+    """A study and its samples' results; backend "serial", "processes", "dask" or "steady"; wall_s s."""
 
     study: Study
     method: str
@@ -121,9 +125,13 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
 
     method : "drop" (every sample dropped) or "steady" (the fast path: each sample's steady
         state, continued from the nominal one; only where just the configuration varies).
-    workers : threads of the local batch (default the cores this process may use). dask : a
-        Dask scheduler address (or Client) to run the chunks on instead. chunk : drops per chunk
-        (default: one local batch; DEFAULT_CHUNK drops per Dask task).
+    workers : local worker processes, each stepping its chunks in a 1-thread batch (default
+        the cores this process may use; 1 runs the study in this process). Processes, not the
+        batch's threads: on two cores, two processes gave 1.6x a serial loop where two threads
+        of one batch gave 1.1-1.2x (``benchmarks/batch.py``). dask : a Dask scheduler address
+        (or Client) to run the chunks on instead. chunk : drops per chunk (default: one batch
+        in this process with one worker; up to LOCAL_CHUNK per task of a local pool;
+        DEFAULT_CHUNK per Dask task).
     check : on the fast path, drop this many samples too and report how they agree.
     with_stability : on the fast path, the stability of each sample's state (about 0.1 s each).
     """
@@ -147,8 +155,13 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
         if s.case is None:
             results[s.index] = _invalid(s)
     todo = [s for s in plan if s.case is not None]
+    n_workers = default_threads() if workers is None else int(workers)
+    if dask is None and n_workers < 1:
+        raise ValueError(f"workers: expected a whole number >= 1, got {workers!r}")
     if dask is not None:
         size = DEFAULT_CHUNK if chunk is None else chunk
+    elif n_workers > 1:  # enough tasks to keep every worker busy to the end
+        size = min(LOCAL_CHUNK, max(1, -(-len(todo) // n_workers))) if chunk is None else chunk
     else:  # one batch whose slots refill as drops finish, unless chunks are asked for
         size = max(1, len(todo)) if chunk is None else chunk
     chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
@@ -167,15 +180,24 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
         if dask is not None:
             backend = "dask"
             n_workers = run_on_dask(run_cases, [[s.case for s in c] for c in chunks], dask, done)
+        elif n_workers > 1 and len(chunks) > 1:
+            backend = "processes"
+            n_workers = min(n_workers, len(chunks))
+            pool = process_pool(n_workers, study.params)
+            try:
+                futs = {pool.submit(run_cases, [s.case for s in c]): k
+                        for k, c in enumerate(chunks)}
+                for fut in cf.as_completed(futs):
+                    done(futs[fut], fut.result())
+            except BaseException:
+                shutdown(pool)
+                raise
+            pool.shutdown()
         else:
-            backend = "threads"
-            n_workers = default_threads() if workers is None else int(workers)
-            if n_workers < 1:
-                raise ValueError(f"workers: expected a whole number >= 1, got {workers!r}")
+            backend, n_workers = "serial", 1
             for k, c in enumerate(chunks):
                 base = counts[0]
-                drops = run_batch([s.case for s in c], nthread=n_workers,
-                                  slots=SLOTS_PER_THREAD * n_workers,
+                drops = run_batch([s.case for s in c], nthread=1, slots=SLOTS_PER_THREAD,
                                   progress=lambda d, _t, b=base: bar.set(b + d))
                 done(k, drops)
     return DispersionResult(study, method, tuple(results), backend, n_workers,
