@@ -53,8 +53,8 @@ def main() -> None:
     r = ds.run_study(small, workers=cores, progress=False)
     flight = sum(x.sim_time for x in r.results)
     per = r.wall_s / a.drops
-    print(f"  {a.drops} drops in the study    {r.wall_s:7.2f} s  ({per:.3f} s a drop on "
-          f"{r.workers} {r.backend} worker(s), "
+    print(f"  {a.drops} drops in the study    {r.wall_s:7.2f} s  ({per:.3f} s a drop, "
+          f"{r.workers} worker(s), {r.backend}; "
           f"{flight / a.drops:.1f} s of flight each on average; "
           f"{sum(x.reached for x in r.results)} in lunar rotation)")
     print(f"  a drop in the study costs {per / single * alone.sim_time / (flight / a.drops):.2f}"
