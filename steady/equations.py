@@ -91,6 +91,69 @@ def scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aer
 
 
 @numba.njit(cache=True, error_model="numpy")
+def null_vector(J, previous):
+    """(ok, t): the unit null vector t (n,) of J (n - 1, n) with t . previous = 1 before it is
+    normed (so it points along `previous`); ok False where that system is singular or t is not
+    finite. Compiled for the continuation, which needs one each step."""
+    m, n = J.shape
+    A = np.empty((n, n))
+    A[:m] = J
+    A[m] = previous
+    b = np.zeros(n)
+    b[n - 1] = 1.0
+    # the same partial-pivot LU as LAPACK's gesv, by hand, so that a singular matrix is an answer
+    # and not an exception
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > abs(A[p, k]):
+                p = i
+        if A[p, k] == 0.0 or not math.isfinite(A[p, k]):
+            return False, b
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            b[k], b[p] = b[p], b[k]
+        for i in range(k + 1, n):
+            f = A[i, k] / A[k, k]
+            for j in range(k, n):
+                A[i, j] -= f * A[k, j]
+            b[i] -= f * b[k]
+    t = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= A[i, j] * t[j]
+        t[i] = acc / A[i, i]
+    norm = 0.0
+    for i in range(n):
+        norm += t[i] * t[i]
+    norm = math.sqrt(norm)
+    if not (math.isfinite(norm) and norm > 0.0):
+        return False, t
+    return True, t / norm
+
+
+@numba.njit(cache=True, error_model="numpy")
+def sub_residual(z, q0, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale, memory):
+    """The rows `rows` of the scaled residual at q0 with q0[cols] = z * zscale: a square
+    subsystem for MINPACK (one compiled call an evaluation); a residual that is not finite is
+    1e6 in every row (the trust region then backs off)."""
+    q = q0.copy()
+    for j in range(cols.size):
+        q[cols[j]] = z[j] * zscale[j]
+    g = scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, 1.0)
+    r = np.empty(rows.size)
+    finite = True
+    for i in range(rows.size):
+        r[i] = g[rows[i]]
+        finite = finite and math.isfinite(r[i])
+    if not finite:
+        r[:] = 1e6
+    return r
+
+
+@numba.njit(cache=True, error_model="numpy")
 def fd_jacobian(q, steps, cols, central, prm, table, masses, roots, tips, rest, scale, memory,
                 aero_scale):
     """Finite-difference Jacobian (11, len(cols)) of the scaled residual at q, by columns `cols`
@@ -215,6 +278,13 @@ class PaperSystem:
         return family_correct(up, t, J, fscale, rows, tol, max_iter, self.P, self.table,
                               self.masses, self.roots, self.tips, self.rest, self.residual_scale,
                               self.last_inflow)
+
+    def sub_residual(self, z, q0, cols, zscale, rows):
+        """Rows `rows` of :meth:`residual` at q0 with q0[cols] = z * zscale (compiled; see
+        :func:`sub_residual`)."""
+        return sub_residual(z, q0, cols, zscale, rows, self.P, self.table, self.masses,
+                            self.roots, self.tips, self.rest, self.residual_scale,
+                            self.last_inflow)
 
     def jacobian(self, q, steps, cols=None, *, central: bool = True, aero_scale: float = 1.0):
         """Finite-difference Jacobian (11, len(cols)) of :meth:`residual` at q (compiled: one

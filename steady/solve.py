@@ -39,6 +39,7 @@ from samara_mj.core.lunar import (Q_NAMES, adapt_start, body_euler, descent_spee
 from samara_mj.core.params import Params
 from samara_mj.core.status import Status
 
+from .equations import null_vector
 from .newton import damped_newton
 
 ResidualFn = Callable[[np.ndarray], np.ndarray]
@@ -217,9 +218,17 @@ def _powell(system, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarra
         q[cols] = z * scale
         return q
 
-    def f(z):
-        r = fun(state(z))[rows]
-        return r if np.all(np.isfinite(r)) else np.full(rows.size, 1e6)
+    if hasattr(system, "sub_residual"):  # compiled: one call an evaluation
+        q0c = np.ascontiguousarray(q0, dtype=float)
+        cols_i, rows_i = np.asarray(cols, dtype=np.int64), np.asarray(rows, dtype=np.int64)
+        scale_c = np.ascontiguousarray(scale, dtype=float)
+
+        def f(z):
+            return system.sub_residual(z, q0c, cols_i, scale_c, rows_i)
+    else:
+        def f(z):
+            r = fun(state(z))[rows]
+            return r if np.all(np.isfinite(r)) else np.full(rows.size, 1e6)
 
     jac = None
     if hasattr(system, "jacobian"):
@@ -361,16 +370,10 @@ class _Family:
 
 
 def _tangent(J: np.ndarray, previous: np.ndarray) -> np.ndarray | None:
-    """Unit null vector of J (10, 11) oriented along `previous` (11,)."""
-    A = np.vstack([J, previous])
-    b = np.zeros(J.shape[1])
-    b[-1] = 1.0
-    try:
-        t = np.linalg.solve(A, b)
-    except np.linalg.LinAlgError:
-        return None
-    n = np.linalg.norm(t)
-    return t / n if np.isfinite(n) and n > 0 else None
+    """Unit null vector of J (10, 11) oriented along `previous` (11,); None where singular."""
+    ok, t = null_vector(np.ascontiguousarray(J, dtype=float),
+                        np.ascontiguousarray(previous, dtype=float))
+    return t if ok else None
 
 
 def _correct(fam: _Family, up: np.ndarray, t: np.ndarray, J: np.ndarray):

@@ -205,3 +205,43 @@ def test_branch_search_lists_every_state_with_its_stability():
     assert search.family and search.nfev > 0
     spins = [s.spin_rate for s in states]
     assert spins == sorted(spins)
+
+
+def test_the_continuation_tangent_is_the_null_vector_of_the_family_jacobian():
+    """The compiled tangent: J t = 0 (to round-off), |t| = 1, oriented along the vector given;
+    a rank-deficient system is refused, not answered."""
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(10, 11))
+    previous = rng.normal(size=11)
+    ok, t = equations.null_vector(J, previous)
+    assert ok
+    assert np.max(np.abs(J @ t)) <= 1e-12 * np.max(np.abs(J))
+    assert abs(np.linalg.norm(t) - 1.0) <= 1e-14 and t @ previous > 0.0
+    reference = np.linalg.solve(np.vstack([J, previous]), np.eye(11)[-1])
+    assert np.allclose(t, reference / np.linalg.norm(reference), rtol=0, atol=1e-13)
+    J[3] = J[2]  # two equal rows: no unique null direction
+    J[4] = 0.0
+    ok, _ = equations.null_vector(J, np.zeros(11))
+    assert not ok
+
+
+def test_the_compiled_subsystem_is_the_residual_rows_it_names():
+    """What MINPACK sees: the rows of the scaled residual at the state with its columns set, bit
+    for bit the same as assembling it from the full residual; 1e6 where it is not finite."""
+    p = params("model-5lb")
+    system = equations.build(p)
+    q0 = steady("model-5lb").q * 1.01
+    cols = np.array([0, 1, 4, 5, 6, 7, 8, 9, 10])
+    rows = cols.copy()
+    scale = x_scale(p)[cols]
+    z = q0[cols] / scale * 0.99
+    q = q0.copy()
+    q[cols] = z * scale
+    system.last_inflow[0] = math.nan
+    expected = system.residual(q)[rows]
+    system.last_inflow[0] = math.nan
+    got = system.sub_residual(z, q0, cols, scale, rows)
+    assert np.array_equal(got, expected)
+    z_bad = z.copy()
+    z_bad[0] = math.nan
+    assert np.array_equal(system.sub_residual(z_bad, q0, cols, scale, rows), np.full(9, 1e6))
