@@ -4,7 +4,7 @@ Run by hand: ``python benchmarks/batch.py [--drops N] [--duration S] [--repeats 
 The drops are model-5lb released at spins spread over +-20 % of the default; each repeat times
 the serial loop and the batch on 1 and on all cores back to back, so a passing load on the
 machine hits them alike, and the median and best ratios are printed. Every batched result is
-checked against its serial twin bit for bit. Target (issue 11): >= 1.8x over serial on 2 cores.
+checked against its serial twin bit for bit. Target: >= 1.8x over serial on 2 cores.
 """
 from __future__ import annotations
 

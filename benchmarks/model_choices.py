@@ -2,7 +2,7 @@
 
 Run by hand: ``python benchmarks/model_choices.py [CONFIG] [--table-only] [--quick]`` (default
 model-5lb; ``--quick``: the baseline and two cases only, a few seconds). No speed target: it
-regenerates the table of docs/model.md section 6. Each choice of DESIGN section 1 (every other
+regenerates the table of docs/model.md section 6. Each open choice of docs/model.md section 3 (every other
 value of the enumerated choices: section table, kinematics, centre of pressure, pitch rate) is
 flipped or varied one at a time from the configuration's defaults; every case is solved from
 the automatic (cold) start, as `samara steady` does, and again by the final Newton alone started

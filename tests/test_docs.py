@@ -59,3 +59,18 @@ def test_a_page_speaks_of_the_project_only(page):
     text = page.read_text()
     for word in ("DESIGN.md", "DESIGN section", "issue #", "the issue", "audit"):
         assert word not in text, f"{page.name} mentions {word!r}"
+
+
+#: where the code says what it rests on: it cites its own docs, never a document outside the
+#: repository or a tracker's issue
+SOURCES = sorted(p for folder in ("samara_mj", "sim", "steady", "benchmarks", "docs", ".ci")
+                 for p in (ROOT / folder).rglob("*") if p.suffix in (".py", ".toml", "")
+                 and p.is_file() and "__pycache__" not in p.parts)
+_OUTSIDE = re.compile(r"DESIGN(\.md|\s+section)|\bissues?\s+#?\d+|\(issue\b")
+
+
+@pytest.mark.parametrize("source", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_the_code_cites_only_the_project(source):
+    text = source.read_text(errors="replace")
+    found = [m.group(0) for m in _OUTSIDE.finditer(text)]
+    assert not found, f"{source.relative_to(ROOT)} cites {found}"

@@ -1,6 +1,6 @@
 """The MuJoCo model of the decelerator, built with MuJoCo's model-editing API (``mujoco.MjSpec``).
 
-Two free bodies and four tension-only cords (DESIGN section 3):
+Two free bodies and four tension-only cords (docs/design.md, section 3):
 
 * ``centerbody``: body frame at its c.m., aligned with the centerbody frame of
   :mod:`samara_mj.geometry` (z1 along the cylinder axis toward the face carrying the wing root,
