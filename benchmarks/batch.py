@@ -8,7 +8,6 @@ checked against its serial twin bit for bit. Target: >= 1.8x over serial on 2 co
 """
 from __future__ import annotations
 
-import argparse
 import concurrent.futures as cf
 import dataclasses
 import statistics
@@ -21,7 +20,7 @@ from samara_mj.core.lunar import release_rates
 from samara_mj.sim.batch import DropCase, default_threads, run_batch
 from samara_mj.sim.drop import DropOptions, run_drop
 
-from _machine import machine_line  # benchmarks/_machine.py, beside this script
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
 
 def _identical(a, b) -> bool:
@@ -41,7 +40,7 @@ def _one_thread(cases):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__)
     ap.add_argument("--drops", type=int, default=8)
     ap.add_argument("--duration", type=float, default=6.0, help="s of flight per drop")
     ap.add_argument("--repeats", type=int, default=3)

@@ -17,7 +17,6 @@ steadiness tolerance).
 """
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import time
@@ -27,7 +26,7 @@ from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.steady import steady_state
 from samara_mj.studies.compare import QUANTITIES, relative_differences
 
-from _machine import machine_line  # benchmarks/_machine.py, beside this script
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
 TABLE1 = ("model-1.5lb", "model-5lb", "model-8lb", "model-17lb")
 
@@ -59,9 +58,7 @@ def _window_diff(drop, paper) -> dict | None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog=__doc__.partition("\n\n")[2])
+    ap = parser(__doc__)
     ap.add_argument("configs", nargs="*", help="built-in names or TOML paths (default: Table 1)")
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each solve (median)")
     ap.add_argument("--duration", type=float, default=60.0, help="s of flight at most per drop")

@@ -32,7 +32,6 @@ step, with fewer timed steps.
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import mujoco
@@ -45,7 +44,7 @@ from samara_mj.mj import state as mjstate
 from samara_mj.mj.model import MJCF_BUILTINS, build_model, quat_from_matrix
 from samara_mj.sim.drop import DEFAULT_DT
 
-from _machine import machine_line  # benchmarks/_machine.py, beside this script
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
 
 
@@ -164,9 +163,7 @@ def steps_per_second(p: Params, integrator: str, dt: float, n: int = 20000, *, c
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog=__doc__.partition("\n\n")[2])
+    ap = parser(__doc__)
     ap.add_argument("--configs", nargs="+", default=["model-5lb", "model-1.5lb"],
                     help="configurations of the drift table (default model-5lb model-1.5lb)")
     ap.add_argument("--t-end", type=float, default=1.0, help="s simulated per drift run")

@@ -9,7 +9,6 @@ cores); without it the 1,000-drop time is the per-drop time of the smaller batch
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 from samara_mj.core.config import load_params
@@ -17,7 +16,7 @@ from samara_mj.sim.batch import default_threads
 from samara_mj.sim.drop import run_drop
 from samara_mj.studies import dispersion as ds
 
-from _machine import machine_line  # benchmarks/_machine.py, beside this script
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
 
 def study(p, n: int, *, release_too: bool = True) -> ds.Study:
@@ -28,7 +27,7 @@ def study(p, n: int, *, release_too: bool = True) -> ds.Study:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__)
     ap.add_argument("--drops", type=int, default=64, help="drops in the measured batch")
     ap.add_argument("--full", action="store_true", help="also run 1,000 drops")
     ap.add_argument("--quick", action="store_true",

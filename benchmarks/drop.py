@@ -18,7 +18,6 @@ adds <= 10 %.
 """
 from __future__ import annotations
 
-import argparse
 import statistics
 import tempfile
 import time
@@ -34,7 +33,7 @@ from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.sim.recording import DropRecorder
 from samara_mj.sim.scenarios import release
 
-from _machine import machine_line  # benchmarks/_machine.py, beside this script
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
 RATIO_TARGET = 0.6      # drop steps/s over bare steps/s, at least
 REALTIME_TARGET = 12.0  # the drop from release, x real time, at least
@@ -66,9 +65,7 @@ def mj_steps_per_second(p, options: DropOptions, steps: int, *, aero: bool) -> f
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog=__doc__.partition("\n\n")[2])
+    ap = parser(__doc__)
     ap.add_argument("--config", default="model-5lb", help="built-in name or TOML path")
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each figure (median)")
     ap.add_argument("--steps", type=int, default=20000, help="mj_step steps per bare timing")

@@ -19,7 +19,6 @@ and the differences from the baseline -- and (unless ``--table-only``) the notes
 """
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 
@@ -31,7 +30,7 @@ from samara_mj.steady import equations, steady_state
 from samara_mj.steady.newton import damped_newton
 from samara_mj.steady.solve import TOLERANCE, x_scale
 
-from _machine import machine_line  # benchmarks/_machine.py, beside this script
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
 #: the enumerated choices: key -> every value it may take
 CHOICES = {"model.section_table": SECTION_TABLES, "model.kinematics": KINEMATICS,
@@ -99,9 +98,7 @@ def _same(a, b) -> bool:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog=__doc__.partition("\n\n")[2])
+    ap = parser(__doc__)
     ap.add_argument("config", nargs="?", default="model-5lb", help="built-in name or TOML path")
     ap.add_argument("--table-only", action="store_true", help="leave out the notes below the table")
     ap.add_argument("--quick", action="store_true",

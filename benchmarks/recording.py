@@ -21,10 +21,7 @@ machine, and more so on two cores, the overhead swings by several per cent from 
 """
 from __future__ import annotations
 
-import argparse
 import math
-import os
-import platform
 import statistics
 import sys
 import tempfile
@@ -39,6 +36,8 @@ from samara_mj.core.layout import O, O_SIZE
 from samara_mj.sim.reader import read_recording
 from samara_mj.sim.recording import DropRecorder
 from samara_mj.sim.series import DropLayout
+
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
 #: recording adds at most this much to the wall time of a drop of TARGET_SIM_S s or more
 OVERHEAD_TARGET = 0.10
@@ -203,9 +202,7 @@ def real(sim_s, folder, repeats=3):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog=__doc__.partition("\n\n")[2])
+    ap = parser(__doc__)
     ap.add_argument("--sim-s", type=float, default=60.0, help="s of synthetic drop states")
     ap.add_argument("--sample-dt", type=float, default=2e-3,
                     help="s between samples (a drop's default, DropOptions.sample_dt)")
@@ -221,11 +218,7 @@ def main(argv=None):
     if args.quick:
         args.sim_s, args.real, unbatched_s, args.repeats = 2.0, 1.0, 0.5, 1
     import rerun
-    la = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
-    print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} cores, python {platform.python_version()}, rerun-sdk "
-          f"{rerun.__version__}, numpy {np.__version__}; load average {la[0]:.2f} {la[1]:.2f} "
-          f"{la[2]:.2f} (1, 5, 15 min)")
+    print(machine_line(rerun_sdk=rerun.__version__, numpy=np.__version__))
     with tempfile.TemporaryDirectory() as d:
         synthetic(args.sim_s, args.sample_dt, d)
         unbatched(args.sample_dt, args.rate, d, sim_s=unbatched_s)

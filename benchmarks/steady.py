@@ -17,7 +17,6 @@ process (numba compiling or loading its cache) is done before any timing and not
 """
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import time
@@ -26,7 +25,7 @@ from samara_mj.core import units
 from samara_mj.core.config import BUILTIN_NAMES, config_value, load_params, update_params
 from samara_mj.steady import steady_state
 
-from _machine import machine_line  # benchmarks/_machine.py, beside this script
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
 COLD_TARGET_S = 0.010
 WARM_TARGET_S = 0.0005
@@ -50,9 +49,7 @@ def _stability_s(r) -> float:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog=__doc__.partition("\n\n")[2])
+    ap = parser(__doc__)
     ap.add_argument("--cold", type=int, default=5, help="repeats of the cold solve (median)")
     ap.add_argument("--warm", type=int, default=20, help="warm solves in the chain (median)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",

@@ -16,7 +16,6 @@ Target: 1,000 points without per-point stability in <= 3 s on two cores.
 """
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import sys
@@ -25,7 +24,7 @@ import time
 from samara_mj.studies.parallel import default_workers
 from samara_mj.studies.sweep import CHUNK_POINTS, sweep
 
-from _machine import machine_line  # benchmarks/_machine.py, beside this script
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
 TARGET_S = 3.0
 
@@ -55,9 +54,7 @@ def _summary(result) -> list[str]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog=__doc__.partition("\n\n")[2])
+    ap = parser(__doc__)
     ap.add_argument("--workers", type=int, default=default_workers(),
                     help="local worker processes (default min(2, CPUs))")
     ap.add_argument("--repeats", type=int, default=3, help="timed repeats per mode (median)")
