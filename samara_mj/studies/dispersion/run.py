@@ -1,10 +1,10 @@
 """Running a dispersion study: every sample's drop through the batch path, here or on Dask, or
 every sample's steady state by continuation from the nominal one (the fast path).
 
-Drops run in chunks through :func:`samara_mj.sim.batch.run_batch` on this machine's cores, or
-one chunk per Dask task (each task a batch of many drops). A batched drop is bit-identical to the
-same drop alone, and every sample is fixed by the seed and its index, so the results do not
-depend on the chunking, the thread count or where the chunks run.
+Drops run in chunks, each a one-thread :func:`samara_mj.sim.batch.run_batch`: in this process,
+on a pool of local worker processes (one per core), or one chunk per Dask task. A batched drop is
+bit-identical to the same drop alone, and every sample is fixed by the seed and its index, so
+the results do not depend on the chunking, the worker count or where the chunks run.
 
 Results are SI :class:`SampleResult` records; units are converted when the study is written.
 """
@@ -182,17 +182,7 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
             n_workers = run_on_dask(run_cases, [[s.case for s in c] for c in chunks], dask, done)
         elif n_workers > 1 and len(chunks) > 1:
             backend = "processes"
-            n_workers = min(n_workers, len(chunks))
-            pool = process_pool(n_workers, study.params)
-            try:
-                futs = {pool.submit(run_cases, [s.case for s in c]): k
-                        for k, c in enumerate(chunks)}
-                for fut in cf.as_completed(futs):
-                    done(futs[fut], fut.result())
-            except BaseException:
-                shutdown(pool)
-                raise
-            pool.shutdown()
+            n_workers = _on_processes([[s.case for s in c] for c in chunks], n_workers, done)
         else:
             backend, n_workers = "serial", 1
             for k, c in enumerate(chunks):
@@ -202,6 +192,23 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
                 done(k, drops)
     return DispersionResult(study, method, tuple(results), backend, n_workers,
                             time.perf_counter() - t0)
+
+
+def _on_processes(chunks: list[list[DropCase]], n_workers: int, done) -> int:
+    """Each chunk of drops as one task (:func:`run_cases`) on a pool of local worker processes
+    (at most one per chunk); done(k, drops) with each chunk's results as it finishes. Returns
+    the workers used. (Processes, not a batch's threads: see :func:`run_study`.)"""
+    n_workers = min(n_workers, len(chunks))
+    pool = process_pool(n_workers, chunks[0][0].params)
+    try:
+        futs = {pool.submit(run_cases, c): k for k, c in enumerate(chunks)}
+        for fut in cf.as_completed(futs):
+            done(futs[fut], fut.result())
+    except BaseException:
+        shutdown(pool)
+        raise
+    pool.shutdown()
+    return n_workers
 
 
 def _steady(study: Study, plan: list[Sample], with_stability: bool,
@@ -240,8 +247,16 @@ def _check(plan: list[Sample], results: list[SampleResult], n: int,
     picked = [s for s in plan if s.case is not None and results[s.index].sink_rate is not None][:n]
     if not picked:
         return None
-    drops = run_batch([s.case for s in picked], nthread=workers or default_threads(),
-                      progress=False)
+    n_workers = min(workers or default_threads(), len(picked))
+    if n_workers > 1:  # on processes, as the drops of a study
+        chunks = [[s.case for s in picked[j::n_workers]] for j in range(n_workers)]
+        parts: list = [None] * n_workers
+        _on_processes(chunks, n_workers, parts.__setitem__)
+        drops = [None] * len(picked)
+        for j, part in enumerate(parts):
+            drops[j::n_workers] = part
+    else:
+        drops = run_cases([s.case for s in picked])
     sink = spin = cone = 0.0
     used = []
     for s, d in zip(picked, drops):
