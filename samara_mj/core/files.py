@@ -106,10 +106,6 @@ def check_output(path: str | os.PathLike, *, inputs: Iterable[str | os.PathLike]
             raise OutputRefused(f"{flag}: {text} is a directory")
         if stat.S_ISBLK(mode) or stat.S_ISSOCK(mode):
             raise OutputRefused(f"{flag}: {text} is a device or socket, not a file")
-        if stat.S_ISCHR(mode) or stat.S_ISFIFO(mode):  # written through: its folder is not used
-            if not os.access(target, os.W_OK):
-                raise OutputRefused(f"{flag}: {text} is not writable")
-            return target
     check_folder(target.parent, flag)
     return target
 
