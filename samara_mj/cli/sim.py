@@ -26,6 +26,7 @@ from samara_mj.studies.report import comparison_dict, drop_dict, drop_table
 
 from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, angle, cannot_write, emit,
                      inputs, number, output_path, write_stdout)
+from .view import open_recording
 
 #: bytes a recording grows by per sample at most (a scene frame is about 0.9 KiB, the series
 #: 0.1 KiB); with the recorder's batch of samples, the most one send can add to the file
@@ -255,7 +256,6 @@ def cmd_drop(args) -> int:
         sys.stderr.write(f"samara: {cannot_write(failed)}\n")
         return EXIT_FAILED
     if args.open and rec is not None:
-        from .view import open_recording
         started, line = open_recording(rec.path)
         if not started:
             sys.stderr.write(f"samara: {line}\n")
