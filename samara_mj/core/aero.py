@@ -22,6 +22,7 @@ from .inflow import induced_velocity
 from .params import Params
 from .layout import O, O_SIZE, P, P_SIZE
 from .tables import TABLE_MOMENT_REFERENCE, cylinder_coefficients, samara_section
+from .mat3 import cross_parts as _crs, mtv_parts as _tmul, mv_parts as _mul
 
 _DEG = math.pi / 180.0
 _INFLOW_TOL = 1e-13  # relative tolerance of the in-flow root, m/s per (m/s of speed scale)
@@ -82,33 +83,6 @@ def section_coefficients(alpha: float, table: np.ndarray) -> tuple[float, float,
     return (table[0, i] + f * (table[0, i + 1] - table[0, i]),
             table[1, i] + f * (table[1, i + 1] - table[1, i]),
             table[2, i] + f * (table[2, i + 1] - table[2, i]))
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _tmul(R, a0, a1, a2):
-    """R^T a for R (3, 3) and a given by components: a tuple (no BLAS, no allocation)."""
-    return (R[0, 0] * a0 + R[1, 0] * a1 + R[2, 0] * a2,
-            R[0, 1] * a0 + R[1, 1] * a1 + R[2, 1] * a2,
-            R[0, 2] * a0 + R[1, 2] * a1 + R[2, 2] * a2)
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _mul(R, a0, a1, a2):
-    """R a for R (3, 3) and a given by components: a tuple."""
-    return (R[0, 0] * a0 + R[0, 1] * a1 + R[0, 2] * a2,
-            R[1, 0] * a0 + R[1, 1] * a1 + R[1, 2] * a2,
-            R[2, 0] * a0 + R[2, 1] * a1 + R[2, 2] * a2)
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _crs(a0, a1, a2, b0, b1, b2):
-    """a x b by components."""
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 @numba.njit(cache=True, error_model="numpy")
