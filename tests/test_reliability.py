@@ -1190,6 +1190,42 @@ def test_an_output_that_is_an_input_is_refused_and_the_input_kept(capsys, tmp_pa
     assert sorted(os.listdir(tmp_path)) == ["cfg.toml", "hard.toml", "link.toml"]
 
 
+def test_the_built_in_configurations_files_are_inputs_of_every_command():
+    """A built-in name reads a file of the package: `mjcf model-5lb -o <that file>` (or any
+    output onto any built-in's file) would break every later command. Every built-in's file,
+    resolved as the package reads it, is among the inputs no output may replace."""
+    from importlib import resources
+
+    from samara_mj.cli.common import inputs
+    from samara_mj.core.config import BUILTIN_NAMES
+    files = {os.path.realpath(p) for p in inputs(cli.build_parser().parse_args(
+        ["mjcf", "model-1.5lb"]))}
+    for name in BUILTIN_NAMES:
+        path = os.path.realpath(resources.files("samara_mj.configs").joinpath(f"{name}.toml"))
+        assert os.path.isfile(path) and path in files, name
+
+
+@pytest.mark.parametrize("argv", [
+    ["mjcf", "model-5lb", "-o", "{builtin}"], ["mjcf", "model-8lb", "-o", "{builtin}"],
+    ["drop", "model-5lb", "--rrd", "{builtin}"], ["drop", "model-5lb", "--no-rrd", "--csv",
+                                                   "{builtin}"],
+    ["sweep", "model-5lb", "--vary", "wing.span_in=7:8:2", "--out", "{folder}", "--stem",
+     "built"],
+], ids=lambda a: "-".join(a[:2]) + ("-" + a[-2] if a[0] != "sweep" else ""))
+def test_an_output_onto_a_built_in_configuration_is_refused(capsys, tmp_path, monkeypatch, argv):
+    """The same refusal end to end, on a stand-in for the package's file (the test never aims
+    an output at the installed one): the built-in files are where inputs() says they are."""
+    import samara_mj.cli.common as common
+    stand_in = tmp_path / "built.csv" if argv[0] == "sweep" else tmp_path / "model-5lb.toml"
+    stand_in.write_text("kept\n", encoding="utf-8")
+    monkeypatch.setattr(common, "builtin_files", lambda: [str(stand_in)])
+    monkeypatch.chdir(tmp_path)
+    names = {"builtin": str(stand_in), "folder": str(tmp_path)}
+    code, out, err = run(capsys, *[a.format(**names) for a in argv])
+    assert code == EXIT_BAD_INPUT and "one of the inputs" in _one_line(err) and out == ""
+    assert stand_in.read_text(encoding="utf-8") == "kept\n"
+
+
 # work lost late: outputs checked up front; a set written whole or not at all; I/O is not input
 
 @pytest.mark.parametrize("command", ["sweep", "figures"])

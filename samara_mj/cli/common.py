@@ -9,7 +9,7 @@ import os
 import sys
 from typing import Any
 
-from samara_mj.core.config import BUILTIN_NAMES
+from samara_mj.core.config import BUILTIN_NAMES, builtin_files
 from samara_mj.core.files import OutputRefused, check_output
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -107,9 +107,11 @@ def add_json(p: argparse.ArgumentParser) -> None:
 
 
 def inputs(args) -> list[str]:
-    """The files the command reads (its configuration, when it is a file): never outputs."""
+    """The files the command reads, which no output may replace: its configuration when it is a
+    file, and the built-in configurations' files (a built-in name reads one of them)."""
     cfg = getattr(args, "config", None)
-    return [cfg] if cfg and cfg not in BUILTIN_NAMES and os.path.exists(cfg) else []
+    given = [cfg] if cfg and cfg not in BUILTIN_NAMES and os.path.exists(cfg) else []
+    return given + builtin_files()
 
 
 def output_path(args, path, flag: str):

@@ -4,7 +4,6 @@ other commands start without scipy.stats, SALib, pyarrow and matplotlib)."""
 from __future__ import annotations
 
 import math
-import os
 
 from samara_mj.core import units
 from samara_mj.core.config import ConfigError, load_params
@@ -16,7 +15,7 @@ from samara_mj.studies.dispersion import plan as ds_plan
 from samara_mj.studies.dispersion.summary import UNITS
 from samara_mj.studies.parallel import dask_client
 
-from .common import EXIT_FAILED, EXIT_OK, BadInput, emit
+from .common import EXIT_FAILED, EXIT_OK, BadInput, emit, inputs
 from .studies import out_dir, safe_stem, stem_of
 
 _ROWS = ("sink_rate", "spin_rate", "cone_angle", "time_to_steady", "altitude_lost",
@@ -40,7 +39,7 @@ def _study(args, params) -> ds.Study:
         raise BadInput(str(err)) from None
 
 
-def _record(args, study: ds.Study, out, stem: str, inputs) -> str | None:
+def _record(args, study: ds.Study, out, stem: str) -> str | None:
     """Drop sample --record again with a recorder (the same drop: it depends on nothing else)."""
     if args.record is None:
         return None
@@ -122,7 +121,6 @@ def cmd_dispersion(args) -> int:
                        "steady answer per sample")
     out = out_dir(args.out)
     stem = stem_of(args.stem, "--stem") if args.stem else f"{safe_stem(params.name)}-dispersion"
-    inputs = [args.config] if os.path.exists(args.config) else []
     client = None
     if args.dask is not None:
         try:
@@ -140,8 +138,8 @@ def cmd_dispersion(args) -> int:
             client.close()
     summary = ds.summarize(result)
     try:
-        files = ds.write_all(result, summary, out, stem, inputs=inputs)
-        recording = _record(args, study, out, stem, inputs)
+        files = ds.write_all(result, summary, out, stem, inputs=inputs(args))
+        recording = _record(args, study, out, stem)
     except OutputRefused as err:
         raise BadInput(str(err)) from None
     if recording is not None:

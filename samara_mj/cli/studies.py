@@ -6,7 +6,6 @@ targets, a sweep in which no point converged), 2 bad input (one line naming the 
 from __future__ import annotations
 
 import math
-import os
 import re
 from pathlib import Path
 
@@ -21,8 +20,8 @@ from samara_mj.studies.sweep import sweep, to_dict, write_all
 from samara_mj.studies.sweep.plan import STABILITY_MODES
 from samara_mj.studies.parallel import dask_client
 
-from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, add_json, emit, positive_int,
-                     shown, too_large)
+from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, add_json, emit, inputs,
+                     positive_int, shown, too_large)
 
 _EXAMPLE = "e.g. --vary wing.span_in=5:10:11"
 #: the most points a sweep from the command line may have, all --vary together (planning alone
@@ -120,7 +119,7 @@ def cmd_sweep(args) -> int:
             args.dask.close()
     stem = stem or safe_stem(result.name)
     try:
-        files = write_all(result, out, stem, inputs=[args.config] if os.path.exists(args.config) else [])
+        files = write_all(result, out, stem, inputs=inputs(args))
     except OutputRefused as err:
         raise BadInput(str(err)) from None
     payload = {"converged": result.n_failed < result.n_points, "n_points": result.n_points,

@@ -271,6 +271,18 @@ def _unknown_table(table: str, *, source: str | None = None) -> ConfigError:
 
 
 # --- reading ----------------------------------------------------------------------------------
+def builtin_files() -> list[str]:
+    """The paths of the built-in configurations' files, where the package is installed as
+    files (not, say, from a zip): what every command may read, so no output may land on them."""
+    out = []
+    for name in BUILTIN_NAMES:
+        try:
+            out.append(os.fspath(resources.files("samara_mj.configs").joinpath(f"{name}.toml")))
+        except TypeError:  # a resource that is not a file on disk
+            pass
+    return out
+
+
 @functools.lru_cache(maxsize=None)
 def _builtin_data(name: str) -> dict:
     """The parsed built-in `name` (cached: sweeps reload with overrides many times)."""
@@ -820,6 +832,6 @@ def format_defaults() -> str:
 __all__ = [
     "BUILTIN_NAMES", "TABLES", "WING_SOLUTION_KEYS", "KEYS", "REQUIRED", "DERIVED", "DEFAULTS",
     "Default",
-    "ConfigError", "axis_label", "config_value", "key_kind", "load_config", "load_params", "to_params",
+    "ConfigError", "axis_label", "builtin_files", "config_value", "key_kind", "load_config", "load_params", "to_params",
     "update_params", "validate_config", "dump_toml", "format_defaults",
 ]
