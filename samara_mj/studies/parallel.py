@@ -157,6 +157,23 @@ def dask_client(address):
 
 
 
+def run_on_pool(fn, tasks, n: int, done, first_params=None) -> int:
+    """Run fn(task) for every task on n local worker processes (:func:`process_pool`, at most
+    one per task); done(k, result) as each finishes; returns the workers used. An error in a
+    task, or a signal, stops the pool at once and is raised here."""
+    n = max(1, min(n, len(tasks)))
+    pool = process_pool(n, first_params)
+    try:
+        futs = {pool.submit(fn, task): k for k, task in enumerate(tasks)}
+        for fut in cf.as_completed(futs):
+            done(futs[fut], fut.result())
+    except BaseException:
+        shutdown(pool)
+        raise
+    pool.shutdown(wait=True)
+    return n
+
+
 def run_on_dask(fn, tasks, address, done) -> int:
     """Run fn(task) for every task on a Dask distributed cluster (`address`, or a Client);
     done(k, result) as each finishes; returns the number of workers seen. An error in a task
@@ -177,4 +194,4 @@ def run_on_dask(fn, tasks, address, done) -> int:
 
 
 __all__ = ["DASK_TIMEOUT", "dask_client", "default_workers", "process_pool", "run_on_dask",
-           "shutdown", "worker_init"]
+           "run_on_pool", "shutdown", "worker_init"]

@@ -10,7 +10,6 @@ Results are SI :class:`SampleResult` records; units are converted when the study
 """
 from __future__ import annotations
 
-import concurrent.futures as cf
 import math
 import time
 from dataclasses import dataclass
@@ -23,7 +22,7 @@ from samara_mj.core.status import Status
 from samara_mj.sim.batch import DropCase, default_threads, run_batch
 from samara_mj.sim.drop import DropResult
 from samara_mj.steady import steady_state
-from samara_mj.studies.parallel import process_pool, run_on_dask, shutdown
+from samara_mj.studies.parallel import run_on_dask, run_on_pool
 
 from .keys import METHODS
 from .plan import Sample, Study, samples
@@ -198,17 +197,7 @@ def _on_processes(chunks: list[list[DropCase]], n_workers: int, done) -> int:
     """Each chunk of drops as one task (:func:`run_cases`) on a pool of local worker processes
     (at most one per chunk); done(k, drops) with each chunk's results as it finishes. Returns
     the workers used. (Processes, not a batch's threads: see :func:`run_study`.)"""
-    n_workers = min(n_workers, len(chunks))
-    pool = process_pool(n_workers, chunks[0][0].params)
-    try:
-        futs = {pool.submit(run_cases, c): k for k, c in enumerate(chunks)}
-        for fut in cf.as_completed(futs):
-            done(futs[fut], fut.result())
-    except BaseException:
-        shutdown(pool)
-        raise
-    pool.shutdown()
-    return n_workers
+    return run_on_pool(run_cases, chunks, n_workers, done, chunks[0][0].params)
 
 
 def _steady(study: Study, plan: list[Sample], with_stability: bool,

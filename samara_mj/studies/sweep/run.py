@@ -12,7 +12,6 @@ are converted only when the sweep is written (:mod:`samara_mj.studies.sweep.writ
 """
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
 import math
 import time
@@ -27,7 +26,7 @@ from samara_mj.core.progress import Progress, ProgressArg
 from samara_mj.core.status import Status
 from samara_mj.steady import SteadyResult, stability, steady_state
 
-from samara_mj.studies.parallel import default_workers, process_pool, run_on_dask, shutdown
+from samara_mj.studies.parallel import default_workers, run_on_dask, run_on_pool
 
 from .plan import SweepPlan
 
@@ -279,16 +278,8 @@ def execute(plans: Sequence[SweepPlan], *, workers=None, dask_address=None,
                 for k, task in enumerate(tasks):
                     done(k, run_chunk(task))
             else:
-                backend, n_workers = "processes", n
-                pool = process_pool(n, plans[0].params[0])
-                try:
-                    futs = {pool.submit(run_chunk, task): k for k, task in enumerate(tasks)}
-                    for fut in cf.as_completed(futs):
-                        done(futs[fut], fut.result())
-                except BaseException:
-                    shutdown(pool)
-                    raise
-                pool.shutdown(wait=True)
+                backend = "processes"
+                n_workers = run_on_pool(run_chunk, tasks, n, done, plans[0].params[0])
     wall = time.perf_counter() - t0
     out = []
     for pi, plan in enumerate(plans):
