@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import mujoco
+import numba
 import numpy as np
 from mujoco.batch import Batch
 
@@ -54,6 +55,40 @@ _BAD = tuple(int(w) for w in BAD_STATE)
 _WHAT = {int(mujoco.mjtWarning.mjWARN_BADQPOS): "MuJoCo: Nan, Inf or huge value in QPOS",
          int(mujoco.mjtWarning.mjWARN_BADQVEL): "MuJoCo: Nan, Inf or huge value in QVEL",
          int(mujoco.mjtWarning.mjWARN_BADQACC): "MuJoCo: Nan, Inf or huge value in QACC"}
+
+
+#: what :func:`_triage` found of a drop at a sample (bits of its flag)
+BAD, LANDED, REVOLUTION, STOP = 1, 2, 4, 8
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _triage(active, before, sim_time, track, warning, bad_warnings, grounded, t_stop, steps,
+            max_steps, substeps, flags):
+    """After a sample step of the drops `active` (k,): counts their steps and sets flags[j]
+    (k,) to the BAD, LANDED, REVOLUTION and STOP bits of drop active[j]; returns how many drops
+    have a flag. before (k,) : each drop's time before the step, s; sim_time (n,), track (n,
+    K_SIZE), warning (n, mjNWARN, 2), grounded, t_stop (s), steps, max_steps (n,) : per slot.
+    Compiled, because the threads wait while this runs once a sample."""
+    flagged = 0
+    for j in range(active.shape[0]):
+        i = active[j]
+        steps[i] += substeps
+        now = sim_time[i]
+        bad = now < before[j] or track[i, K.BAD] != 0.0
+        for w in bad_warnings:
+            bad |= warning[i, w, 1] > 0
+        f = 0
+        if bad:
+            f = BAD | STOP
+        elif grounded[i] and track[i, K.Z] <= 0.0:
+            f = LANDED | STOP
+        elif track[i, K.REV] != 0.0:
+            f = REVOLUTION
+        if now >= t_stop[i] or steps[i] >= max_steps[i]:
+            f |= STOP
+        flags[j] = f
+        flagged += f != 0
+    return flagged
 
 
 def default_threads() -> int:
@@ -143,36 +178,39 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
     substeps, step_dt = first.substeps, first.sample_dt
     active = np.arange(k, dtype=np.int64)
     finished = 0
+    bad_warnings = np.array(_BAD, dtype=np.int64)
     warnings_seen: list[str] = []
     bar = Progress(n, f"{n} drops", unit="drop", progress=progress)
     wall0 = time.perf_counter()
     try:
         with callback.installed(), collect_warnings(warnings_seen):
             while active.size:
-                before = sim_time[active]
-                blown = active[windy[active]]
-                if blown.size:
-                    blow(qpos, user, blown, step_dt, winds)
-                batch.step(active, nstep=substeps)
+                every = active.size == k  # None steps them all, without checking the ids
+                before = sim_time.copy() if every else sim_time[active]
+                if windy.any():
+                    blown = active[windy[active]]
+                    if blown.size:
+                        blow(qpos, user, blown, step_dt, winds)
+                batch.step(None if every else active, nstep=substeps)
                 advance(qpos, qvel, user, active, step_dt, track)
-                steps[active] += substeps
-                now = sim_time[active]
-                bad = ((now < before) | (track[active, K.BAD] != 0.0)
-                       | (batch.warning[active][:, _BAD, 1].sum(axis=1) > 0))
-                landed = ~bad & grounded[active] & (track[active, K.Z] <= 0.0)
-                stop = bad | landed | (now >= t_stop[active]) | (steps[active] >= max_steps[active])
-                for j in np.flatnonzero(bad | landed | (track[active, K.REV] != 0.0)):
+                flags = np.zeros(active.size, dtype=np.int64)
+                if not _triage(active, before, sim_time, track, batch.warning, bad_warnings,
+                               grounded, t_stop, steps, max_steps, substeps, flags):
+                    continue
+                for j in np.flatnonzero(flags & (BAD | LANDED | REVOLUTION)):
                     slot = active[j]
                     f = flights[owner[slot]]
                     f.steps = int(steps[slot])
-                    if bad[j]:
+                    if flags[j] & BAD:
                         f.t = float(before[j])
                         f.blew_up(f.t, _what(batch.warning[slot]))
-                    elif landed[j]:
-                        f.landed(float(now[j]), track[slot])
+                    elif flags[j] & LANDED:
+                        f.landed(float(sim_time[slot]), track[slot])
                     else:
-                        f.sampled(float(now[j]), track[slot], ten_length[slot])
-                    stop[j] |= not f.running
+                        f.sampled(float(sim_time[slot]), track[slot], ten_length[slot])
+                    if not f.running:
+                        flags[j] |= STOP
+                stop = (flags & STOP) != 0
                 if not stop.any():
                     continue
                 refilled = False
