@@ -18,8 +18,8 @@ import numpy as np
 
 from samara_mj.core import aero, cords, geometry
 from samara_mj.core.layout import O, O_SIZE, slots
-from samara_mj.core.lunar import lunar_state
-from samara_mj.core.mat3 import mtv
+from samara_mj.core.lunar import lunar_state_into
+from samara_mj.core.mat3 import mtv_parts
 from samara_mj.core.params import Params
 
 #: Layout of the packed masses, inertias, gravity and cord stiffness (SI).
@@ -41,7 +41,13 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
     solve from (m/s; NaN: none), the same root to solver tolerance either way.
     """
     m1, m2 = masses[S.M1], masses[S.M2]
-    x1, R1, v1, w1, x2, R2, v2, w2, a1, a2, spin = lunar_state(q, m1, m2)
+    # four scratch arrays in all, the states' vectors and matrices their rows: no allocation
+    # per vector (at a few microseconds a residual, allocation was half its cost)
+    vec = np.empty((8, 3))
+    rot = np.empty((2, 3, 3))
+    lunar_state_into(q, m1, m2, vec, rot)
+    x1, v1, w1, x2, v2, w2, a1, a2 = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7]
+    R1, R2 = rot[0], rot[1]
     aero_out[:] = 0.0
     if aero_scale != 0.0:
         aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(6), w_guess, aero_out)
@@ -49,31 +55,32 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
     cl = np.zeros(12)
     cords.cord_loads(roots, tips, rest, masses[S.K], x1, R1, x2, R2, cl, tensions)
     grav = masses[S.G] if gravity_on else 0.0
-    F1 = aero_out[O.F1:O.F1 + 3] + cl[0:3]
-    M1 = aero_out[O.M1:O.M1 + 3] + cl[3:6]
-    F2 = aero_out[O.F2:O.F2 + 3] + cl[6:9]
-    M2 = aero_out[O.M2:O.M2 + 3] + cl[9:12]
-    F1[2] -= m1 * grav
-    F2[2] -= m2 * grav
+    a = aero_out
+    F10, F11, F12 = a[O.F1] + cl[0], a[O.F1 + 1] + cl[1], a[O.F1 + 2] + cl[2]
+    M10, M11, M12 = a[O.M1] + cl[3], a[O.M1 + 1] + cl[4], a[O.M1 + 2] + cl[5]
+    F20, F21, F22 = a[O.F2] + cl[6], a[O.F2 + 1] + cl[7], a[O.F2 + 2] + cl[8]
+    M20, M21, M22 = a[O.M2] + cl[9], a[O.M2 + 1] + cl[10], a[O.M2 + 2] + cl[11]
+    F12 -= m1 * grav
+    F22 -= m2 * grav
     # centerbody Euler equations in body axes: 0 = h x w + M (Eqs. 1-3 with h-dot = 0)
-    wb1 = mtv(R1, w1)
-    mb1 = mtv(R1, M1)
-    h1 = np.array([masses[S.I1] * wb1[0], masses[S.I1 + 1] * wb1[1], masses[S.I1 + 2] * wb1[2]])
-    G[0] = h1[1] * wb1[2] - h1[2] * wb1[1] + mb1[0]
-    G[1] = h1[2] * wb1[0] - h1[0] * wb1[2] + mb1[1]
-    G[2] = h1[0] * wb1[1] - h1[1] * wb1[0] + mb1[2]
-    G[3] = F1[2]
+    wb10, wb11, wb12 = mtv_parts(R1, w1[0], w1[1], w1[2])
+    mb10, mb11, mb12 = mtv_parts(R1, M10, M11, M12)
+    h10, h11, h12 = masses[S.I1] * wb10, masses[S.I1 + 1] * wb11, masses[S.I1 + 2] * wb12
+    G[0] = h11 * wb12 - h12 * wb11 + mb10
+    G[1] = h12 * wb10 - h10 * wb12 + mb11
+    G[2] = h10 * wb11 - h11 * wb10 + mb12
+    G[3] = F12
     # tip rod Euler equations about its transverse axes x2, y2
-    wb2 = mtv(R2, w2)
-    mb2 = mtv(R2, M2)
-    h2 = np.array([masses[S.I2] * wb2[0], masses[S.I2 + 1] * wb2[1], masses[S.I2 + 2] * wb2[2]])
-    G[4] = h2[1] * wb2[2] - h2[2] * wb2[1] + mb2[0]
-    G[5] = h2[2] * wb2[0] - h2[0] * wb2[2] + mb2[1]
-    G[6] = F2[0] - m2 * a2[0]
-    G[7] = F2[1] - m2 * a2[1]
-    G[8] = F2[2]
-    G[9] = F1[0] - m1 * a1[0]
-    G[10] = F1[1] - m1 * a1[1]
+    wb20, wb21, wb22 = mtv_parts(R2, w2[0], w2[1], w2[2])
+    mb20, mb21, _ = mtv_parts(R2, M20, M21, M22)
+    h20, h21, h22 = masses[S.I2] * wb20, masses[S.I2 + 1] * wb21, masses[S.I2 + 2] * wb22
+    G[4] = h21 * wb22 - h22 * wb21 + mb20
+    G[5] = h22 * wb20 - h20 * wb22 + mb21
+    G[6] = F20 - m2 * a2[0]
+    G[7] = F21 - m2 * a2[1]
+    G[8] = F22
+    G[9] = F10 - m1 * a1[0]
+    G[10] = F11 - m1 * a1[1]
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -12,7 +12,6 @@ import numpy as np
 
 from . import geometry
 from .geometry import CORD_ROOT, CORD_TIP
-from .mat3 import mv
 from .params import Params
 
 
@@ -34,22 +33,35 @@ def cord_loads(root_sites, tip_sites, rest, stiffness, x1, R1, x2, R2, out, tens
     Cord order and ends as geometry.CORDS (CORD_ROOT, CORD_TIP: site indices, 0 = LE, 1 = TE).
     """
     out[:] = 0.0
-    for i in range(4):
-        ra = mv(R1, root_sites[CORD_ROOT[i]])
-        rb = mv(R2, tip_sites[CORD_TIP[i]])
-        dvec = (x2 + rb) - (x1 + ra)
-        length = math.sqrt(dvec[0] ** 2 + dvec[1] ** 2 + dvec[2] ** 2)
+    for i in range(4):  # by components: no allocation (the residual's inner loop)
+        a = root_sites[CORD_ROOT[i]]
+        b = tip_sites[CORD_TIP[i]]
+        ra0 = R1[0, 0] * a[0] + R1[0, 1] * a[1] + R1[0, 2] * a[2]
+        ra1 = R1[1, 0] * a[0] + R1[1, 1] * a[1] + R1[1, 2] * a[2]
+        ra2 = R1[2, 0] * a[0] + R1[2, 1] * a[1] + R1[2, 2] * a[2]
+        rb0 = R2[0, 0] * b[0] + R2[0, 1] * b[1] + R2[0, 2] * b[2]
+        rb1 = R2[1, 0] * b[0] + R2[1, 1] * b[1] + R2[1, 2] * b[2]
+        rb2 = R2[2, 0] * b[0] + R2[2, 1] * b[1] + R2[2, 2] * b[2]
+        d0 = (x2[0] + rb0) - (x1[0] + ra0)
+        d1 = (x2[1] + rb1) - (x1[1] + ra1)
+        d2 = (x2[2] + rb2) - (x1[2] + ra2)
+        length = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
         stretch = length - rest[i]
         t = stiffness * stretch if stretch > 0.0 else 0.0
         tensions[i] = t
         if t == 0.0:
             continue
-        f = (t / length) * dvec  # pulls the root toward the tip
-        out[0:3] += f
-        out[3] += ra[1] * f[2] - ra[2] * f[1]
-        out[4] += ra[2] * f[0] - ra[0] * f[2]
-        out[5] += ra[0] * f[1] - ra[1] * f[0]
-        out[6:9] -= f
-        out[9] -= rb[1] * f[2] - rb[2] * f[1]
-        out[10] -= rb[2] * f[0] - rb[0] * f[2]
-        out[11] -= rb[0] * f[1] - rb[1] * f[0]
+        s = t / length
+        f0, f1, f2 = s * d0, s * d1, s * d2  # pulls the root toward the tip
+        out[0] += f0
+        out[1] += f1
+        out[2] += f2
+        out[3] += ra1 * f2 - ra2 * f1
+        out[4] += ra2 * f0 - ra0 * f2
+        out[5] += ra0 * f1 - ra1 * f0
+        out[6] -= f0
+        out[7] -= f1
+        out[8] -= f2
+        out[9] -= rb1 * f2 - rb2 * f1
+        out[10] -= rb2 * f0 - rb0 * f2
+        out[11] -= rb0 * f1 - rb1 * f0

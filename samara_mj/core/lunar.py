@@ -15,7 +15,6 @@ import numba
 import numpy as np
 
 from . import geometry
-from .mat3 import mm, mv
 from .params import Params
 
 Q_NAMES = (
@@ -25,17 +24,29 @@ Q_NAMES = (
 Q_UNITS = ("rad/s", "rad/s", "rad/s", "m/s", "m", "m", "m", "rad", "rad", "m", "m")
 
 
-@numba.njit(cache=True, error_model="numpy")
-def rot_zxz(psi, theta, phi):
-    """Rotation matrix (3, 3) Rz(psi) Rx(theta) Rz(phi), angles in rad."""
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def rot_zxz_into(psi, theta, phi, R):
+    """Rz(psi) Rx(theta) Rz(phi) written into R (3, 3), angles in rad (no allocation)."""
     cs, ss = math.cos(psi), math.sin(psi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(phi), math.sin(phi)
-    return np.array([
-        [cs * cp - ss * ct * sp, -cs * sp - ss * ct * cp, ss * st],
-        [ss * cp + cs * ct * sp, -ss * sp + cs * ct * cp, -cs * st],
-        [st * sp, st * cp, ct],
-    ])
+    R[0, 0] = cs * cp - ss * ct * sp
+    R[0, 1] = -cs * sp - ss * ct * cp
+    R[0, 2] = ss * st
+    R[1, 0] = ss * cp + cs * ct * sp
+    R[1, 1] = -ss * sp + cs * ct * cp
+    R[1, 2] = -cs * st
+    R[2, 0] = st * sp
+    R[2, 1] = st * cp
+    R[2, 2] = ct
+
+
+@numba.njit(cache=True, error_model="numpy")
+def rot_zxz(psi, theta, phi):
+    """Rotation matrix (3, 3) Rz(psi) Rx(theta) Rz(phi), angles in rad."""
+    R = np.empty((3, 3))
+    rot_zxz_into(psi, theta, phi, R)
+    return R
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -57,22 +68,46 @@ def lunar_state(q, m1, m2):
     angular velocities in world axes; a the centripetal accelerations of both c.m.) and the spin
     rate psi_1-dot (rad/s).
     """
+    vec = np.empty((8, 3))
+    rot = np.empty((2, 3, 3))
+    spin = lunar_state_into(q, m1, m2, vec, rot)
+    return (vec[0].copy(), rot[0].copy(), vec[1].copy(), vec[2].copy(), vec[3].copy(),
+            rot[1].copy(), vec[4].copy(), vec[5].copy(), vec[6].copy(), vec[7].copy(), spin)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def lunar_state_into(q, m1, m2, vec, rot):
+    """:func:`lunar_state` without allocation (the residual's inner loop): writes x1, v1, w1,
+    x2, v2, w2, a1, a2 into the rows of vec (8, 3) and R1, R2 into rot (2, 3, 3); returns the
+    spin rate, rad/s."""
     phi, theta, spin = body_euler(q[0:3])
-    R1 = rot_zxz(0.0, theta, phi)
-    x1 = np.zeros(3)
-    rt = np.array([q[4], q[5], q[6]])
-    x2 = mv(R1, rt)
-    R2 = mm(R1, rot_zxz(q[7], q[8], 0.0))
-    cg = (m2 / (m1 + m2)) * x2
-    cr = np.array([cg[0] + q[9], cg[1] + q[10], 0.0])
-    w = np.array([0.0, 0.0, spin])
-    r1 = x1 - cr
-    r2 = x2 - cr
-    v1 = np.array([-spin * r1[1], spin * r1[0], q[3]])
-    v2 = np.array([-spin * r2[1], spin * r2[0], q[3]])
-    a1 = np.array([-spin * spin * r1[0], -spin * spin * r1[1], 0.0])
-    a2 = np.array([-spin * spin * r2[0], -spin * spin * r2[1], 0.0])
-    return x1, R1, v1, w.copy(), x2, R2, v2, w.copy(), a1, a2, spin
+    R1, R2 = rot[0], rot[1]
+    rot_zxz_into(0.0, theta, phi, R1)
+    x1, v1, w1, x2, v2, w2, a1, a2 = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7]
+    x1[0] = x1[1] = x1[2] = 0.0
+    for i in range(3):
+        x2[i] = R1[i, 0] * q[4] + R1[i, 1] * q[5] + R1[i, 2] * q[6]
+    rot_zxz_into(q[7], q[8], 0.0, R2)  # the rod relative to the centerbody, then R1 times it
+    c00, c01, c02 = R2[0, 0], R2[0, 1], R2[0, 2]
+    c10, c11, c12 = R2[1, 0], R2[1, 1], R2[1, 2]
+    c20, c21, c22 = R2[2, 0], R2[2, 1], R2[2, 2]
+    for i in range(3):
+        a, b, c = R1[i, 0], R1[i, 1], R1[i, 2]
+        R2[i, 0] = a * c00 + b * c10 + c * c20
+        R2[i, 1] = a * c01 + b * c11 + c * c21
+        R2[i, 2] = a * c02 + b * c12 + c * c22
+    f = m2 / (m1 + m2)
+    cr0 = f * x2[0] + q[9]
+    cr1 = f * x2[1] + q[10]
+    r10, r11 = x1[0] - cr0, x1[1] - cr1
+    r20, r21 = x2[0] - cr0, x2[1] - cr1
+    v1[0], v1[1], v1[2] = -spin * r11, spin * r10, q[3]
+    v2[0], v2[1], v2[2] = -spin * r21, spin * r20, q[3]
+    w1[0], w1[1], w1[2] = 0.0, 0.0, spin
+    w2[0], w2[1], w2[2] = 0.0, 0.0, spin
+    a1[0], a1[1], a1[2] = -spin * spin * r10, -spin * spin * r11, 0.0
+    a2[0], a2[1], a2[2] = -spin * spin * r20, -spin * spin * r21, 0.0
+    return spin
 
 
 def spin_of(q: np.ndarray) -> float:
