@@ -10,7 +10,6 @@ alone, at any thread count.
 """
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 from typing import Sequence
@@ -23,6 +22,7 @@ from mujoco.batch import Batch
 from samara_mj.core.params import Params
 from samara_mj.core.progress import Progress, ProgressArg
 from samara_mj.core.status import Status
+from samara_mj.core.threads import default_threads
 from samara_mj.mj import callback
 from samara_mj.mj.stepping import BAD_STATE, collect_warnings
 
@@ -89,14 +89,6 @@ def _triage(active, before, sim_time, track, warning, bad_warnings, grounded, t_
         flags[j] = f
         flagged += f != 0
     return flagged
-
-
-def default_threads() -> int:
-    """The cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover - platforms without affinity
-        return os.cpu_count() or 1
 
 
 def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,

@@ -27,8 +27,10 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+from mujoco.batch import Batch
 
 from samara_mj.core.params import Params
+from samara_mj.core.threads import default_threads
 from samara_mj.mj import callback
 from samara_mj.mj import model as mjmodel
 from samara_mj.mj.state import GROUPS, N_REDUCED, reduced_scales, reduced_state, set_lunar_state
@@ -129,6 +131,27 @@ def _runner(model, data):
     return run, nv
 
 
+def _many_runner(model, data, run, nthread):
+    """run_many(dxs (m, 2 nv), steps) -> (m, N_REDUCED): `run` of each perturbation, the
+    revolutions stepped together on `nthread` threads (MuJoCo's batch: each run bit for bit as
+    alone)."""
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    def run_many(dxs, steps):
+        dxs = np.atleast_2d(dxs)
+        if nthread <= 1:
+            return np.array([run(dx, steps) for dx in dxs])
+        batch = Batch(model, len(dxs), nthread=min(nthread, len(dxs)))
+        for j, dx in enumerate(dxs):
+            run(dx, 0)  # the perturbed start, not stepped
+            mujoco.mj_getState(model, data, batch.state[j], spec)
+        batch.step(None, nstep=steps)
+        qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
+        return np.array([reduced_state(qpos[j], qvel[j]) for j in range(len(dxs))])
+
+    return run_many
+
+
 def _modes(p: Params, steady, rates: np.ndarray, vectors: np.ndarray, period: float):
     """Modes from continuous rates lambda (1/s) and eigenvectors, one per complex pair, least
     damped first."""
@@ -180,31 +203,36 @@ def _lift(run, nv, eps):
 
 
 def stability(p: Params, steady, *, dt: float = DEFAULT_DT, eps: float = 1e-6,
-              central: bool = False) -> StabilityResult:
+              central: bool = False, nthread: int | None = None) -> StabilityResult:
     """Modes of the lunar rotation `steady` of configuration `p` from the one-revolution map of
     the drop's dynamics, differentiated along the 18 reduced coordinates (lifted to MuJoCo's
     state by the pseudo-inverse of their Jacobian).
 
     dt : the drop's time step (s), adjusted so that a revolution is a whole number of steps.
     eps : size of the perturbations (rad, m, rad/s, m/s). central : central differences (twice
-    the revolutions) instead of forward ones.
+    the revolutions) instead of forward ones. nthread : threads stepping the revolutions
+    (default: samara_mj.core.threads.default_threads; the same result at any count).
     """
     if not steady.converged and steady.status.value not in ("converged", "unstable"):
         raise ValueError("steady: the stability of a state that did not converge means nothing")
+    if nthread is None:
+        nthread = default_threads()
+    if not (isinstance(nthread, int) and nthread >= 1):
+        raise ValueError(f"nthread: must be a whole number >= 1, got {nthread!r}")
     t0 = time.perf_counter()
     model, data, period, n = _setup(p, steady, dt)
     run, nv = _runner(model, data)
-    monodromy = np.empty((N_REDUCED, N_REDUCED))
+    run_many = _many_runner(model, data, run, nthread)
     with callback.installed():
         y0 = run(np.zeros(2 * nv), 0)
         _, lift = _lift(run, nv, eps)
-        base = None if central else run(np.zeros(2 * nv), n)
-        for j in range(N_REDUCED):
-            dx = lift[:, j] * eps
-            if central:
-                monodromy[:, j] = (run(dx, n) - run(-dx, n)) / (2 * eps)
-            else:
-                monodromy[:, j] = (run(dx, n) - base) / eps
+        dx = (lift * eps).T  # (N_REDUCED, 2 nv): one perturbation a row
+        if central:
+            ends = run_many(np.vstack([dx, -dx]), n)
+            monodromy = ((ends[:N_REDUCED] - ends[N_REDUCED:]) / (2 * eps)).T
+        else:
+            ends = run_many(np.vstack([np.zeros(2 * nv), dx]), n)
+            monodromy = ((ends[1:] - ends[0]) / eps).T
     return _from_map(p, steady, monodromy, period, model.opt.timestep, t0, "revolution", lift,
                      y0)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from samara_mj import cli
@@ -40,6 +41,33 @@ def test_the_reduced_and_the_tangent_shooting_agree(case):
     for ma, mb in zip(a.modes[:4], b.modes[:4]):
         assert abs(ma.multiplier) == pytest.approx(abs(mb.multiplier), abs=2e-5)
     assert a.stable == b.stable
+
+
+@pytest.mark.parametrize("central", [False, True])
+def test_the_revolutions_on_threads_give_the_serial_map_bit_for_bit(central):
+    # MuJoCo's batch steps each perturbed revolution exactly as mj_step alone would
+    p, s = params("model-1.5lb"), steady("model-1.5lb")
+    one = stability(p, s, nthread=1, central=central)
+    two = stability(p, s, nthread=2, central=central)
+    assert np.array_equal(one.jacobian, two.jacobian)
+    assert [m.multiplier for m in one.modes] == [m.multiplier for m in two.modes]
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, "2"])
+def test_a_thread_count_that_is_not_a_whole_number_is_named(bad):
+    with pytest.raises(ValueError, match="nthread"):
+        stability(params("model-5lb"), steady("model-5lb"), nthread=bad)
+
+
+def test_a_pool_worker_steps_its_batches_on_one_thread():
+    from samara_mj.studies.parallel import process_pool, shutdown
+    from samara_mj.core.threads import default_threads
+
+    pool = process_pool(1)
+    try:
+        assert pool.submit(default_threads).result(timeout=60) == 1
+    finally:
+        shutdown(pool)
 
 
 def test_growth_and_decay_are_named_for_what_they_are():

@@ -13,6 +13,7 @@ import threading
 from samara_mj.core.lunar import first_guess_rates, start_from
 from samara_mj.core.progress import note
 from samara_mj.core.signals import STOP_SIGNALS
+from samara_mj.core.threads import one_thread
 from samara_mj.steady import paper
 
 #: seconds to wait for a Dask scheduler and its first worker
@@ -36,7 +37,8 @@ def _mp_context():
 def worker_init() -> None:
     """In a pool worker: die with the parent (Linux PR_SET_PDEATHSIG), leave SIGINT to the
     parent (which stops the pool), and take the default of SIGTERM and SIGHUP (a worker has
-    nothing of its own to keep)."""
+    nothing of its own to keep); MuJoCo's batches step on one thread (the pool fills the cores)."""
+    one_thread()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if hasattr(signal, "SIGHUP"):
