@@ -23,7 +23,8 @@ import time
 
 from samara_mj.core import units
 from samara_mj.core.config import BUILTIN_NAMES, config_value, load_params, update_params
-from samara_mj.steady import steady_state
+from samara_mj.steady import paper, steady_state
+from samara_mj.steady.solve import x_scale
 
 from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
@@ -46,6 +47,18 @@ def _stability_s(r) -> float:
     """Seconds the stability of the states of a cold solve took (its branches, or the answer)."""
     states = r.branches or (r,)
     return sum(s.stability.wall_s for s in states if s.stability is not None)
+
+
+def _residual_s(r, repeats: int = 2000) -> float:
+    """Seconds of one residual evaluation of r's configuration, the compiled finite-difference
+    Jacobian's 12 evaluations a call (no Python between them)."""
+    system = paper.system(r.params)
+    steps = 1e-7 * x_scale(r.params)
+    system.jacobian(r.q, steps, None, central=False)
+    t = time.perf_counter()
+    for _ in range(repeats):
+        system.jacobian(r.q, steps, None, central=False)
+    return (time.perf_counter() - t) / (12 * repeats)
 
 
 def main(argv=None) -> int:
@@ -73,7 +86,7 @@ def main(argv=None) -> int:
             f"{'met':>7} | {'warm ms':>8} {'it':>3} {'nfev':>4} {'cold fb':>7} {'met':>7}")
     print(head)
     print("-" * len(head))
-    worst_cold, worst_warm, failed = 0.0, 0.0, []
+    worst_cold, worst_warm, failed, per_eval, evals = 0.0, 0.0, [], [], []
     for name in BUILTIN_NAMES:
         p = load_params(name, TRIAL_WING.get(name, []) + a.overrides)
         cold_s, stab_s, total_s, cold = [], [], [], None
@@ -85,6 +98,8 @@ def main(argv=None) -> int:
             stab_s.append(_stability_s(cold))
         t_cold = statistics.median(cold_s)
         worst_cold = max(worst_cold, t_cold)
+        per_eval.append(t_cold / max(cold.nfev, 1))
+        evals.append(cold.nfev)
         sink = spin = cone = float("nan")
         if cold.converged:
             sink = units.m_s_to_ft_s(cold.sink_rate)
@@ -126,6 +141,13 @@ def main(argv=None) -> int:
           "residual evaluations; warm: it = iterations, cold fb = solves that fell back to the "
           "cold search; a configuration with no stable state (status unstable) starts its warm "
           "chain from its first branch")
+    kernel = _residual_s(first)
+    wall = statistics.median(per_eval)
+    print(f"one residual evaluation (model-5lb, compiled, inside a finite-difference Jacobian) "
+          f"{kernel * 1e6:.2f} us; a cold solve spends {wall * 1e6:.2f} us of its wall_s per "
+          f"evaluation (median over the built-ins: the residual, and the Python and MINPACK "
+          f"around it); at that rate {COLD_TARGET_S * 1e3:g} ms is {COLD_TARGET_S / wall:.0f} "
+          f"evaluations, and the searches take {min(evals)}-{max(evals)}")
     for name, wing in TRIAL_WING.items():
         print(f"{name} has no wing in its file: solved with the trial wing {', '.join(wing)}")
     for f in failed:
