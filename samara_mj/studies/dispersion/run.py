@@ -126,8 +126,8 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
         state, continued from the nominal one; only where just the configuration varies).
     workers : local worker processes, each stepping its chunks in a 1-thread batch (default
         the cores this process may use; 1 runs the study in this process). Processes, not the
-        batch's threads: on two cores, two processes gave 1.6x a serial loop where two threads
-        of one batch gave 1.1-1.2x (``benchmarks/batch.py``). dask : a Dask scheduler address
+        batch's threads: processes have no serial part between sample steps, and they scale at
+        least as well (``benchmarks/batch.py`` times both). dask : a Dask scheduler address
         (or Client) to run the chunks on instead. chunk : drops per chunk (default: one batch
         in this process with one worker; up to LOCAL_CHUNK per task of a local pool;
         DEFAULT_CHUNK per Dask task).
