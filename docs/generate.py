@@ -15,7 +15,6 @@ import csv
 import importlib.util
 import math
 import os
-import re
 import subprocess
 import sys
 import time
@@ -386,11 +385,9 @@ def dispersion_page() -> str:
                      f"{summary.within_budget:.0%}; not: "
                      + (", ".join(f"{n} {why}" for why, n in summary.reasons.items()) or "none"))
         if study.release == "tumble":  # where the samples that did not settle are at the end
-            tilts = sorted(float(m.group(1)) for r in result.results if r.reason == "tumble"
-                           and (m := re.search(r"lies (\d+) deg from the vertical", r.message)))
-            rates = sorted(float(m.group(1)) / r.sim_time for r in result.results
-                           if r.reason == "tumble" and (m := re.search(r"\((\d+) revolutions\)",
-                                                                        r.message)))
+            tumbling = [r for r in result.results if r.reason == "tumble"]
+            tilts = sorted(math.degrees(r.last_cone) for r in tumbling if r.last_cone is not None)
+            rates = sorted(r.revolutions / r.sim_time for r in tumbling if r.sim_time > 0)
             if tilts:
                 lines.append(f"- the {len(tilts)} tumbling samples end with the centerbody "
                              f"{tilts[0]:.0f} to {tilts[-1]:.0f} deg from the vertical (median "

@@ -19,6 +19,7 @@ from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.sim.scenarios import Carrier, uniform_direction, uniform_rotation
 from samara_mj.studies import dispersion as ds
 from samara_mj.studies.dispersion import plan as ds_plan
+from samara_mj.studies.dispersion import write as ds_write
 
 from .conftest import params, steady
 
@@ -182,6 +183,23 @@ def test_a_zero_spread_study_is_the_nominal_drop_in_every_sample():
         assert r.values == result.results[0].values
         assert (r.status, r.reason, r.sim_time, r.max_tension) == (
             str(nominal.status), nominal.reason, nominal.sim_time, nominal.max_tension)
+
+
+def test_a_sample_carries_its_revolutions_and_its_last_cone_as_its_drop_counts_them(tmp_path):
+    # what a tumbling sample's row says of where it ended: numbers, not words to parse
+    study = ds.Study(params("model-5lb"), varies=(ds.parse_vary("release.spin_hz=uniform:4:8"),),
+                     n=2, seed=3, duration=1.0)
+    result = ds.run_study(study, workers=1, progress=False)
+    for s, r in zip(ds.samples(study), result.results):
+        drop = run_drop(s.case.params, s.case.options, carrier=s.case.carrier, wind=s.case.wind,
+                        progress=False)
+        assert r.revolutions == len(drop.revolutions) >= 1
+        assert r.last_cone == drop.revolutions[-1][3]
+        row = ds_write.row(r, ["release.spin_hz"], None)
+        assert row["revolutions"] == r.revolutions
+        assert row["last_revolution_cone_deg"] == pytest.approx(math.degrees(r.last_cone),
+                                                                rel=1e-12)
+        assert f"({r.revolutions} revolutions)" in r.message
 
 
 def _strip(results):

@@ -47,6 +47,9 @@ class SampleResult:
     s, altitude_lost m (release to lunar rotation, or to the end), sink_rate m/s, spin_rate rad/s,
     cone_angle rad (whole-revolution means at lunar rotation; the steady state on the fast path),
     drift (vx, vy) m/s of the c.g. over the last window, max_tension N, sim_time s.
+    revolutions : whole revolutions the wing completed; last_cone : the centerbody's angle from
+    the vertical over the last of them, rad (None before one; how far off a tumbling sample
+    ends).
     """
 
     index: int
@@ -63,6 +66,8 @@ class SampleResult:
     drift: tuple[float, float] | None = None
     max_tension: float | None = None
     sim_time: float = 0.0
+    revolutions: int = 0
+    last_cone: float | None = None
 
     def within(self, budget: float | None) -> bool | None:
         """Whether lunar rotation came within `budget` m of altitude (None: no budget)."""
@@ -104,7 +109,8 @@ def from_drop(sample: Sample, r: DropResult) -> SampleResult:
         reason=r.reason, message=r.message, time_to_steady=r.time_to_steady,
         altitude_lost=r.altitude_lost if r.converged else None, sink_rate=r.sink_rate, spin_rate=r.spin_rate,
         cone_angle=r.cone_angle, drift=r.drift_velocity if r.converged else None,
-        max_tension=r.max_tension, sim_time=r.sim_time)
+        max_tension=r.max_tension, sim_time=r.sim_time, revolutions=len(r.revolutions),
+        last_cone=float(r.revolutions[-1][3]) if r.revolutions else None)
 
 
 def _invalid(sample: Sample) -> SampleResult:

@@ -44,6 +44,9 @@ def row(r: SampleResult, keys: list[str], budget: float | None) -> dict[str, Any
     d["drift_direction_deg"] = (_num(math.degrees(math.atan2(r.drift[1], r.drift[0])))
                                 if r.drift is not None else None)
     d["sim_time_s"] = float(r.sim_time)
+    d["revolutions"] = int(r.revolutions)
+    d["last_revolution_cone_deg"] = (_num(math.degrees(r.last_cone)) if r.last_cone is not None
+                                     else None)
     d["message"] = r.message
     return d
 
