@@ -202,6 +202,31 @@ def test_a_sample_carries_its_revolutions_and_its_last_cone_as_its_drop_counts_t
         assert f"({r.revolutions} revolutions)" in r.message
 
 
+@pytest.mark.parametrize("stop", ["KeyboardInterrupt", "SIGTERM"])
+def test_a_stopped_study_keeps_the_samples_that_finished(stop):
+    # the stop lands while the third drop finishes: the first chunk (two samples) is kept
+    from samara_mj.core.signals import Terminated
+
+    study = ds.Study(params("model-5lb"), varies=(ds.parse_vary("release.spin_hz=uniform:4:8"),),
+                     n=6, seed=3, duration=0.5)
+
+    def progress(done, _total):
+        if done >= 3:
+            raise KeyboardInterrupt if stop == "KeyboardInterrupt" else Terminated(15)
+
+    with pytest.raises((KeyboardInterrupt, Terminated)) as info:
+        ds.run_study(study, workers=1, chunk=2, progress=progress)
+    partial = info.value.partial
+    name = "SIGINT" if stop == "KeyboardInterrupt" else "SIGTERM"
+    assert partial.stopped == f"{name} after 2 of 6 samples"
+    assert "after 2 of 6 samples" in str(info.value)
+    whole = ds.run_study(study, workers=1, chunk=2, progress=False)
+    assert partial.results == whole.results[:2]  # the same samples, exactly as a whole study
+    d = ds.summary_dict(partial, ds.summarize(partial))
+    assert (d["samples"], d["study"]["n"], d["stopped"]) == (2, 6, partial.stopped)
+    assert "stopped" not in ds.summary_dict(whole, ds.summarize(whole))
+
+
 def _strip(results):
     return [dataclasses.replace(r, message="") for r in results]
 

@@ -11,7 +11,9 @@ signal and checks what is left.
 """
 from __future__ import annotations
 
+import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -282,3 +284,33 @@ def test_main_puts_every_signal_handler_back(capsys, monkeypatch, raised):
                    "time\n")
     assert {s: signal.getsignal(s) for s in before} == before
     assert cli.main is not None
+
+
+# --- a dispersion study: the samples that finished are written ---------------------------------
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=lambda s: s.name)
+@pytest.mark.slow  # a fresh process: seconds
+def test_a_stopped_dispersion_study_writes_the_samples_that_finished(tmp_path, warm, sig):
+    out = tmp_path / "out"
+    # 200 short drops in chunks of 16 on two workers: chunks finish every second or two
+    proc = _start(["dispersion", "model-5lb", "--n", "200", "--duration", "2", "--vary",
+                   "wing.tip_mass_lbm=pct:2", "--workers", "2", "--out", str(out)], tmp_path)
+    _wait_for(lambda: len(_children(proc.pid)) >= 2, proc)
+    time.sleep(6.0)  # some chunks done, most of the study still to come
+    _, err = _stop(proc, sig)
+    assert proc.returncode == CODE[sig], (proc.returncode, err)
+    _one_line(err)
+    m = re.search(r"after (\d+) of 200 samples", err)
+    assert m, err
+    k = int(m.group(1))
+    assert 0 <= k < 200, err
+    if k == 0:  # a machine so slow that no chunk finished: nothing is written, and it says so
+        assert "nothing written" in err and not list(out.glob("*"))
+        return
+    assert f"wrote the {k} finished samples" in err, err
+    rows = (out / "model-5lb-dispersion-samples.csv").read_text().splitlines()
+    assert len(rows) == k + 1  # the header and one row a finished sample
+    summary = json.loads((out / "model-5lb-dispersion-summary.json").read_text())
+    assert summary["samples"] == k and summary["study"]["n"] == 200
+    assert summary["stopped"] == f"{sig.name} after {k} of 200 samples"
+    assert not list(out.rglob("*.part"))

@@ -6,8 +6,9 @@ from __future__ import annotations
 import math
 
 from samara_mj.core import units
-from samara_mj.core.config import ConfigError, load_params
+from samara_mj.core.config import load_params
 from samara_mj.core.files import OutputRefused
+from samara_mj.core.signals import Terminated, deferred
 from samara_mj.sim.drop import run_drop
 from samara_mj.sim.recording import DropRecorder
 from samara_mj.studies import dispersion as ds
@@ -108,6 +109,35 @@ def _pct(x) -> str:
     return "-" if x is None else f"{100 * x:.2f} %"
 
 
+def _write_partial(err: BaseException, args, out, stem: str) -> None:
+    """A study stopped by a signal: write the samples that finished (the files of a whole study,
+    their summary marked "stopped"), with further signals held off, and say so in the stop's
+    one line."""
+    partial = getattr(err, "partial", None)
+    if partial is None:
+        return
+    if not partial.results:
+        _add_detail(err, "; no sample had finished, nothing written")
+        return
+    with deferred():
+        try:
+            files = ds.write_all(partial, ds.summarize(partial), out, stem, inputs=inputs(args))
+        except (OSError, OutputRefused) as e:
+            _add_detail(err, f"; the finished samples could not be written ({e})")
+            return
+    _add_detail(err, f"; wrote the {len(partial.results)} finished samples: {files['csv']}, "
+                     f"{files['parquet']}, {files['json']} (and the pictures)")
+
+
+def _add_detail(err: BaseException, text: str) -> None:
+    """Append to what the stop's one line says (Terminated.detail, or KeyboardInterrupt's
+    message)."""
+    if isinstance(err, Terminated):
+        err.detail += text
+    else:
+        err.args = ((err.args[0] if err.args else "interrupted") + text,)
+
+
 def cmd_dispersion(args) -> int:
     """Run the study of the parsed arguments; the exit code."""
     params = load_params(args.config, args.overrides)
@@ -131,7 +161,8 @@ def cmd_dispersion(args) -> int:
         result = ds.run_study(study, method=args.method, workers=args.workers, dask=client,
                               chunk=args.chunk, check=args.check_drops,
                               with_stability=args.stability, progress=args.progress)
-    except ConfigError:
+    except (KeyboardInterrupt, Terminated) as err:
+        _write_partial(err, args, out, stem)
         raise
     finally:
         if client is not None:

@@ -10,6 +10,7 @@ Results are SI :class:`SampleResult` records; units are converted when the study
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -18,6 +19,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from samara_mj.core.progress import Progress, ProgressArg
+from samara_mj.core.signals import Terminated
 from samara_mj.core.status import Status
 from samara_mj.sim.batch import DropCase, default_threads, run_batch
 from samara_mj.sim.drop import DropResult
@@ -91,7 +93,11 @@ class Agreement:
 
 @dataclass(frozen=True)
 class DispersionResult:
-    """A study and its samples' results; backend "serial", "processes", "dask" or "steady"; wall_s s."""
+    """A study and its samples' results; backend "serial", "processes", "dask" or "steady"; wall_s s.
+
+    stopped : "" for a whole study; for one stopped by a signal, which and when (e.g. "SIGTERM
+    after 412 of 1000 samples"): `results` then holds the samples that finished, in order.
+    """
 
     study: Study
     method: str
@@ -100,6 +106,21 @@ class DispersionResult:
     workers: int
     wall_s: float
     agreement: Agreement | None = None
+    stopped: str = ""
+
+
+def _stopped(err: BaseException, partial: DispersionResult) -> BaseException:
+    """The stop signal's exception again (KeyboardInterrupt or Terminated, so that it unwinds
+    and exits as before), saying how far the study came, with the finished samples as its
+    `partial` (a DispersionResult) for the caller to write."""
+    where = f"after {len(partial.results)} of {partial.study.n} samples"
+    if isinstance(err, Terminated):
+        new: BaseException = Terminated(err.signum, where)
+        name = err.name
+    else:
+        new, name = KeyboardInterrupt(f"interrupted {where}"), "SIGINT"
+    new.partial = dataclasses.replace(partial, stopped=f"{name} {where}")
+    return new
 
 
 def from_drop(sample: Sample, r: DropResult) -> SampleResult:
@@ -170,33 +191,49 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
     else:  # one batch whose slots refill as drops finish, unless chunks are asked for
         size = max(1, len(todo)) if chunk is None else chunk
     chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
+    if dask is not None:
+        backend = "dask"
+    elif n_workers > 1 and len(chunks) > 1:
+        backend = "processes"
+    else:
+        backend, n_workers = "serial", 1
     label = f"{study.params.name} dispersion"
-    with Progress(len(plan), label, unit="drop", progress=progress) as bar:
-        counts = [len(plan) - len(todo), 0]  # samples finished, of them in lunar rotation
-        bar.set(counts[0])
-
-        def done(k: int, drops: list[DropResult]) -> None:
-            for s, r in zip(chunks[k], drops):
-                results[s.index] = from_drop(s, r)
-                counts[1] += r.converged
-            counts[0] += len(drops)
-            bar.set(counts[0], f"{counts[1]} in lunar rotation")
-
-        if dask is not None:
-            backend = "dask"
-            n_workers = run_on_dask(run_cases, [[s.case for s in c] for c in chunks], dask, done)
-        elif n_workers > 1 and len(chunks) > 1:
-            backend = "processes"
-            n_workers = _on_processes([[s.case for s in c] for c in chunks], n_workers, done)
-        else:
-            backend, n_workers = "serial", 1
-            for k, c in enumerate(chunks):
-                base = counts[0]
-                drops = run_batch([s.case for s in c], nthread=1, slots=SLOTS_PER_THREAD,
-                                  progress=lambda d, _t, b=base: bar.set(b + d))
-                done(k, drops)
+    try:
+        with Progress(len(plan), label, unit="drop", progress=progress) as bar:
+            n_workers = _run_drops(backend, chunks, len(plan) - len(todo), results, n_workers,
+                                   dask, bar)
+    except (KeyboardInterrupt, Terminated) as err:  # keep the samples that finished
+        finished = tuple(r for r in results if r is not None)
+        raise _stopped(err, DispersionResult(study, method, finished, backend, n_workers,
+                                             time.perf_counter() - t0)) from None
     return DispersionResult(study, method, tuple(results), backend, n_workers,
                             time.perf_counter() - t0)
+
+
+def _run_drops(backend: str, chunks, finished: int, results: list, n_workers: int, dask,
+               bar) -> int:
+    """Drop every chunk on the backend, filling results[index] as each chunk finishes (so that
+    a stopped study keeps them); `finished` samples need no drop. Returns the workers used."""
+    counts = [finished, 0]  # samples finished, of them in lunar rotation
+    bar.set(counts[0])
+
+    def done(k: int, drops: list[DropResult]) -> None:
+        for s, r in zip(chunks[k], drops):
+            results[s.index] = from_drop(s, r)
+            counts[1] += r.converged
+        counts[0] += len(drops)
+        bar.set(counts[0], f"{counts[1]} in lunar rotation")
+
+    cases = [[s.case for s in c] for c in chunks]
+    if backend == "dask":
+        return run_on_dask(run_cases, cases, dask, done)
+    if backend == "processes":
+        return _on_processes(cases, n_workers, done)
+    for k, c in enumerate(cases):
+        base = counts[0]
+        done(k, run_batch(c, nthread=1, slots=SLOTS_PER_THREAD,
+                          progress=lambda d, _t, b=base: bar.set(b + d)))
+    return 1
 
 
 def _on_processes(chunks: list[list[DropCase]], n_workers: int, done) -> int:
