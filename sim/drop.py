@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from samara_mj.core import geometry, units
+from samara_mj.core.choices import DROP_DT
 from samara_mj.core.lunar import first_guess_rates
 from samara_mj.core.params import Params
 from samara_mj.core.progress import Progress, ProgressArg
@@ -41,7 +42,7 @@ from .series import DropLayout
 #: the largest time step the cords allow (stiffest mode ~1 kHz; RK4 is stable below ~4e-4 s)
 MAX_DT = 1e-3
 #: the default time step, s (docs/performance.md: agreement with the Newton and speed)
-DEFAULT_DT = 2e-4
+DEFAULT_DT = DROP_DT
 
 
 @dataclass(frozen=True)

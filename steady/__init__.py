@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
+from samara_mj.core.choices import STEADY_METHODS
 from samara_mj.core.lunar import Q_NAMES, Q_UNITS
 from samara_mj.core.params import Params
 from samara_mj.core.status import Status
@@ -18,7 +19,7 @@ from . import mujoco_newton, paper
 from .solve import (SteadyResult, branch_search, failure, polish, select, warm_solve)
 from .stability import StabilityResult, stability
 
-METHODS = ("paper", "mujoco")
+METHODS = STEADY_METHODS
 
 
 def _system(p: Params, method: str):

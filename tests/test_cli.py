@@ -293,3 +293,32 @@ def test_console_script_steady_json():
     d = json.loads(proc.stdout)
     _check_steady_json(d)
     assert d["converged"] is True
+
+
+# --- what a command loads ----------------------------------------------------------------------
+
+_LOADED = ("import json, sys\nfrom samara_mj.cli import main\ncode = main({argv!r})\n"
+           "print(code, json.dumps([m for m in {names!r} if m in sys.modules]), file=sys.stderr)\n")
+_ENGINES = ("mujoco", "numba", "scipy", "matplotlib", "rerun", "pyarrow",
+            "samara_mj.sim.drop", "samara_mj.mj.callback")
+
+
+def _loaded(tmp_path, *argv: str) -> tuple[int, list[str]]:
+    """(exit code, which of _ENGINES the command loaded), in a fresh interpreter."""
+    proc = subprocess.run([sys.executable, "-c", _LOADED.format(argv=list(argv), names=_ENGINES)],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    code, _, names = proc.stderr.strip().splitlines()[-1].partition(" ")
+    return int(code), json.loads(names)
+
+
+@pytest.mark.slow  # fresh interpreters
+def test_each_command_loads_only_the_engines_it_runs(tmp_path):
+    # the parsers load no engine, so --help, defaults and a flag error start at once
+    assert _loaded(tmp_path, "defaults", "--json") == (0, [])
+    assert _loaded(tmp_path, "steady", "model-5lb", "--method", "nope") == (2, [])
+    # mjcf builds the model without the compiled kernels; steady solves without the drop stack
+    code, mods = _loaded(tmp_path, "mjcf", "model-5lb", "-o", "m.xml")
+    assert code == 0 and mods == ["mujoco"]
+    code, mods = _loaded(tmp_path, "steady", "model-5lb", "--json")
+    assert code == 0 and {"matplotlib", "rerun", "pyarrow", "samara_mj.sim.drop"}.isdisjoint(mods)
+    assert {"mujoco", "numba", "scipy"} <= set(mods)

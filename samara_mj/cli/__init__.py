@@ -27,10 +27,9 @@ _TERMINATING = tuple(sig for sig in STOP_SIGNALS if sig != signal.SIGINT)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    # The command modules import MuJoCo, numba and the kernels: importing them here, not at the
-    # top, lets --version and a first run's compile note come before that (~1 s, and the first
-    # compile after an install ~15 s).
-    from . import defaults, dispersion, sim, steady, studies, view
+    # The parsers import no engine (the command that runs loads its own, samara_mj.cli.parsers);
+    # imported here, not at the top, so that --version and a first run's compile note come first
+    from . import dispersion, parsers
 
     parser = Parser(prog="samara", description="Samara-wing decelerator: steady lunar rotation, "
                     "MuJoCo drops, design, sweeps and dispersion studies.")
@@ -38,12 +37,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    steady.add_parser(sub)
-    sim.add_parsers(sub)
-    studies.add_parsers(sub)
+    parsers.add_steady(sub)
+    parsers.add_sim(sub)
+    parsers.add_studies(sub)
     dispersion.add_parser(sub)
-    defaults.add_parser(sub)
-    view.add_parser(sub)
+    parsers.add_defaults(sub)
+    parsers.add_view(sub)
     return parser
 
 

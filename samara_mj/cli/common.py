@@ -62,6 +62,21 @@ def number(*, strict: bool, limit: float = 1e12):
     return parse
 
 
+def flag_number(flag: str):
+    """argparse type: a finite number, any sign; errors name `flag` (BadInput)."""
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise BadInput(f"{flag}: expected a number, got {shown(text)!r}") from None
+        if too_large(text, v):
+            raise BadInput(f"{flag}: must be within [-1e308, 1e308], got {shown(text)}")
+        if not math.isfinite(v):
+            raise BadInput(f"{flag}: must be finite, got {shown(text)!r}")
+        return v
+    return conv
+
+
 def angle(text: str) -> float:
     """argparse type: a finite angle in degrees within [-90, 90]."""
     try:
@@ -162,5 +177,5 @@ def _json_default(o: Any):
 
 
 __all__ = ["BadInput", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_OK", "Parser", "add_config",
-           "add_json", "angle", "cannot_write", "emit", "inputs", "number", "output_path",
+           "add_json", "angle", "cannot_write", "emit", "flag_number", "inputs", "number", "output_path",
            "positive_int", "shown", "too_large", "write_stdout"]

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from samara_mj.core.config import format_defaults
 
-from .common import EXIT_OK, add_json, emit
+from .common import EXIT_OK, emit
 
 
 def cmd_defaults(args) -> int:
@@ -19,12 +19,4 @@ def cmd_defaults(args) -> int:
     return EXIT_OK
 
 
-def add_parser(sub) -> None:
-    p = sub.add_parser("defaults", help="every configuration key: its default, unit and reason",
-                       description="Every configuration key, with its default (or how it is "
-                       "derived), its unit and the reason for it, as a markdown table.")
-    add_json(p)
-    p.set_defaults(func=cmd_defaults)
-
-
-__all__ = ["add_parser", "cmd_defaults"]
+__all__ = ["cmd_defaults"]

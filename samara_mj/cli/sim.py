@@ -1,7 +1,6 @@
 """``samara drop``, ``samara compare`` and ``samara mjcf``: the MuJoCo side of the command line."""
 from __future__ import annotations
 
-import argparse
 import contextlib
 import errno
 import os
@@ -16,16 +15,14 @@ from samara_mj.core import units
 from samara_mj.core.config import load_params
 from samara_mj.core.files import (OutputRefused, check_room, is_stream, no_room, room,
                                   write_atomic)
-from samara_mj.mj.model import mjcf_summary, mjcf_xml
-from samara_mj.sim.drop import DEFAULT_DT, DropOptions, run_drop
+from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.sim.export import write_outputs
 from samara_mj.sim.recording import DropRecorder, default_path
-from samara_mj.sim.series import CHANNELS, SeriesLog, Tee, parse_channels
+from samara_mj.sim.series import SeriesLog, Tee, parse_channels
 from samara_mj.studies.compare import compare
 from samara_mj.studies.report import comparison_dict, drop_dict, drop_table
 
-from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, angle, cannot_write, emit,
-                     inputs, number, output_path, write_stdout)
+from .common import EXIT_FAILED, EXIT_OK, BadInput, cannot_write, emit, inputs, output_path
 from .view import open_recording
 
 #: bytes a recording grows by per sample at most (a scene frame is about 0.9 KiB, the series
@@ -319,79 +316,5 @@ def compare_text(d: dict) -> str:
     return "\n".join(lines)
 
 
-def cmd_mjcf(args) -> int:
-    params = load_params(args.config, args.overrides)
-    xml = mjcf_xml(params)
-    if args.output is not None:
-        if args.output == "":
-            raise BadInput("-o: the path is empty")
-        target = output_path(args, args.output, "-o")
-        try:
-            written = write_atomic(target, xml, flag="-o")
-        except OutputRefused as err:
-            raise BadInput(str(err)) from None
-        if args.json:
-            emit(args, {"path": str(written), **mjcf_summary(params, xml)}, "")
-    elif args.json:
-        emit(args, {"path": None, **mjcf_summary(params, xml), "xml": xml}, "")
-    else:
-        write_stdout(xml)
-    return EXIT_OK
-
-
-def add_drop_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--duration", type=number(strict=True, limit=1e5), metavar="S",
-                   help="simulated seconds at most (default 60)")
-    p.add_argument("--dt", type=number(strict=True), metavar="S",
-                   help=f"time step, s (default {DEFAULT_DT:g})")
-    p.add_argument("--tunnel", action="store_true",
-                   help="in a vertical wind tunnel whose speed holds the model (the paper's tests)")
-    p.add_argument("--hand-launch", action="store_true", help="hand-launched into the tunnel at 2 Hz")
-    p.add_argument("--spin", type=number(strict=False, limit=1e3), metavar="HZ",
-                   help="spin at release, Hz")
-    p.add_argument("--sink", type=number(strict=False, limit=3e4), metavar="FT_S",
-                   help="descent speed at release, ft/s")
-    p.add_argument("--rrd", metavar="PATH",
-                   help="Rerun recording (default recordings/NAME-COMMAND.rrd; folders are made)")
-    p.add_argument("--no-rrd", action="store_true", help="write no recording")
-
-
-def add_output_flags(p: argparse.ArgumentParser) -> None:
-    """The drop's outputs beyond the recording: series files, a figure, the viewer."""
-    p.add_argument("--open", action="store_true",
-                   help="open the recording in the Rerun viewer when the drop ends (with a display; "
-                        "otherwise print how to open it)")
-    p.add_argument("--csv", metavar="PATH",
-                   help="write the time series as CSV (t_s, then one column per channel, units in "
-                        "the names; folders are made)")
-    p.add_argument("--parquet", metavar="PATH",
-                   help="write the time series as Parquet (the same columns, units in the metadata)")
-    p.add_argument("--png", metavar="PATH",
-                   help="write a figure of sink (ft/s), spin (Hz), cone and tip twist (deg) and the "
-                        "cord tensions (lbf) against time (s)")
-    p.add_argument("--channels", metavar="A,B,...",
-                   help="the series of --csv/--parquet, comma-separated (default all): "
-                        + ", ".join(CHANNELS))
-
-
-def add_parsers(sub) -> None:
-    dr = sub.add_parser("drop", help="a MuJoCo drop until lunar rotation, recorded for Rerun")
-    add_config(dr)
-    add_drop_flags(dr)
-    add_output_flags(dr)
-    dr.set_defaults(func=cmd_drop)
-    cp = sub.add_parser("compare", help="paper iteration, MuJoCo Newton and a drop side by side, "
-                        "with stability and scan pattern")
-    add_config(cp)
-    add_drop_flags(cp)
-    cp.add_argument("--cant", type=angle, default=0.0, metavar="DEG",
-                    help="sensor boresight cant from the centerbody axis, deg (default 0)")
-    cp.set_defaults(func=cmd_compare)
-    mj = sub.add_parser("mjcf", help="the MuJoCo model (MJCF XML); with --json a summary")
-    add_config(mj)
-    mj.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
-    mj.set_defaults(func=cmd_mjcf)
-
-
-__all__ = ["add_drop_flags", "add_output_flags", "add_parsers", "cmd_compare", "cmd_drop", "cmd_mjcf",
+__all__ = ["cmd_compare", "cmd_drop",
            "compare_text", "drop_options", "recorder", "run_id"]

@@ -3,10 +3,10 @@ from __future__ import annotations
 
 from samara_mj.core.config import load_params
 from samara_mj.core.progress import note
-from samara_mj.steady import METHODS, steady_branches, steady_state
+from samara_mj.steady import steady_branches, steady_state
 from samara_mj.studies.report import state_dict, steady_dict, steady_table
 
-from .common import EXIT_FAILED, EXIT_OK, add_config, emit
+from .common import EXIT_FAILED, EXIT_OK, emit
 
 
 def cmd_steady(args) -> int:
@@ -34,15 +34,4 @@ def _branches(args, params) -> int:
     return EXIT_OK if rows else EXIT_FAILED
 
 
-def add_parser(sub) -> None:
-    st = sub.add_parser("steady", help="the steady lunar rotation a release reaches (sink, spin, "
-                        "cone), with its branch and stability")
-    add_config(st)
-    st.add_argument("--method", choices=METHODS, default="paper",
-                    help="the paper's iteration on our equations, or Newton on MuJoCo's dynamics")
-    st.add_argument("--branches", action="store_true",
-                    help="list every steady state the branch search finds, with its stability")
-    st.set_defaults(func=cmd_steady)
-
-
-__all__ = ["add_parser", "cmd_steady"]
+__all__ = ["cmd_steady"]

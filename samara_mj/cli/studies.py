@@ -11,17 +11,14 @@ from pathlib import Path
 
 from samara_mj.core.config import ConfigError
 from samara_mj.core.files import OutputRefused, check_folder, check_room
-from samara_mj.steady import METHODS
 from samara_mj.studies.design import design, design_by_matrix
 from samara_mj.studies.design.common import VARIABLES
 from samara_mj.studies.figures import figures
 from samara_mj.studies.report import steady_dict
 from samara_mj.studies.sweep import sweep, to_dict, write_all
-from samara_mj.studies.sweep.plan import STABILITY_MODES
 from samara_mj.studies.parallel import dask_client
 
-from .common import (EXIT_FAILED, EXIT_OK, BadInput, add_config, add_json, emit, inputs,
-                     positive_int, shown, too_large)
+from .common import EXIT_FAILED, EXIT_OK, BadInput, emit, inputs, shown, too_large
 
 _EXAMPLE = "e.g. --vary wing.span_in=5:10:11"
 #: the most points a sweep from the command line may have, all --vary together (planning alone
@@ -277,81 +274,4 @@ def cmd_figures(args) -> int:
     return EXIT_OK
 
 
-def _number(flag: str):
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise BadInput(f"{flag}: expected a number, got {shown(text)!r}") from None
-        if too_large(text, v):
-            raise BadInput(f"{flag}: must be within [-1e308, 1e308], got {shown(text)}")
-        if not math.isfinite(v):
-            raise BadInput(f"{flag}: must be finite, got {shown(text)!r}")
-        return v
-    return conv
-
-
-def add_parsers(sub) -> None:
-    sw = sub.add_parser("sweep", help="steady states over a grid of parameter values (CSV, JSON, "
-                        "PNG), continuation from point to point")
-    add_config(sw)
-    sw.add_argument("--vary", action="append", required=True, metavar="KEY=START:STOP:N",
-                    help="a key to vary over N evenly spaced values, ends included (repeatable; "
-                         "the last runs fastest), e.g. --vary wing.span_in=5:10:11")
-    sw.add_argument("--method", choices=METHODS, default="paper",
-                    help="the paper's iteration or Newton on MuJoCo's dynamics")
-    sw.add_argument("--stability", choices=STABILITY_MODES, default="auto",
-                    help="where to compute the stability: every point (all; the default up to 200 "
-                         "points), at cold starts and jumps (changes), or nowhere (none)")
-    sw.add_argument("--out", default="sweeps", metavar="DIR",
-                    help="folder for STEM.csv, STEM.json, STEM.png (default ./sweeps, made if missing)")
-    sw.add_argument("--stem", default=None, metavar="NAME",
-                    help="file name stem (default: the configuration name, made file-safe)")
-    sw.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
-                    help="local worker processes (default min(2, CPUs))")
-    sw.add_argument("--dask", default=None, metavar="ADDRESS",
-                    help="run on the Dask distributed scheduler at HOST:PORT instead (it must be "
-                    "trusted like code you run: work and results travel pickled)")
-    sw.add_argument("--from", dest="start_from", type=_number("--from"), default=None,
-                    metavar="VALUE", help="start each chain at this value of the last key and "
-                    "continue both ways (default: its first value)")
-    sw.set_defaults(func=cmd_sweep)
-
-    de = sub.add_parser("design", help="the wing (span, tip mass, tip c.g.) that gives a wanted "
-                        "sink, spin and cone")
-    add_config(de)
-    de.add_argument("--sink", type=_number("--sink"), required=True, metavar="FT_S",
-                    help="sink rate wanted, ft/s")
-    de.add_argument("--spin", type=_number("--spin"), required=True, metavar="HZ",
-                    help="spin rate wanted, Hz")
-    de.add_argument("--cone", type=_number("--cone"), required=True, metavar="DEG",
-                    help="cone angle wanted, deg")
-    de.add_argument("--fix", action="append", metavar="KEY=VALUE",
-                    help="hold a wing variable fixed, e.g. --fix span_in=8 (repeatable; KEY one of "
-                         "span_in, tip_mass_lbm, tip_cg_pct_chord)")
-    de.add_argument("--bound", action="append", metavar="KEY=LO:HI",
-                    help="bound a wing variable, e.g. --bound span_in=5:9 (repeatable)")
-    de.add_argument("--method", choices=METHODS, default="paper",
-                    help="the steady solver of the trial wings")
-    de.add_argument("--approach", choices=("newton", "matrix", "both"), default="newton",
-                    help="Newton over the steady solver (default), the paper's matrix of "
-                    "solutions and interpolation, or both (the matrix as a check)")
-    de.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
-                    help="local worker processes for the matrix of solutions")
-    de.set_defaults(func=cmd_design)
-
-    fi = sub.add_parser("figures", help="the computed curves of the paper's Figs. 6-14 (PNG, CSV, "
-                        "JSON, index.html)")
-    fi.add_argument("--out", default="figures", metavar="DIR",
-                    help="output folder (default ./figures, made if missing)")
-    fi.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
-                    help="local worker processes (default min(2, CPUs))")
-    fi.add_argument("--dask", default=None, metavar="ADDRESS",
-                    help="run on the Dask distributed scheduler at HOST:PORT instead")
-    fi.add_argument("--method", choices=METHODS, default="paper",
-                    help="the paper's iteration or Newton on MuJoCo's dynamics")
-    add_json(fi)
-    fi.set_defaults(func=cmd_figures)
-
-
-__all__ = ["add_parsers", "cmd_design", "cmd_figures", "cmd_sweep", "design_dict", "parse_vary"]
+__all__ = ["cmd_design", "cmd_figures", "cmd_sweep", "design_dict", "parse_vary"]

@@ -187,15 +187,5 @@ def fly_in_viewer(params) -> int:
     return EXIT_OK
 
 
-def add_parser(sub) -> None:
-    v = sub.add_parser("view", help="open a recording (.rrd) in the Rerun viewer, or fly a "
-                       "configuration's drop in MuJoCo's viewer (needs a display)")
-    v.add_argument("file", metavar="FILE",
-                   help="a recording (.rrd), a built-in configuration name or a TOML file")
-    v.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a configuration key, e.g. --set wing.span_in=10.77 (repeatable)")
-    v.set_defaults(func=cmd_view)
-
-
-__all__ = ["add_parser", "cmd_view", "display_available", "flight", "fly_in_viewer",
+__all__ = ["cmd_view", "display_available", "flight", "fly_in_viewer",
            "how_to_open", "open_recording", "rerun_executable", "run_viewer", "spawn_and_open"]

@@ -28,6 +28,7 @@ import numpy as np
 
 from samara_mj.core.config import (KEYS, WING_SOLUTION_KEYS, ConfigError, key_kind, load_config,
                                    to_params, update_params)
+from samara_mj.core.choices import STABILITY_MODES
 from samara_mj.core.params import Params
 from samara_mj.steady import METHODS
 
@@ -36,8 +37,6 @@ from samara_mj.steady import METHODS
 CHUNK_POINTS = 100
 #: a sweep of at most this many points computes the stability of every point by default
 STABILITY_ALL_MAX = 200
-#: stability modes: every point, only where the branch changes (cold starts and jumps), none
-STABILITY_MODES = ("auto", "all", "changes", "none")
 #: the most points one sweep may have
 MAX_POINTS = 1_000_000
 

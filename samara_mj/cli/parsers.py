@@ -1,0 +1,214 @@
+"""The parsers of every ``samara`` command, built without importing the engines.
+
+Each command's body lives in its module (:mod:`samara_mj.cli.steady`, ``sim``, ``mjcf``,
+``studies``, ``view``, ``defaults``, ``dispersion``) and is imported only when that command
+runs: ``samara steady`` does not load matplotlib or the drop and recording stack, ``samara
+mjcf`` loads MuJoCo's model builder alone, and ``samara defaults`` and ``--help`` load no MuJoCo,
+compiled kernel or scipy. The choices the flags offer come from :mod:`samara_mj.core.choices`, which the
+engines take theirs from too.
+"""
+from __future__ import annotations
+
+import argparse
+
+from samara_mj.core.choices import DROP_DT, STABILITY_MODES, STEADY_METHODS
+from samara_mj.sim.series import CHANNELS
+
+from .common import add_config, add_json, angle, flag_number, number, positive_int
+
+
+# Each command imports its module when it runs (the engines come with it), and looks the body
+# up then, so that a replaced attribute is the one called.
+def _steady(args) -> int:
+    from . import steady
+    return steady.cmd_steady(args)
+
+
+def _drop(args) -> int:
+    from . import sim
+    return sim.cmd_drop(args)
+
+
+def _compare(args) -> int:
+    from . import sim
+    return sim.cmd_compare(args)
+
+
+def _mjcf(args) -> int:
+    from . import mjcf
+    return mjcf.cmd_mjcf(args)
+
+
+def _sweep(args) -> int:
+    from . import studies
+    return studies.cmd_sweep(args)
+
+
+def _design(args) -> int:
+    from . import studies
+    return studies.cmd_design(args)
+
+
+def _figures(args) -> int:
+    from . import studies
+    return studies.cmd_figures(args)
+
+
+def _view(args) -> int:
+    from . import view
+    return view.cmd_view(args)
+
+
+def _defaults(args) -> int:
+    from . import defaults
+    return defaults.cmd_defaults(args)
+
+
+def add_steady(sub) -> None:
+    st = sub.add_parser("steady", help="the steady lunar rotation a release reaches (sink, spin, "
+                        "cone), with its branch and stability")
+    add_config(st)
+    st.add_argument("--method", choices=STEADY_METHODS, default="paper",
+                    help="the paper's iteration on our equations, or Newton on MuJoCo's dynamics")
+    st.add_argument("--branches", action="store_true",
+                    help="list every steady state the branch search finds, with its stability")
+    st.set_defaults(func=_steady)
+
+
+def add_drop_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--duration", type=number(strict=True, limit=1e5), metavar="S",
+                   help="simulated seconds at most (default 60)")
+    p.add_argument("--dt", type=number(strict=True), metavar="S",
+                   help=f"time step, s (default {DROP_DT:g})")
+    p.add_argument("--tunnel", action="store_true",
+                   help="in a vertical wind tunnel whose speed holds the model (the paper's tests)")
+    p.add_argument("--hand-launch", action="store_true", help="hand-launched into the tunnel at 2 Hz")
+    p.add_argument("--spin", type=number(strict=False, limit=1e3), metavar="HZ",
+                   help="spin at release, Hz")
+    p.add_argument("--sink", type=number(strict=False, limit=3e4), metavar="FT_S",
+                   help="descent speed at release, ft/s")
+    p.add_argument("--rrd", metavar="PATH",
+                   help="Rerun recording (default recordings/NAME-COMMAND.rrd; folders are made)")
+    p.add_argument("--no-rrd", action="store_true", help="write no recording")
+
+
+def add_output_flags(p: argparse.ArgumentParser) -> None:
+    """The drop's outputs beyond the recording: series files, a figure, the viewer."""
+    p.add_argument("--open", action="store_true",
+                   help="open the recording in the Rerun viewer when the drop ends (with a display; "
+                        "otherwise print how to open it)")
+    p.add_argument("--csv", metavar="PATH",
+                   help="write the time series as CSV (t_s, then one column per channel, units in "
+                        "the names; folders are made)")
+    p.add_argument("--parquet", metavar="PATH",
+                   help="write the time series as Parquet (the same columns, units in the metadata)")
+    p.add_argument("--png", metavar="PATH",
+                   help="write a figure of sink (ft/s), spin (Hz), cone and tip twist (deg) and the "
+                        "cord tensions (lbf) against time (s)")
+    p.add_argument("--channels", metavar="A,B,...",
+                   help="the series of --csv/--parquet, comma-separated (default all): "
+                        + ", ".join(CHANNELS))
+
+
+def add_sim(sub) -> None:
+    dr = sub.add_parser("drop", help="a MuJoCo drop until lunar rotation, recorded for Rerun")
+    add_config(dr)
+    add_drop_flags(dr)
+    add_output_flags(dr)
+    dr.set_defaults(func=_drop)
+    cp = sub.add_parser("compare", help="paper iteration, MuJoCo Newton and a drop side by side, "
+                        "with stability and scan pattern")
+    add_config(cp)
+    add_drop_flags(cp)
+    cp.add_argument("--cant", type=angle, default=0.0, metavar="DEG",
+                    help="sensor boresight cant from the centerbody axis, deg (default 0)")
+    cp.set_defaults(func=_compare)
+    mj = sub.add_parser("mjcf", help="the MuJoCo model (MJCF XML); with --json a summary")
+    add_config(mj)
+    mj.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
+    mj.set_defaults(func=_mjcf)
+
+
+def add_studies(sub) -> None:
+    sw = sub.add_parser("sweep", help="steady states over a grid of parameter values (CSV, JSON, "
+                        "PNG), continuation from point to point")
+    add_config(sw)
+    sw.add_argument("--vary", action="append", required=True, metavar="KEY=START:STOP:N",
+                    help="a key to vary over N evenly spaced values, ends included (repeatable; "
+                         "the last runs fastest), e.g. --vary wing.span_in=5:10:11")
+    sw.add_argument("--method", choices=STEADY_METHODS, default="paper",
+                    help="the paper's iteration or Newton on MuJoCo's dynamics")
+    sw.add_argument("--stability", choices=STABILITY_MODES, default="auto",
+                    help="where to compute the stability: every point (all; the default up to 200 "
+                         "points), at cold starts and jumps (changes), or nowhere (none)")
+    sw.add_argument("--out", default="sweeps", metavar="DIR",
+                    help="folder for STEM.csv, STEM.json, STEM.png (default ./sweeps, made if missing)")
+    sw.add_argument("--stem", default=None, metavar="NAME",
+                    help="file name stem (default: the configuration name, made file-safe)")
+    sw.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
+                    help="local worker processes (default min(2, CPUs))")
+    sw.add_argument("--dask", default=None, metavar="ADDRESS",
+                    help="run on the Dask distributed scheduler at HOST:PORT instead (it must be "
+                    "trusted like code you run: work and results travel pickled)")
+    sw.add_argument("--from", dest="start_from", type=flag_number("--from"), default=None,
+                    metavar="VALUE", help="start each chain at this value of the last key and "
+                    "continue both ways (default: its first value)")
+    sw.set_defaults(func=_sweep)
+
+    de = sub.add_parser("design", help="the wing (span, tip mass, tip c.g.) that gives a wanted "
+                        "sink, spin and cone")
+    add_config(de)
+    de.add_argument("--sink", type=flag_number("--sink"), required=True, metavar="FT_S",
+                    help="sink rate wanted, ft/s")
+    de.add_argument("--spin", type=flag_number("--spin"), required=True, metavar="HZ",
+                    help="spin rate wanted, Hz")
+    de.add_argument("--cone", type=flag_number("--cone"), required=True, metavar="DEG",
+                    help="cone angle wanted, deg")
+    de.add_argument("--fix", action="append", metavar="KEY=VALUE",
+                    help="hold a wing variable fixed, e.g. --fix span_in=8 (repeatable; KEY one of "
+                         "span_in, tip_mass_lbm, tip_cg_pct_chord)")
+    de.add_argument("--bound", action="append", metavar="KEY=LO:HI",
+                    help="bound a wing variable, e.g. --bound span_in=5:9 (repeatable)")
+    de.add_argument("--method", choices=STEADY_METHODS, default="paper",
+                    help="the steady solver of the trial wings")
+    de.add_argument("--approach", choices=("newton", "matrix", "both"), default="newton",
+                    help="Newton over the steady solver (default), the paper's matrix of "
+                    "solutions and interpolation, or both (the matrix as a check)")
+    de.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
+                    help="local worker processes for the matrix of solutions")
+    de.set_defaults(func=_design)
+
+    fi = sub.add_parser("figures", help="the computed curves of the paper's Figs. 6-14 (PNG, CSV, "
+                        "JSON, index.html)")
+    fi.add_argument("--out", default="figures", metavar="DIR",
+                    help="output folder (default ./figures, made if missing)")
+    fi.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
+                    help="local worker processes (default min(2, CPUs))")
+    fi.add_argument("--dask", default=None, metavar="ADDRESS",
+                    help="run on the Dask distributed scheduler at HOST:PORT instead")
+    fi.add_argument("--method", choices=STEADY_METHODS, default="paper",
+                    help="the paper's iteration or Newton on MuJoCo's dynamics")
+    add_json(fi)
+    fi.set_defaults(func=_figures)
+
+
+def add_view(sub) -> None:
+    v = sub.add_parser("view", help="open a recording (.rrd) in the Rerun viewer, or fly a "
+                       "configuration's drop in MuJoCo's viewer (needs a display)")
+    v.add_argument("file", metavar="FILE",
+                   help="a recording (.rrd), a built-in configuration name or a TOML file")
+    v.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a configuration key, e.g. --set wing.span_in=10.77 (repeatable)")
+    v.set_defaults(func=_view)
+
+
+def add_defaults(sub) -> None:
+    p = sub.add_parser("defaults", help="every configuration key: its default, unit and reason",
+                       description="Every configuration key, with its default (or how it is "
+                       "derived), its unit and the reason for it, as a markdown table.")
+    add_json(p)
+    p.set_defaults(func=_defaults)
+
+
+__all__ = ["add_defaults", "add_drop_flags", "add_output_flags", "add_sim",
+           "add_steady", "add_studies", "add_view"]
