@@ -330,7 +330,8 @@ def model_page() -> str:
 # --- performance.md ---------------------------------------------------------------------------
 #: the benchmark scripts whose output performance.md shows, with their arguments
 PERFORMANCE = {"drop": ("drop.py",), "recording": ("recording.py",), "steady": ("steady.py",),
-               "sweep": ("sweep.py",), "batch": ("batch.py",), "dispersion": ("dispersion.py",)}
+               "sweep": ("sweep.py",), "batch": ("batch.py",), "dispersion": ("dispersion.py",),
+               "startup": ("startup.py",)}
 
 
 def performance_page() -> str:

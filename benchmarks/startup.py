@@ -1,0 +1,97 @@
+"""How long a `samara` command takes as a user runs it: a fresh process each time, the compiled
+kernels already in their cache.
+
+Run by hand: ``python benchmarks/startup.py [--repeats N] [--quick]``.
+
+Each command runs ``--repeats`` (5) times in a fresh process (the installed ``samara`` script)
+from a temporary folder; the median wall time is printed. For ``samara steady`` the solve and
+the stability report their own time in the JSON (``wall_s``, ``stability.wall_s``): the rest of
+the process's wall time is its start (the interpreter, the imports, loading the compiled kernels
+from the cache) and its exit. A first run before the timings writes numba's cache if a source
+changed, and is not counted. Target: a process starts in under a second (the start of ``samara
+steady``, and the whole of the commands that do little work). The imports behind the start are
+then timed one at a time, each in a fresh interpreter.
+"""
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
+
+TARGET_S = 1.0
+COMMANDS = (
+    ("--version", ["--version"]),
+    ("defaults", ["defaults", "--json"]),
+    ("mjcf", ["mjcf", "model-5lb", "-o", "m.xml"]),
+    ("steady", ["steady", "model-5lb", "--json"]),
+    ("drop, 0.5 s of flight", ["drop", "model-5lb", "--duration", "0.5", "--no-rrd", "--json"]),
+)
+
+#: the imports behind a steady solve's start: the libraries, then the package's compiled
+#: callback (numba loads its compiler target with the first kernel) and the steady solvers
+IMPORTS = ("numpy", "mujoco", "scipy.optimize", "numba", "samara_mj.mj.callback",
+           "samara_mj.steady")
+
+
+def _samara() -> list[str]:
+    exe = Path(sys.executable).parent / ("samara.exe" if os.name == "nt" else "samara")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "samara_mj.cli"]
+
+
+def _run(argv: list[str], cwd: str) -> tuple[float, str]:
+    t = time.perf_counter()
+    proc = subprocess.run(_samara() + argv, cwd=cwd, capture_output=True, text=True, timeout=600)
+    return time.perf_counter() - t, proc.stdout
+
+
+def main() -> int:
+    ap = parser(__doc__)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="a few seconds: 1 repeat")
+    a = ap.parse_args()
+    if a.quick:
+        a.repeats = 1
+    print(machine_line())
+    with tempfile.TemporaryDirectory() as tmp:
+        _run(["steady", "model-5lb"], tmp)  # the cache written if a source changed: not timed
+        print(f"a fresh process per run, median of {a.repeats}")
+        worst_start = 0.0
+        for label, argv in COMMANDS:
+            walls, work = [], []
+            for _ in range(max(1, a.repeats)):
+                wall, out = _run(argv, tmp)
+                walls.append(wall)
+                if label == "steady":
+                    d = json.loads(out)
+                    work.append(d["wall_s"] + d["stability"]["wall_s"])
+            wall = statistics.median(walls)
+            line = f"  samara {label:<24s} {wall:6.2f} s"
+            if work:
+                start = wall - statistics.median(work)
+                worst_start = max(worst_start, start)
+                line += (f"  (the solve and its stability {statistics.median(work):.2f} s, as "
+                         f"reported; the process's start and exit {start:.2f} s)")
+            elif label != "drop, 0.5 s of flight":
+                worst_start = max(worst_start, wall)
+            print(line)
+    met = "met" if worst_start < TARGET_S else "NOT met"
+    print(f"  longest start {worst_start:.2f} s (target: under {TARGET_S:g} s: {met})")
+    print("what the start is made of: one import in a fresh interpreter, median of "
+          f"{a.repeats} (each includes what it imports in turn)")
+    for module in IMPORTS:
+        code = f"import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)"
+        times = [float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                      check=True).stdout) for _ in range(max(1, a.repeats))]
+        print(f"  import {module:<28s} {statistics.median(times):6.2f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
