@@ -1606,6 +1606,19 @@ def test_no_usable_home_puts_no_cache_at_the_root_or_in_the_sources(tmp_path, ho
     assert "no usable home" in _one_line(proc.stderr) and str(folder) in proc.stderr
 
 
+def test_the_kernel_cache_is_keyed_on_every_source_file():
+    # a kernel bakes in the constants it reads from other modules, and the userdata slots'
+    # module never mentions numba: editing it alone must still start a fresh cache
+    from samara_mj.core.numba_cache import kernel_sources
+
+    repo = Path(__file__).resolve().parent.parent
+    keyed = {(p.parent.name, p.name) for p in kernel_sources()}  # wherever it is installed
+    every = {(p.parent.name, p.name) for d in ("samara_mj", "sim", "steady")
+             for p in (repo / d).rglob("*.py")}
+    assert ("mj", "userdata.py") in keyed
+    assert every <= keyed
+
+
 def test_a_shared_temporary_cache_folder_of_another_user_is_not_used(tmp_path):
     if os.getuid() != 0:
         pytest.skip("needs root to give a folder to another user")

@@ -1,10 +1,11 @@
 """Where numba keeps the compiled kernels on disk, keyed by everything they are compiled from.
 
 numba invalidates a cached function when its own file changes, not when a function it calls in
-another module does, and the passive callback bakes in MuJoCo's struct offsets. So the cache
-folder is named by a digest of every source file of the package that uses numba, the numba
-version and the MuJoCo version: a change to any of them starts a fresh folder, nothing stale is
-ever loaded. :func:`configure` runs once, from ``samara_mj/__init__.py``, before any kernel is
+another module does; a kernel also bakes in the constants it reads from other modules (the
+userdata slots of :mod:`samara_mj.mj.userdata`, which never mentions numba), and the passive
+callback bakes in MuJoCo's struct offsets. So the cache folder is named by a digest of every
+source file of the package, the numba version and the MuJoCo version: a change to any of them
+starts a fresh folder, nothing stale is ever loaded. :func:`configure` runs once, from ``samara_mj/__init__.py``, before any kernel is
 compiled.
 
 An unusable folder (no home, read-only, ``NUMBA_CACHE_DIR`` pointing nowhere writable) falls back
@@ -39,7 +40,8 @@ def _version(dist: str) -> str:
 
 
 def kernel_sources() -> list[Path]:
-    """Every .py file of the package that uses numba, in a stable order."""
+    """Every .py file of the package, in a stable order: the kernels' own, and every module whose
+    constants or functions they may bake in (whether or not it mentions numba)."""
     folders: list[Path] = []
     root = Path(__file__).resolve().parents[1]  # samara_mj/
     folders.append(root)
@@ -50,8 +52,7 @@ def kernel_sources() -> list[Path]:
     found: dict[str, Path] = {}
     for folder in folders:
         for f in sorted(folder.rglob("*.py")):
-            if "numba" in f.read_text(encoding="utf-8", errors="replace"):
-                found[str(f.resolve())] = f
+            found[str(f.resolve())] = f
     return [found[k] for k in sorted(found)]
 
 
