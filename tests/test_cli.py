@@ -322,3 +322,22 @@ def test_each_command_loads_only_the_engines_it_runs(tmp_path):
     code, mods = _loaded(tmp_path, "steady", "model-5lb", "--json")
     assert code == 0 and {"matplotlib", "rerun", "pyarrow", "samara_mj.sim.drop"}.isdisjoint(mods)
     assert {"mujoco", "numba", "scipy"} <= set(mods)
+
+
+@pytest.mark.parametrize("argv, noted", [
+    (["steady", "model-5lb"], True), (["drop", "model-5lb"], True),
+    (["mjcf", "model-5lb"], False), (["defaults"], False),
+    (["steady", "model-5lb", "--method", "nope"], False),  # bad input: nothing to compile
+])
+def test_the_compile_note_comes_only_before_a_command_that_compiles(capsys, monkeypatch, argv,
+                                                                   noted):
+    from samara_mj.cli import defaults, mjcf, sim, steady
+    from samara_mj.core import numba_cache
+
+    monkeypatch.setattr(numba_cache, "is_warm", lambda folder=None: False)  # a cold cache
+    for module, name in ((steady, "cmd_steady"), (sim, "cmd_drop"), (mjcf, "cmd_mjcf"),
+                         (defaults, "cmd_defaults")):
+        monkeypatch.setattr(module, name, lambda args: 0)  # the command itself not run
+    code, out, err = run(capsys, *argv)
+    assert code == (2 if "nope" in argv else 0)
+    assert ("compiling the aerodynamic kernels" in err) is noted, err

@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "MuJoCo drops, design, sweeps and dispersion studies.")
     parser.add_argument("--version", action="version", version=f"samara_mj {__version__}",
                         help="print the version and exit")
+    parser.set_defaults(compiles=True)  # whether the command runs compiled kernels
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
     parsers.add_steady(sub)
@@ -108,10 +109,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             previous.pop(sig, None)
     try:
         args_list = list(sys.argv[1:] if argv is None else argv)
-        if not numba_cache.is_warm() and not {"-h", "--help", "--version"} & set(args_list):
+        args = build_parser().parse_args(args_list)
+        if args.compiles and not numba_cache.is_warm():  # before the command loads its kernels
             _write_err("samara: compiling the aerodynamic kernels once (about 15 s; later runs "
                        "load them from the cache)\n")
-        args = build_parser().parse_args(args_list)
         return int(args.func(args))
     except (ConfigError, BadInput) as err:
         _write_err(f"samara: error: {err}\n")

@@ -126,7 +126,7 @@ def add_sim(sub) -> None:
     mj = sub.add_parser("mjcf", help="the MuJoCo model (MJCF XML); with --json a summary")
     add_config(mj)
     mj.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
-    mj.set_defaults(func=_mjcf)
+    mj.set_defaults(func=_mjcf, compiles=False)  # the model builder alone
 
 
 def add_studies(sub) -> None:
@@ -207,7 +207,7 @@ def add_defaults(sub) -> None:
                        description="Every configuration key, with its default (or how it is "
                        "derived), its unit and the reason for it, as a markdown table.")
     add_json(p)
-    p.set_defaults(func=_defaults)
+    p.set_defaults(func=_defaults, compiles=False)
 
 
 __all__ = ["add_defaults", "add_drop_flags", "add_output_flags", "add_sim",
