@@ -192,6 +192,36 @@ def fd_jacobian(q, steps, cols, central, prm, table, masses, roots, tips, rest, 
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _lu_solve(A, b, x):
+    """x (n,) with A x = b for A (n, n) and b (n,), both overwritten: Gaussian elimination with
+    partial pivoting, no allocation (the corrector solves one such system an iteration). False
+    where A is singular."""
+    n = b.size
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > abs(A[p, k]):
+                p = i
+        if A[p, k] == 0.0 or not math.isfinite(A[p, k]):
+            return False
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            b[k], b[p] = b[p], b[k]
+        for i in range(k + 1, n):
+            f = A[i, k] / A[k, k]
+            for j in range(k, n):
+                A[i, j] -= f * A[k, j]
+            b[i] -= f * b[k]
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= A[i, j] * x[j]
+        x[i] = acc / A[i, i]
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
 def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, roots, tips, rest,
                    scale, memory):
     """The continuation's corrector, compiled: Newton with Broyden's updates onto the held-spin
@@ -200,6 +230,7 @@ def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, ro
     family Jacobian to start from (updated in place). Returns (iterations, u, full residual) with
     iterations -1 where it failed."""
     m = rows.size
+    n = up.size
     un = up.copy()
 
     def resid(u):
@@ -211,8 +242,9 @@ def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, ro
     f = np.empty(m)
     for i in range(m):
         f[i] = g[rows[i]]
-    A = np.empty((m + 1, 11))
+    A = np.empty((m + 1, n))
     b = np.empty(m + 1)
+    du = np.empty(n)
     for it in range(max_iter + 1):
         worst = 0.0
         for i in range(m):
@@ -227,23 +259,30 @@ def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, ro
         A[m] = t
         for i in range(m):
             b[i] = -f[i]
-        b[m] = -np.dot(t, un - up)
-        du = np.linalg.solve(A, b)
-        for i in range(11):
+        acc = 0.0
+        for j in range(n):
+            acc += t[j] * (un[j] - up[j])
+        b[m] = -acc
+        if not _lu_solve(A, b, du):  # singular: no point on the family here
+            return -1, un, g
+        for i in range(n):
             if not math.isfinite(du[i]):
                 return -1, un, g
-        un = un + du
+        for i in range(n):
+            un[i] += du[i]
         g = resid(un)
-        fn = np.empty(m)
+        # Broyden's update of the family Jacobian: J += (fn - f - J du) du^T / (du . du)
+        dd = 0.0
+        for j in range(n):
+            dd += du[j] * du[j]
         for i in range(m):
-            fn[i] = g[rows[i]]
-        # Broyden's update of the family Jacobian
-        y = fn - f - J @ du
-        dd = np.dot(du, du)
-        for i in range(m):
-            for j in range(11):
-                J[i, j] += y[i] * du[j] / dd
-        f = fn
+            fn = g[rows[i]]
+            y = fn - f[i]
+            for j in range(n):
+                y -= J[i, j] * du[j]
+            for j in range(n):
+                J[i, j] += y * du[j] / dd
+            f[i] = fn
     return -1, un, g
 
 
