@@ -1619,6 +1619,37 @@ def test_the_kernel_cache_is_keyed_on_every_source_file():
     assert every <= keyed
 
 
+def test_a_new_version_removes_the_caches_no_process_used_for_a_month(tmp_path):
+    # every source change or upgrade starts a fresh keyed folder: the old ones must not pile up
+    from samara_mj.core.numba_cache import STALE_S
+
+    ours = tmp_path / "cache" / "samara_mj"
+    now = time.time()
+    for name, age in (("numba-0000000000000old", STALE_S + 86400), ("numba-00000000000recent", 86400),
+                      ("notes-of-the-user", STALE_S + 86400)):
+        (ours / name).mkdir(parents=True)
+        (ours / name / "index.nbi").write_text("x")
+        os.utime(ours / name, (now - age, now - age))
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(XDG_CACHE_HOME=str(tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, "-c", "import os, samara_mj; "
+                           "print(os.environ['NUMBA_CACHE_DIR'])"], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    left = sorted(p.name for p in ours.iterdir())
+    assert "numba-0000000000000old" not in left
+    assert {"numba-00000000000recent", "notes-of-the-user", Path(proc.stdout.strip()).name} <= \
+        set(left)
+    # a folder the user names is theirs: nothing beside it is touched
+    named = tmp_path / "named" / "mine"
+    (tmp_path / "named" / "numba-0000000000000old").mkdir(parents=True)
+    os.utime(tmp_path / "named" / "numba-0000000000000old", (now - 2 * STALE_S,) * 2)
+    env.update(NUMBA_CACHE_DIR=str(named))
+    subprocess.run([sys.executable, "-c", "import samara_mj"], env=env, cwd=tmp_path, check=True,
+                   timeout=120)
+    assert (tmp_path / "named" / "numba-0000000000000old").exists()
+
+
 def test_a_shared_temporary_cache_folder_of_another_user_is_not_used(tmp_path):
     if os.getuid() != 0:
         pytest.skip("needs root to give a folder to another user")

@@ -11,8 +11,10 @@ compiled.
 An unusable folder (no home, read-only, ``NUMBA_CACHE_DIR`` pointing nowhere writable) falls back
 to a folder of this user's own under the system's temporary directory (a fresh one when that
 name is taken by another user or is writable by others), with one line on stderr saying so; the
-package source tree is never written to. :func:`matplotlib_config` does the same, silently, for
-matplotlib's font cache when the home folder is read-only.
+package source tree is never written to. Each version's first run removes the keyed folders
+beside its own that no process has used for 30 days (:func:`prune`), so that old versions' kernels
+do not pile up. :func:`matplotlib_config` does the same fallback, silently, for matplotlib's font
+cache when the home folder is read-only.
 """
 from __future__ import annotations
 
@@ -22,9 +24,11 @@ import importlib.metadata
 import importlib.util
 import logging
 import os
+import shutil
 import stat
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 #: the folders of the package's source (samara_mj/, and sim/ and steady/, installed as
@@ -119,16 +123,51 @@ def configure() -> Path:
         base = _base()
         folder = base / "samara_mj" / f"numba-{key}" if base is not None else None
         why = "no usable home folder for the compiled-kernel cache"
+    keyed = not given  # a folder of the package's own naming, beside its other versions'
     if folder is None or not _writable(folder):
         fallback = _user_temp() / f"numba-{key}"
-        if not (_writable(fallback) and _own(fallback)):
+        keyed = _writable(fallback) and _own(fallback)
+        if not keyed:
             fallback = Path(tempfile.mkdtemp(prefix="samara_mj-numba-"))
         sys.stderr.write(f"samara: {why}; compiled kernels are cached in {fallback}\n")
         folder = fallback
     os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    if keyed:
+        _mark_used(folder)
+        if not is_warm(folder):  # a new version's first run: the caches of old ones may go
+            prune(folder.parent)
     if "numba" in sys.modules:  # numba already imported: it reads the setting when it caches
         sys.modules["numba"].config.CACHE_DIR = str(folder)
     return folder
+
+
+#: a version's cache not used for this long is removed when another version first runs, s
+STALE_S = 30 * 86400
+
+
+def _mark_used(folder: Path) -> None:
+    """Stamp the folder as used now (loading kernels writes nothing, so its time would not say)."""
+    with contextlib.suppress(OSError):
+        os.utime(folder)
+
+
+def prune(parent: Path, *, now: float | None = None) -> list[Path]:
+    """Remove the ``numba-*`` cache folders under `parent` (the package's own cache folder, never
+    one named by NUMBA_CACHE_DIR) that no process has used for STALE_S: every source change or
+    upgrade starts a fresh folder, and the old ones would pile up (5-15 MB each). Returns what
+    was removed."""
+    now = time.time() if now is None else now
+    removed = []
+    with contextlib.suppress(OSError):
+        for old in parent.glob("numba-*"):
+            try:
+                if not old.is_dir() or old.is_symlink() or now - old.stat().st_mtime < STALE_S:
+                    continue
+            except OSError:
+                continue
+            shutil.rmtree(old, ignore_errors=True)
+            removed.append(old)
+    return removed
 
 
 def matplotlib_config() -> None:
@@ -171,4 +210,5 @@ def is_warm(folder: Path | None = None) -> bool:
     return folder.is_dir() and any(folder.rglob("*.nbi"))
 
 
-__all__ = ["cache_key", "configure", "is_warm", "kernel_sources", "matplotlib_config"]
+__all__ = ["STALE_S", "cache_key", "configure", "is_warm", "kernel_sources", "matplotlib_config",
+           "prune"]
