@@ -98,6 +98,36 @@ def scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aer
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _lu_solve(A, b, x):
+    """x (n,) with A x = b for A (n, n) and b (n,), both overwritten: Gaussian elimination with
+    partial pivoting, no allocation (the corrector solves one such system an iteration). False
+    where A is singular."""
+    n = b.size
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > abs(A[p, k]):
+                p = i
+        if A[p, k] == 0.0 or not math.isfinite(A[p, k]):
+            return False
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            b[k], b[p] = b[p], b[k]
+        for i in range(k + 1, n):
+            f = A[i, k] / A[k, k]
+            for j in range(k, n):
+                A[i, j] -= f * A[k, j]
+            b[i] -= f * b[k]
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= A[i, j] * x[j]
+        x[i] = acc / A[i, i]
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
 def null_vector(J, previous):
     """(ok, t): the unit null vector t (n,) of J (n - 1, n) with t . previous = 1 before it is
     normed (so it points along `previous`); ok False where that system is singular or t is not
@@ -108,30 +138,11 @@ def null_vector(J, previous):
     A[m] = previous
     b = np.zeros(n)
     b[n - 1] = 1.0
+    t = np.empty(n)
     # the same partial-pivot LU as LAPACK's gesv, by hand, so that a singular matrix is an answer
     # and not an exception
-    for k in range(n):
-        p = k
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > abs(A[p, k]):
-                p = i
-        if A[p, k] == 0.0 or not math.isfinite(A[p, k]):
-            return False, b
-        if p != k:
-            for j in range(n):
-                A[k, j], A[p, j] = A[p, j], A[k, j]
-            b[k], b[p] = b[p], b[k]
-        for i in range(k + 1, n):
-            f = A[i, k] / A[k, k]
-            for j in range(k, n):
-                A[i, j] -= f * A[k, j]
-            b[i] -= f * b[k]
-    t = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        acc = b[i]
-        for j in range(i + 1, n):
-            acc -= A[i, j] * t[j]
-        t[i] = acc / A[i, i]
+    if not _lu_solve(A, b, t):
+        return False, b
     norm = 0.0
     for i in range(n):
         norm += t[i] * t[i]
@@ -189,36 +200,6 @@ def fd_jacobian(q, steps, cols, central, prm, table, masses, roots, tips, rest, 
         x[c] = q[c]
     memory[0] = w0
     return J
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _lu_solve(A, b, x):
-    """x (n,) with A x = b for A (n, n) and b (n,), both overwritten: Gaussian elimination with
-    partial pivoting, no allocation (the corrector solves one such system an iteration). False
-    where A is singular."""
-    n = b.size
-    for k in range(n):
-        p = k
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > abs(A[p, k]):
-                p = i
-        if A[p, k] == 0.0 or not math.isfinite(A[p, k]):
-            return False
-        if p != k:
-            for j in range(n):
-                A[k, j], A[p, j] = A[p, j], A[k, j]
-            b[k], b[p] = b[p], b[k]
-        for i in range(k + 1, n):
-            f = A[i, k] / A[k, k]
-            for j in range(k, n):
-                A[i, j] -= f * A[k, j]
-            b[i] -= f * b[k]
-    for i in range(n - 1, -1, -1):
-        acc = b[i]
-        for j in range(i + 1, n):
-            acc -= A[i, j] * x[j]
-        x[i] = acc / A[i, i]
-    return True
 
 
 @numba.njit(cache=True, error_model="numpy")
