@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from samara_mj.core.files import write_atomic, write_set
 
@@ -52,8 +54,6 @@ def csv_text(log: SeriesLog, channels: Sequence[str] | None = None) -> str:
 def parquet_writer(log: SeriesLog, channels: Sequence[str] | None = None, *, name: str = ""):
     """A callable writing the log as a Parquet file at the path it is given (for write_atomic):
     float64 columns, nulls where missing, the units in the schema's metadata."""
-    import pyarrow as pa  # optional and slow to import: only for --parquet
-    import pyarrow.parquet as pq
     cols = log.columns(channels)
     arrays = {k: pa.array(v, type=pa.float64(), mask=np.isnan(v)) for k, v in cols.items()}
     meta = {"units": json.dumps({k: unit_of(k) for k in cols}), "source": "samara_mj drop"}

@@ -14,9 +14,8 @@ The file is written under a temporary name beside the target (``.NAME.PID.part``
 (footer and chunk manifest), checked by reading its manifest back, and only then renamed onto the
 target: an interrupted run leaves either the complete recording of what ran or nothing.
 
-rerun and pyarrow are imported inside the functions that use them: the command line imports this
-module at start-up, and the two together take about a second to load, which a command that
-records nothing (``--no-rrd``, ``steady``) should not pay.
+The command line imports this module only when a drop records (``samara_mj.cli.sim.recorder``),
+so that a command that records nothing (``--no-rrd``, ``steady``) does not load rerun.
 
 Units: the scene is in metres (SI, world axes, +z up, the ground at z = 0); the series are in the
 user's units, named by their key (``sink_rate_ft_s``, ``spin_rate_hz``, ``cone_angle_deg``,
@@ -78,6 +77,10 @@ from datetime import timedelta
 from glob import escape as glob_escape
 
 import numpy as np
+import pyarrow as pa
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.chunk import RrdReader
 
 from samara_mj.core import geometry, units
 from samara_mj.core.signals import deferred
@@ -178,7 +181,6 @@ def blueprint(vehicle_size_m: float | None = None):
     vehicle view's camera starts at a few times that distance (otherwise the viewer frames what
     the view holds, which is the vehicle alone).
     """
-    import rerun.blueprint as rrb
     eye = None
     if vehicle_size_m is not None and math.isfinite(vehicle_size_m) and vehicle_size_m > 0:
         r = float(vehicle_size_m)
@@ -320,7 +322,6 @@ class _Batch:
 @functools.cache
 def _components() -> dict:
     """Component name -> (descriptor, Arrow type) of the columns this module sends."""
-    import rerun as rr
     found = {}
     for cols in (rr.Transform3D.columns(translation=np.zeros((1, 3)), quaternion=[[0.0, 0.0, 0.0, 1.0]]),
                  rr.LineStrips3D.columns(strips=[np.zeros((2, 3))], colors=[[0, 0, 0]]),
@@ -335,8 +336,6 @@ def _components() -> dict:
 def _column(name: str, values, offsets: np.ndarray | None = None):
     """The column of component `name` (e.g. ``Transform3D:translation``): values (n, k) or (n,)
     numbers (cast to the component's type), one row each, or rows split at offsets (m + 1,)."""
-    import pyarrow as pa
-    import rerun as rr
     desc, typ = _components()[name]
     if pa.types.is_fixed_size_list(typ):               # float32 vectors (n, k)
         flat = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
@@ -353,7 +352,6 @@ def _column(name: str, values, offsets: np.ndarray | None = None):
 def _arrow(values: np.ndarray, kind: str = ""):
     """A flat Arrow array over a numpy array's memory, without a copy or a conversion (much
     cheaper than ``pa.array``): float32, float64, int32, or int64 (kind "duration": ns)."""
-    import pyarrow as pa
     values = np.ascontiguousarray(values)
     typ = pa.duration("ns") if kind == "duration" else pa.from_numpy_dtype(values.dtype)
     return pa.Array.from_buffers(typ, len(values), [None, pa.py_buffer(values)])
@@ -372,7 +370,6 @@ def _strips_array(points: np.ndarray, lens=None):
     points : (m, k, 3), m strips of k points each (lens None); or (P, 3), the points of strips of
     lengths lens (r,) one after the other.
     """
-    import pyarrow as pa
     dtype = _components()["LineStrips3D:strips"][1]
     points = np.asarray(points, dtype=np.float32)
     if lens is None:
@@ -391,7 +388,6 @@ def _strips_array(points: np.ndarray, lens=None):
 def _series_style(key: str, colour: int) -> tuple:
     """The static style of a series entity: a line named with its unit in palette colour
     `colour`, or, for the strobe (colour -1), diamond markers."""
-    import rerun as rr
     if colour < 0:
         style = rr.SeriesPoints(names=series_label(key), colors=[(20, 20, 20)],
                                 markers=["diamond"], marker_sizes=[4.0])
@@ -403,7 +399,6 @@ def _series_style(key: str, colour: int) -> tuple:
 @functools.lru_cache(maxsize=None)
 def _slot_style(rgb: tuple) -> tuple:
     """The static style of a trail or scan slot: its colour, a thin line."""
-    import rerun as rr
     return tuple(rr.LineStrips3D.from_fields(colors=[rgb], radii=rr.Radius.ui_points(1.5))
                  .as_component_batches())
 
@@ -411,7 +406,6 @@ def _slot_style(rgb: tuple) -> tuple:
 @functools.cache
 def _scene_styles() -> tuple:
     """(entity, batches) of the static scene logged when a recording opens."""
-    import rerun as rr
     styles = (
         ("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP),
         (VEHICLE, rr.ViewCoordinates.RIGHT_HAND_Z_UP),   # the vehicle view's origin: up is +z too
@@ -430,7 +424,6 @@ def _scene_styles() -> tuple:
 def _body_styles(radius: float, height: float, length: float, start: tuple, quat: tuple) -> tuple:
     """(entity, batches) of the static bodies: the centerbody cylinder (m), the tip rod capsule
     of the given length (m) from start (3,) along the quaternion's z (x, y, z, w), tip frame."""
-    import rerun as rr
     return ((f"{VEHICLE}/centerbody/body", tuple(rr.Cylinders3D(
                 lengths=[height], radii=[radius], colors=[_BODY_RGB]).as_component_batches())),
             (f"{VEHICLE}/tip/rod", tuple(rr.Capsules3D(
@@ -639,7 +632,6 @@ def _remove_stale_parts(path: pathlib.Path) -> None:
 
 def _validate_rrd(path: pathlib.Path, recording_id: str) -> None:
     """Raise unless the file is a finished .rrd (footer and manifest) holding our recording."""
-    from rerun.chunk import RrdReader
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         reader = RrdReader(path)
@@ -691,7 +683,6 @@ class DropRecorder:
                  max_frame_rate_hz: float = 600.0, vehicle_size_m: float | None = None,
                  tension_scale_n: float | None = None, trail_points: int = 10000,
                  sample_batch: int = 8192, frame_batch: int = 120):
-        import rerun as rr
         self._rr = rr
         self._closed = True                  # until the stream is open (abort/__del__ safety)
         for label, v in (("display_rate_hz", display_rate_hz),

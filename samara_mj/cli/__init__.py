@@ -19,6 +19,7 @@ from samara_mj.core import numba_cache
 from samara_mj.core.config import ConfigError
 from samara_mj.core.signals import STOP_SIGNALS, Terminated, raise_terminated
 
+from . import parsers
 from .common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput, Parser, cannot_write
 
 
@@ -27,10 +28,7 @@ _TERMINATING = tuple(sig for sig in STOP_SIGNALS if sig != signal.SIGINT)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    # The parsers import no engine (the command that runs loads its own, samara_mj.cli.parsers);
-    # imported here, not at the top, so that --version and a first run's compile note come first
-    from . import dispersion, parsers
-
+    """The parser of every command (:mod:`samara_mj.cli.parsers`: no engine is imported)."""
     parser = Parser(prog="samara", description="Samara-wing decelerator: steady lunar rotation, "
                     "MuJoCo drops, design, sweeps and dispersion studies.")
     parser.add_argument("--version", action="version", version=f"samara_mj {__version__}",
@@ -41,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     parsers.add_steady(sub)
     parsers.add_sim(sub)
     parsers.add_studies(sub)
-    dispersion.add_parser(sub)
+    parsers.add_dispersion(sub)
     parsers.add_defaults(sub)
     parsers.add_view(sub)
     return parser
@@ -113,7 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.compiles and not numba_cache.is_warm():  # before the command loads its kernels
             _write_err("samara: compiling the aerodynamic kernels once (about 15 s; later runs "
                        "load them from the cache)\n")
-        return int(args.func(args))
+        return int(parsers.run(args))
     except (ConfigError, BadInput) as err:
         _write_err(f"samara: error: {err}\n")
         return EXIT_BAD_INPUT

@@ -1,6 +1,6 @@
 """The body of ``samara dispersion``: plan, run, summarise and write a study (the parser is in
-:mod:`samara_mj.cli.dispersion`, which loads this module only when the command runs, so that
-other commands start without scipy.stats, SALib, pyarrow and matplotlib)."""
+:mod:`samara_mj.cli.parsers`, which loads this module only when the command runs, so that other
+commands start without scipy.stats, SALib, pyarrow and matplotlib)."""
 from __future__ import annotations
 
 import math

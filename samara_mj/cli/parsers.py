@@ -1,11 +1,11 @@
 """The parsers of every ``samara`` command, built without importing the engines.
 
-Each command's body lives in its module (:mod:`samara_mj.cli.steady`, ``sim``, ``mjcf``,
-``studies``, ``view``, ``defaults``, ``dispersion``) and is imported only when that command
-runs: ``samara steady`` does not load matplotlib or the drop and recording stack, ``samara
-mjcf`` loads MuJoCo's model builder alone, and ``samara defaults`` and ``--help`` load no MuJoCo,
-compiled kernel or scipy. The choices the flags offer come from :mod:`samara_mj.core.choices`, which the
-engines take theirs from too.
+Each command's body lives in its own module (:mod:`samara_mj.cli.steady`, ``sim``, ``mjcf``,
+``studies``, ``dispersion_study``, ``view``, ``defaults``); :func:`run` imports it only when that
+command runs: ``samara steady`` does not load matplotlib or the drop and recording stack,
+``samara mjcf`` loads MuJoCo's model builder alone, and ``samara defaults`` and ``--help`` load
+no MuJoCo, compiled kernel or scipy. The choices the flags offer come from
+:mod:`samara_mj.core.choices`, which the engines take theirs from too.
 """
 from __future__ import annotations
 
@@ -13,55 +13,31 @@ import argparse
 
 from samara_mj.core.choices import DROP_DT, STABILITY_MODES, STEADY_METHODS
 from samara_mj.sim.series import CHANNELS
+from samara_mj.studies.dispersion import keys as dispersion_keys
 
-from .common import add_config, add_json, angle, flag_number, number, positive_int
-
-
-# Each command imports its module when it runs (the engines come with it), and looks the body
-# up then, so that a replaced attribute is the one called.
-def _steady(args) -> int:
-    from . import steady
-    return steady.cmd_steady(args)
+from . import defaults  # light: the configuration's table of keys
+from .common import add_config, add_json, angle, flag_number, number, positive_int, whole
 
 
-def _drop(args) -> int:
-    from . import sim
-    return sim.cmd_drop(args)
-
-
-def _compare(args) -> int:
-    from . import sim
-    return sim.cmd_compare(args)
-
-
-def _mjcf(args) -> int:
-    from . import mjcf
-    return mjcf.cmd_mjcf(args)
-
-
-def _sweep(args) -> int:
-    from . import studies
-    return studies.cmd_sweep(args)
-
-
-def _design(args) -> int:
-    from . import studies
-    return studies.cmd_design(args)
-
-
-def _figures(args) -> int:
-    from . import studies
-    return studies.cmd_figures(args)
-
-
-def _view(args) -> int:
-    from . import view
-    return view.cmd_view(args)
-
-
-def _defaults(args) -> int:
-    from . import defaults
-    return defaults.cmd_defaults(args)
+def run(args) -> int:
+    """Run the parsed command: its module is imported here, when it runs (the engines come with
+    it), and its body looked up then, so that a replaced attribute is the one called."""
+    command = args.command
+    if command == "steady":
+        from . import steady as body
+    elif command in ("drop", "compare"):
+        from . import sim as body
+    elif command == "mjcf":
+        from . import mjcf as body
+    elif command in ("sweep", "design", "figures"):
+        from . import studies as body
+    elif command == "dispersion":
+        from . import dispersion_study as body
+    elif command == "view":
+        from . import view as body
+    else:
+        body = defaults
+    return getattr(body, f"cmd_{command}")(args)
 
 
 def add_steady(sub) -> None:
@@ -72,7 +48,6 @@ def add_steady(sub) -> None:
                     help="the paper's iteration on our equations, or Newton on MuJoCo's dynamics")
     st.add_argument("--branches", action="store_true",
                     help="list every steady state the branch search finds, with its stability")
-    st.set_defaults(func=_steady)
 
 
 def add_drop_flags(p: argparse.ArgumentParser) -> None:
@@ -115,18 +90,16 @@ def add_sim(sub) -> None:
     add_config(dr)
     add_drop_flags(dr)
     add_output_flags(dr)
-    dr.set_defaults(func=_drop)
     cp = sub.add_parser("compare", help="paper iteration, MuJoCo Newton and a drop side by side, "
                         "with stability and scan pattern")
     add_config(cp)
     add_drop_flags(cp)
     cp.add_argument("--cant", type=angle, default=0.0, metavar="DEG",
                     help="sensor boresight cant from the centerbody axis, deg (default 0)")
-    cp.set_defaults(func=_compare)
     mj = sub.add_parser("mjcf", help="the MuJoCo model (MJCF XML); with --json a summary")
     add_config(mj)
     mj.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
-    mj.set_defaults(func=_mjcf, compiles=False)  # the model builder alone
+    mj.set_defaults(compiles=False)  # the model builder alone
 
 
 def add_studies(sub) -> None:
@@ -153,7 +126,6 @@ def add_studies(sub) -> None:
     sw.add_argument("--from", dest="start_from", type=flag_number("--from"), default=None,
                     metavar="VALUE", help="start each chain at this value of the last key and "
                     "continue both ways (default: its first value)")
-    sw.set_defaults(func=_sweep)
 
     de = sub.add_parser("design", help="the wing (span, tip mass, tip c.g.) that gives a wanted "
                         "sink, spin and cone")
@@ -176,7 +148,6 @@ def add_studies(sub) -> None:
                     "solutions and interpolation, or both (the matrix as a check)")
     de.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
                     help="local worker processes for the matrix of solutions")
-    de.set_defaults(func=_design)
 
     fi = sub.add_parser("figures", help="the computed curves of the paper's Figs. 6-14 (PNG, CSV, "
                         "JSON, index.html)")
@@ -189,7 +160,6 @@ def add_studies(sub) -> None:
     fi.add_argument("--method", choices=STEADY_METHODS, default="paper",
                     help="the paper's iteration or Newton on MuJoCo's dynamics")
     add_json(fi)
-    fi.set_defaults(func=_figures)
 
 
 def add_view(sub) -> None:
@@ -199,7 +169,6 @@ def add_view(sub) -> None:
                    help="a recording (.rrd), a built-in configuration name or a TOML file")
     v.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a configuration key, e.g. --set wing.span_in=10.77 (repeatable)")
-    v.set_defaults(func=_view)
 
 
 def add_defaults(sub) -> None:
@@ -207,8 +176,69 @@ def add_defaults(sub) -> None:
                        description="Every configuration key, with its default (or how it is "
                        "derived), its unit and the reason for it, as a markdown table.")
     add_json(p)
-    p.set_defaults(func=_defaults, compiles=False)
+    p.set_defaults(compiles=False)
 
 
-__all__ = ["add_defaults", "add_drop_flags", "add_output_flags", "add_sim",
-           "add_steady", "add_studies", "add_view"]
+def add_dispersion(sub) -> None:
+    names = ", ".join(sorted(dispersion_keys.STUDY_KEYS))
+    p = sub.add_parser(
+        "dispersion", help="how often a design reaches lunar rotation when its build, release "
+        "and the air vary; the spread of sink, spin, cone and scan",
+        description="Drops of sampled variations of a configuration (every core, or a Dask "
+        "cluster): the fraction that reaches lunar rotation, the altitude it takes, the spread of "
+        "the steady outputs, what drives it; CSV and Parquet of every sample, a JSON summary, "
+        f"PNG plots. Keys besides the configuration's numeric ones: {names}.")
+    add_config(p)
+    p.add_argument("--n", type=positive_int(dispersion_keys.MAX_SAMPLES), default=64, metavar="N",
+                   help="samples (default 64)")
+    p.add_argument("--seed", type=whole(0, 2**63 - 1), default=0, metavar="SEED",
+                   help="fixes the samples and the turbulence (default 0)")
+    p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
+                   help="a key's distribution: normal:MEAN:SD, uniform:LOW:HIGH, pct:P (nominal "
+                   "+-P %%) or a number (fixed), in the key's unit, e.g. "
+                   "--vary wing.tip_mass_lbm=normal:0.1065:0.002 (repeatable)")
+    p.add_argument("--sampling", choices=dispersion_keys.SAMPLINGS, default="sobol",
+                   help="scrambled Sobol points (default), Latin hypercube, or Saltelli's scheme "
+                   "(n = N (2 D + 2); Sobol sensitivity indices)")
+    p.add_argument("--release", choices=dispersion_keys.RELEASES, default="still",
+                   help="still: the still-air release with the carrier's speed and attitude; "
+                   "tumble: random attitudes and rates (release.tumble_rate_hz) to map the basin "
+                   "of lunar rotation")
+    p.add_argument("--turbulence", choices=("none", "light", "moderate", "severe"),
+                   default="none", help="Dryden turbulence of this severity (W20 15, 30, 45 kt)")
+    p.add_argument("--altitude-budget-ft", type=number(strict=True, limit=1e6), default=None,
+                   metavar="FT", help="report the fraction in lunar rotation within this much "
+                   "altitude from the release")
+    p.add_argument("--duration", type=number(strict=True, limit=600.0), default=40.0,
+                   metavar="S", help="s of flight at most per sample (default 40)")
+    p.add_argument("--wobble-deg", type=number(strict=True, limit=45.0), default=0.5,
+                   metavar="DEG", help="the largest cone variation within a revolution that "
+                   "counts as lunar rotation (default 0.5)")
+    p.add_argument("--wobble-spin-pct", type=number(strict=True, limit=50.0), default=1.0,
+                   metavar="PCT", help="the largest spin variation within a revolution, %% "
+                   "(default 1)")
+    p.add_argument("--method", choices=dispersion_keys.METHODS, default="drop",
+                   help="drop every sample (default), or steady: each sample's steady state by "
+                   "continuation (configuration keys only; seconds)")
+    p.add_argument("--check-drops", type=whole(0, 10_000), default=8, metavar="K",
+                   help="with --method steady, drop the first K samples too and report the "
+                   "agreement (default 8; 0: none)")
+    p.add_argument("--stability", action="store_true",
+                   help="with --method steady, the stability of every sample's state")
+    p.add_argument("--workers", type=positive_int(256), default=None, metavar="N",
+                   help="local worker processes stepping the drops (default every core)")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the chunks on this Dask scheduler (HOST:PORT) instead")
+    p.add_argument("--chunk", type=positive_int(100_000), default=None, metavar="N",
+                   help="drops per chunk (default: one local batch; 64 per Dask task)")
+    p.add_argument("--record", type=whole(0, dispersion_keys.MAX_SAMPLES), default=None, metavar="INDEX",
+                   help="also record sample INDEX's drop as a Rerun .rrd beside the results")
+    p.add_argument("--out", default="dispersion", metavar="DIR",
+                   help="folder of the results (default ./dispersion)")
+    p.add_argument("--stem", default=None, metavar="NAME",
+                   help="file-name stem (default NAME-dispersion)")
+    p.set_defaults(progress=None)
+
+
+__all__ = ["add_defaults", "add_dispersion", "add_drop_flags", "add_output_flags", "add_sim",
+           "add_steady", "add_studies", "add_view", "run"]

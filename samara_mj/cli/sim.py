@@ -17,7 +17,6 @@ from samara_mj.core.files import (OutputRefused, check_room, is_stream, no_room,
                                   write_atomic)
 from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.sim.export import write_outputs
-from samara_mj.sim.recording import DropRecorder, default_path
 from samara_mj.sim.series import SeriesLog, Tee, parse_channels
 from samara_mj.studies.compare import compare
 from samara_mj.studies.report import comparison_dict, drop_dict, drop_table
@@ -69,10 +68,11 @@ class Recording:
     ``/dev/stdout``) is recorded to a temporary file and copied through at the end: the device
     node is never replaced. Use as a context manager; hand it to the drop as its recorder.
 
-    path : the file the user named (a link's target). kw : DropRecorder's arguments.
+    path : the file the user named (a link's target). make : the recorder's class
+    (:class:`samara_mj.sim.recording.DropRecorder`). kw : its arguments.
     """
 
-    def __init__(self, path: Path, **kw):
+    def __init__(self, path: Path, make, **kw):
         self.path = Path(path)
         self._folder = Path(tempfile.mkdtemp(prefix="samara-rrd-")) if is_stream(path) else None
         where = self.path if self._folder is None else self._folder / "recording.rrd"
@@ -81,7 +81,7 @@ class Recording:
         if free < _ROOMY and "sample_batch" not in kw:  # little room: smaller batches, so that
             kw["sample_batch"] = max(256, int(free // (8 * _SAMPLE_BYTES)))  # most of it is used
         try:
-            self.rec = DropRecorder(where, **kw)
+            self.rec = make(where, **kw)
         except BaseException:
             self._cleanup()
             raise
@@ -149,10 +149,13 @@ def recorder(args, params, label: str):
         return None
     if args.rrd is not None and args.rrd == "":
         raise BadInput("--rrd: the path is empty")
+    # the recorder's module loads rerun (about 0.3 s): only a drop that records imports it
+    from samara_mj.sim import recording
+
     path = output_path(args, args.rrd if args.rrd else
-                       default_path(f"{params.name[:100]}-{label}"), "--rrd")
+                       recording.default_path(f"{params.name[:100]}-{label}"), "--rrd")
     try:
-        return Recording(path, name=f"{params.name} {label}",
+        return Recording(path, recording.DropRecorder, name=f"{params.name} {label}",
                          recording_id=f"{params.name}-{label}-{run_id()}",
                          vehicle_size_m=params.root_y + params.span)
     except OSError as err:

@@ -28,6 +28,11 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Iterable, Sequence, Union
 
+try:
+    import resource  # POSIX only: the file-size limit (ulimit -f)
+except ImportError:  # pragma: no cover - Windows
+    resource = None
+
 Content = Union[str, bytes, Callable[[Path], None]]
 
 
@@ -123,13 +128,13 @@ def room(path: str | os.PathLike, size: int = 0) -> tuple[float, int]:
         free = float(st.f_bavail) * st.f_frsize
     except (OSError, AttributeError):  # no statvfs (Windows) or no folder: nothing to tell
         pass
-    try:
-        import resource  # POSIX only
-        soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
-        if soft != resource.RLIM_INFINITY and soft - size < free:
-            free, why = float(max(0, soft - size)), errno.EFBIG
-    except (ImportError, OSError, ValueError):  # pragma: no cover - no resource module
-        pass
+    if resource is not None:
+        try:
+            soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+            if soft != resource.RLIM_INFINITY and soft - size < free:
+                free, why = float(max(0, soft - size)), errno.EFBIG
+        except (OSError, ValueError):
+            pass
     return free, why
 
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import sys
 from typing import Callable, Union
 
+from tqdm import tqdm
+
 ProgressArg = Union[None, bool, Callable[[float, float], None]]
 
 
@@ -34,8 +36,6 @@ class Progress:
         shown = _on_terminal() if progress is None else (progress is True)
         self._bar = None
         if shown and self._callback is None:
-            from tqdm import tqdm  # only when a bar is shown (stderr a terminal)
-
             is_int = float(total).is_integer() and unit != "s"
             self._bar = tqdm(total=int(total) if is_int else float(total), desc=desc, unit=unit,
                              file=sys.stderr, leave=False, dynamic_ncols=True,

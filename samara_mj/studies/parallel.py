@@ -3,6 +3,7 @@ with it, or an existing Dask cluster (sweeps, figures, dispersion studies)."""
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import multiprocessing
 import os
 import signal
@@ -45,10 +46,8 @@ def worker_init() -> None:
         signal.signal(signal.SIGHUP, signal.SIG_DFL)
     if hasattr(signal, "pthread_sigmask"):  # held since the fork (process_pool): delivered now
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
-    if sys.platform.startswith("linux"):
+    if sys.platform.startswith("linux"):  # prctl(PR_SET_PDEATHSIG) is Linux's
         try:
-            import ctypes  # Linux only: prctl(PR_SET_PDEATHSIG)
-
             libc = ctypes.CDLL("libc.so.6", use_errno=True)
             libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
             if os.getppid() == 1:  # the parent died before prctl took effect

@@ -15,6 +15,7 @@ from typing import Any
 from samara_mj.core.files import write_set
 from samara_mj.studies.report import state_dict
 
+from . import plot
 from .run import SweepResult
 
 #: keys of a point that differ from run to run (times), left out when comparing runs
@@ -118,12 +119,10 @@ def read_csv(path) -> tuple[list[str], list[dict[str, str]]]:
 def write_all(result: SweepResult, out_dir, stem: str, *, inputs=()) -> dict[str, Path]:
     """CSV, JSON and PNG of a sweep under out_dir as stem.csv/.json/.png, written as a set
     (all or none); stem must be a plain file name."""
-    from .plot import plot_png  # matplotlib (~0.3 s): loaded only when a sweep's files are written
-
     out = Path(out_dir)
     paths = {"csv": out / f"{stem}.csv", "json": out / f"{stem}.json", "png": out / f"{stem}.png"}
     written = write_set([(paths["csv"], csv_text(result)), (paths["json"], json_text(result)),
-                         (paths["png"], lambda p: plot_png(result, p))], inputs=inputs,
+                         (paths["png"], lambda p: plot.plot_png(result, p))], inputs=inputs,
                         flag="--out")
     return dict(zip(paths, written))
 
