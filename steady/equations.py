@@ -139,9 +139,7 @@ def null_vector(J, previous):
     b = np.zeros(n)
     b[n - 1] = 1.0
     t = np.empty(n)
-    # the same partial-pivot LU as LAPACK's gesv, by hand, so that a singular matrix is an answer
-    # and not an exception
-    if not _lu_solve(A, b, t):
+    if not _lu_solve(A, b, t):  # by hand, not LAPACK: a singular matrix is an answer, no exception
         return False, b
     norm = 0.0
     for i in range(n):

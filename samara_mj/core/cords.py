@@ -12,6 +12,7 @@ import numpy as np
 
 from . import geometry
 from .geometry import CORD_ROOT, CORD_TIP
+from .mat3 import mv_parts
 from .params import Params
 
 
@@ -36,12 +37,8 @@ def cord_loads(root_sites, tip_sites, rest, stiffness, x1, R1, x2, R2, out, tens
     for i in range(4):  # by components: no allocation (the residual's inner loop)
         a = root_sites[CORD_ROOT[i]]
         b = tip_sites[CORD_TIP[i]]
-        ra0 = R1[0, 0] * a[0] + R1[0, 1] * a[1] + R1[0, 2] * a[2]
-        ra1 = R1[1, 0] * a[0] + R1[1, 1] * a[1] + R1[1, 2] * a[2]
-        ra2 = R1[2, 0] * a[0] + R1[2, 1] * a[1] + R1[2, 2] * a[2]
-        rb0 = R2[0, 0] * b[0] + R2[0, 1] * b[1] + R2[0, 2] * b[2]
-        rb1 = R2[1, 0] * b[0] + R2[1, 1] * b[1] + R2[1, 2] * b[2]
-        rb2 = R2[2, 0] * b[0] + R2[2, 1] * b[1] + R2[2, 2] * b[2]
+        ra0, ra1, ra2 = mv_parts(R1, a[0], a[1], a[2])
+        rb0, rb1, rb2 = mv_parts(R2, b[0], b[1], b[2])
         d0 = (x2[0] + rb0) - (x1[0] + ra0)
         d1 = (x2[1] + rb1) - (x1[1] + ra1)
         d2 = (x2[2] + rb2) - (x1[2] + ra2)

@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from . import geometry
+from .mat3 import mv_parts
 from .params import Params
 
 Q_NAMES = (
@@ -85,17 +86,10 @@ def lunar_state_into(q, m1, m2, vec, rot):
     rot_zxz_into(0.0, theta, phi, R1)
     x1, v1, w1, x2, v2, w2, a1, a2 = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7]
     x1[0] = x1[1] = x1[2] = 0.0
-    for i in range(3):
-        x2[i] = R1[i, 0] * q[4] + R1[i, 1] * q[5] + R1[i, 2] * q[6]
+    x2[0], x2[1], x2[2] = mv_parts(R1, q[4], q[5], q[6])
     rot_zxz_into(q[7], q[8], 0.0, R2)  # the rod relative to the centerbody, then R1 times it
-    c00, c01, c02 = R2[0, 0], R2[0, 1], R2[0, 2]
-    c10, c11, c12 = R2[1, 0], R2[1, 1], R2[1, 2]
-    c20, c21, c22 = R2[2, 0], R2[2, 1], R2[2, 2]
-    for i in range(3):
-        a, b, c = R1[i, 0], R1[i, 1], R1[i, 2]
-        R2[i, 0] = a * c00 + b * c10 + c * c20
-        R2[i, 1] = a * c01 + b * c11 + c * c21
-        R2[i, 2] = a * c02 + b * c12 + c * c22
+    for j in range(3):
+        R2[0, j], R2[1, j], R2[2, j] = mv_parts(R1, R2[0, j], R2[1, j], R2[2, j])
     f = m2 / (m1 + m2)
     cr0 = f * x2[0] + q[9]
     cr1 = f * x2[1] + q[10]
