@@ -171,6 +171,7 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
     active = np.arange(k, dtype=np.int64)
     finished = 0
     bad_warnings = np.array(_BAD, dtype=np.int64)
+    flag_rows = np.empty(k, dtype=np.int64)  # _triage writes every entry it is given
     warnings_seen: list[str] = []
     bar = Progress(n, f"{n} drops", unit="drop", progress=progress)
     wall0 = time.perf_counter()
@@ -185,7 +186,7 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
                         blow(qpos, user, blown, step_dt, winds)
                 batch.step(None if every else active, nstep=substeps)
                 advance(qpos, qvel, user, active, step_dt, track)
-                flags = np.zeros(active.size, dtype=np.int64)
+                flags = flag_rows[:active.size]
                 if not _triage(active, before, sim_time, track, batch.warning, bad_warnings,
                                grounded, t_stop, steps, max_steps, substeps, flags):
                     continue

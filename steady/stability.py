@@ -256,14 +256,13 @@ def stability_by_revolution(p: Params, steady, *, dt: float = DEFAULT_DT,
     t0 = time.perf_counter()
     model, data, period, n = _setup(p, steady, dt)
     run, nv = _runner(model, data)
-    A = np.empty((N_REDUCED, 2 * nv))
+    run_many = _many_runner(model, data, run, default_threads())
     with callback.installed():
         y0 = run(np.zeros(2 * nv), 0)
         _, lift = _lift(run, nv, eps)
-        for j in range(2 * nv):
-            e = np.zeros(2 * nv)
-            e[j] = eps
-            A[:, j] = (run(e, n) - run(-e, n)) / (2 * eps)
+        e = eps * np.eye(2 * nv)  # one tangent direction a row
+        ends = run_many(np.vstack([e, -e]), n)
+    A = np.ascontiguousarray(((ends[:2 * nv] - ends[2 * nv:]) / (2 * eps)).T)  # (18, 2 nv)
     monodromy = A @ lift
     return _from_map(p, steady, monodromy, period, model.opt.timestep, t0, "tangent", lift, y0)
 
