@@ -1080,6 +1080,31 @@ def test_a_recording_through_a_pipe_is_the_whole_recording(tmp_path, via):
     assert s.series["sink_rate_ft_s"][0][-1] == pytest.approx(0.3, abs=2 * SAMPLE_DT)
 
 
+def test_a_finished_file_is_copied_onto_a_file_or_through_a_pipe_once(tmp_path, monkeypatch):
+    # a recording bound for a pipe is copied straight through, not first into another temporary
+    import tempfile
+    import threading
+
+    from samara_mj.core import files
+
+    source = tmp_path / "made.rrd"
+    source.write_bytes(b"\x00recording\xff" * 1000)
+    made = []
+    real = tempfile.mkdtemp
+    monkeypatch.setattr(tempfile, "mkdtemp", lambda *a, **k: made.append(1) or real(*a, **k))
+    assert files.write_atomic(tmp_path / "copy.rrd", source) == tmp_path / "copy.rrd"
+    assert (tmp_path / "copy.rrd").read_bytes() == source.read_bytes()
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()))
+    reader.start()
+    files.write_atomic(fifo, source)
+    reader.join(10)
+    assert got == [source.read_bytes()] and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    assert made == []  # no temporary folder on the way
+
+
 def test_a_fifo_is_written_through_and_never_renamed_onto(tmp_path):
     import threading
 

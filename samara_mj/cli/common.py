@@ -177,5 +177,5 @@ def _json_default(o: Any):
 
 
 __all__ = ["BadInput", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_OK", "Parser", "add_config",
-           "add_json", "angle", "cannot_write", "emit", "flag_number", "inputs", "number", "output_path",
-           "positive_int", "shown", "too_large", "write_stdout"]
+           "add_json", "angle", "cannot_write", "emit", "flag_number", "inputs", "number",
+           "output_path", "positive_int", "shown", "too_large", "write_stdout"]

@@ -125,17 +125,13 @@ class Recording:
             self.rec.__exit__(exc_type, exc, tb)   # finishes the file with what ran
             if self._folder is not None and self.rec.path_written is not None:
                 try:
-                    write_atomic(self.path, self._copy, flag="--rrd")
+                    write_atomic(self.path, Path(self.rec.path_written), flag="--rrd")
                 except OSError as err:
                     if exc_type is None:
                         raise
                     sys.stderr.write(f"samara: warning: {cannot_write(err)}\n")
         finally:
             self._cleanup()
-
-    def _copy(self, dest: Path) -> None:
-        with open(self.rec.path_written, "rb") as src, open(dest, "wb", buffering=0) as out:
-            shutil.copyfileobj(src, out, 1 << 20)
 
     def _cleanup(self) -> None:
         if self._folder is not None:

@@ -33,7 +33,9 @@ try:
 except ImportError:  # pragma: no cover - Windows
     resource = None
 
-Content = Union[str, bytes, Callable[[Path], None]]
+#: what a file is written from: text (UTF-8), bytes, a finished file (a Path: its bytes are
+#: copied), or a callable that writes the file at the path it is given
+Content = Union[str, bytes, Path, Callable[[Path], None]]
 
 
 class OutputRefused(ValueError):
@@ -178,7 +180,9 @@ def is_stream(path: Path) -> bool:
 
 
 def _emit(content: Content, dest: Path) -> None:
-    if callable(content):
+    if isinstance(content, Path):
+        _copy(content, dest)
+    elif callable(content):
         content(dest)
     else:
         data = content.encode("utf-8") if isinstance(content, str) else content
@@ -197,7 +201,8 @@ def write_atomic(path: str | os.PathLike, content: Content, *,
                  make_parents: bool = True) -> Path:
     """Write `content` to `path` whole or not at all; returns the path written (a link's target).
 
-    content : text (UTF-8), bytes, or a callable that writes the file at the path it is given.
+    content : text (UTF-8), bytes, a finished file (a Path, copied), or a callable that writes the
+        file at the path it is given.
     inputs : files of the run that must not be overwritten. flag : the option named in messages.
     make_parents : create missing parent folders.
     """
@@ -231,7 +236,10 @@ def _through(content: Content, target: Path) -> None:
     """Write to a character device or a pipe as it is (no rename onto it); a device that refuses
     the bytes (``/dev/full``) raises. A writer given as a callable writes a temporary file that
     is then copied through: it never sees the device's path (a library that removes its output
-    on a failure would remove the device node)."""
+    on a failure would remove the device node); a finished file is copied through at once."""
+    if isinstance(content, Path):
+        _copy(content, target)
+        return
     if not callable(content):
         data = content.encode("utf-8") if isinstance(content, str) else content
         with open(target, "wb", buffering=0) as fh:
@@ -243,10 +251,15 @@ def _through(content: Content, target: Path) -> None:
     try:
         made = folder / (target.name or "output")
         content(made)
-        with open(made, "rb") as src, open(target, "wb", buffering=0) as out:
-            shutil.copyfileobj(src, out, 1 << 20)
+        _copy(made, target)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _copy(source: Path, dest: Path) -> None:
+    """The bytes of the file `source` into `dest` (a file or a device), unbuffered."""
+    with open(source, "rb") as src, open(dest, "wb", buffering=0) as out:
+        shutil.copyfileobj(src, out, 1 << 20)
 
 
 def _unlink(path: Path) -> None:

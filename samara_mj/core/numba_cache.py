@@ -5,8 +5,8 @@ another module does; a kernel also bakes in the constants it reads from other mo
 userdata slots of :mod:`samara_mj.mj.userdata`, which never mentions numba), and the passive
 callback bakes in MuJoCo's struct offsets. So the cache folder is named by a digest of every
 source file of the package, the numba version and the MuJoCo version: a change to any of them
-starts a fresh folder, nothing stale is ever loaded. :func:`configure` runs once, from ``samara_mj/__init__.py``, before any kernel is
-compiled.
+starts a fresh folder, nothing stale is ever loaded. :func:`configure` runs once, from
+``samara_mj/__init__.py``, before any kernel is compiled.
 
 An unusable folder (no home, read-only, ``NUMBA_CACHE_DIR`` pointing nowhere writable) falls back
 to a folder of this user's own under the system's temporary directory (a fresh one when that
