@@ -37,7 +37,7 @@ from samara_mj.mj.userdata import U
 from .detect import SPREAD_CONE, SPREAD_SPIN, K, RevolutionMeans, advance, new_track, start_tunnel
 from .air import blow
 from .scenarios import SCENARIOS, Carrier, in_tunnel, release
-from .series import DropLayout
+from .series import DropLayout, cord_tensions
 
 #: the largest time step the cords allow (stiffest mode ~1 kHz; RK4 is stable below ~4e-4 s)
 MAX_DT = 1e-3
@@ -218,7 +218,7 @@ class Flight:
 
     def tensions(self, ten_length: np.ndarray) -> np.ndarray:
         """Cord tensions (4,), N, from the tendon lengths (ntendon,), m (as MuJoCo's spring)."""
-        return self._stiffness * np.maximum(ten_length[self.tendons] - self._rest, 0.0)
+        return cord_tensions(ten_length, self.tendons, self._stiffness, self._rest)
 
     @property
     def running(self) -> bool:

@@ -80,10 +80,18 @@ class DropLayout:
     kernel_offset: int = 0
 
     def tensions(self, lengths: np.ndarray) -> np.ndarray:
-        """Cord tensions (n, 4), N, from tendon lengths (n, ntendon), m: the same arithmetic as
-        ``Flight.tensions``, row by row, so the numbers are the drop's to the last bit."""
+        """Cord tensions (n, 4), N, from tendon lengths (n, ntendon), m (:func:`cord_tensions`,
+        as the drop computes them: the numbers are the drop's to the last bit)."""
         lengths = np.asarray(lengths, dtype=float).reshape(-1, self.ntendon)
-        return self.cord_stiffness * np.maximum(lengths[:, self.tendons] - self.cord_rest, 0.0)
+        return cord_tensions(lengths, self.tendons, self.cord_stiffness, self.cord_rest)
+
+
+def cord_tensions(lengths: np.ndarray, tendons: np.ndarray, stiffness: np.ndarray,
+                  rest: np.ndarray) -> np.ndarray:
+    """Cord tensions (..., 4), N, from MuJoCo's tendon lengths (..., ntendon), m: the cords'
+    indices `tendons` (4,), their springs' stiffness (4,) N/m and rest lengths (4,) m; a cord
+    pulls only when stretched (MuJoCo's spring with its dead band)."""
+    return stiffness * np.maximum(lengths[..., tendons] - rest, 0.0)
 
 
 class StateBuffer:
@@ -385,5 +393,5 @@ class Tee:
 
 
 __all__ = ["CHANNELS", "DropLayout", "MEAN_CHANNELS", "REVOLUTION_CHANNELS", "SAMPLE_CHANNELS",
-           "SeriesLog", "StateBuffer", "TIME", "Tee", "parse_channels",
+           "SeriesLog", "StateBuffer", "TIME", "Tee", "cord_tensions", "parse_channels",
            "sample_columns"]
