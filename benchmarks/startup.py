@@ -36,7 +36,7 @@ COMMANDS = (
 
 #: the imports behind a steady solve's start: the libraries, then the package's compiled
 #: callback (numba loads its compiler target with the first kernel) and the steady solvers
-IMPORTS = ("numpy", "mujoco", "scipy.optimize", "numba", "samara_mj.mj.callback",
+IMPORTS = ("numpy", "mujoco", "scipy.linalg", "numba", "samara_mj.mj.callback",
            "samara_mj.steady")
 
 

@@ -23,6 +23,7 @@ import time
 
 from samara_mj.core import units
 from samara_mj.core.config import BUILTIN_NAMES, config_value, load_params, update_params
+from samara_mj.core.threads import default_threads
 from samara_mj.steady import paper, steady_state
 from samara_mj.steady.solve import x_scale
 
@@ -143,11 +144,13 @@ def main(argv=None) -> int:
           "chain from its first branch")
     kernel = _residual_s(first)
     wall = statistics.median(per_eval)
+    helper = ("the trial-spin equilibria on a helper thread beside the walk"
+              if default_threads() > 1 else "one thread: no core for the helper")
     print(f"one residual evaluation (model-5lb, compiled, inside a finite-difference Jacobian) "
           f"{kernel * 1e6:.2f} us; a cold solve spends {wall * 1e6:.2f} us of its wall_s per "
-          f"evaluation (median over the built-ins: the residual, and the Python and MINPACK "
-          f"around it); at that rate {COLD_TARGET_S * 1e3:g} ms is {COLD_TARGET_S / wall:.0f} "
-          f"evaluations, and the searches take {min(evals)}-{max(evals)}")
+          f"evaluation (median over the built-ins; the search compiled, {helper}); at that rate "
+          f"{COLD_TARGET_S * 1e3:g} ms is {COLD_TARGET_S / wall:.0f} evaluations, and the "
+          f"searches take {min(evals)}-{max(evals)}")
     for name, wing in TRIAL_WING.items():
         print(f"{name} has no wing in its file: solved with the trial wing {', '.join(wing)}")
     for f in failed:

@@ -151,22 +151,261 @@ def null_vector(J, previous):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def sub_residual(z, q0, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale, memory):
-    """The rows `rows` of the scaled residual at q0 with q0[cols] = z * zscale: a square
-    subsystem for MINPACK (one compiled call an evaluation); a residual that is not finite is
-    1e6 in every row (the trust region then backs off)."""
-    q = q0.copy()
+def _sub_eval(z, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale, memory,
+              f):
+    """f (len(rows),) = rows `rows` of the scaled residual at q with q[cols] = z * zscale (q is
+    overwritten there); 1e6 in every row where it is not finite (the trust region backs off)."""
     for j in range(cols.size):
         q[cols[j]] = z[j] * zscale[j]
     g = scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, 1.0)
-    r = np.empty(rows.size)
     finite = True
     for i in range(rows.size):
-        r[i] = g[rows[i]]
-        finite = finite and math.isfinite(r[i])
+        f[i] = g[rows[i]]
+        finite = finite and math.isfinite(f[i])
     if not finite:
-        r[:] = 1e6
-    return r
+        f[:] = 1e6
+    return finite
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _norm(x):
+    acc = 0.0
+    for i in range(x.size):
+        acc += x[i] * x[i]
+    return math.sqrt(acc)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _dogleg(J, f, diag, delta, p, A, b, gn, grad):
+    """Powell's dogleg step p (n,) for J p = -f inside the trust region |diag p| <= delta: the
+    Gauss-Newton step where it fits, else the point of the path from the scaled steepest-descent
+    step to it that meets the boundary (MINPACK's dogleg, on J itself rather than its QR
+    factors). A, b, gn, grad are scratch."""
+    n = f.size
+    A[:] = J
+    for i in range(n):
+        b[i] = -f[i]
+    newton = _lu_solve(A, b, gn)
+    qnorm = 0.0
+    if newton:
+        for i in range(n):
+            newton = newton and math.isfinite(gn[i])
+            qnorm += (diag[i] * gn[i]) ** 2
+        qnorm = math.sqrt(qnorm)
+    if newton and qnorm <= delta:
+        p[:] = gn
+        return
+    # the scaled gradient direction, -(J^T f) / diag, and the length of the Cauchy step along it
+    for j in range(n):
+        acc = 0.0
+        for i in range(n):
+            acc += J[i, j] * f[i]
+        grad[j] = -acc / diag[j]
+    gnorm = _norm(grad)
+    if gnorm == 0.0 or not math.isfinite(gnorm):
+        if newton:
+            for i in range(n):
+                p[i] = gn[i] * (delta / qnorm)
+        else:
+            p[:] = 0.0
+        return
+    for j in range(n):
+        grad[j] = grad[j] / gnorm / diag[j]
+    jg = 0.0
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += J[i, j] * grad[j]
+        jg += acc * acc
+    jg = math.sqrt(jg)
+    sgnorm = gnorm / jg / jg  # the minimum of |J p + f| along the scaled gradient
+    alpha = 0.0
+    if newton and sgnorm < delta:
+        bnorm = _norm(f)
+        temp = bnorm / gnorm * (bnorm / qnorm) * (sgnorm / delta)
+        temp = (temp - delta / qnorm * (sgnorm / delta) ** 2
+                + math.sqrt((temp - delta / qnorm) ** 2
+                            + (1.0 - (delta / qnorm) ** 2) * (1.0 - (sgnorm / delta) ** 2)))
+        alpha = delta / qnorm * (1.0 - (sgnorm / delta) ** 2) / temp
+    temp = (1.0 - alpha) * min(sgnorm, delta)
+    for i in range(n):
+        p[i] = temp * grad[i] + (alpha * gn[i] if newton else 0.0)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masses, roots, tips,
+              rest, scale, memory):
+    """A root of the square subsystem rows `rows` of the scaled residual over q[cols] = z * zscale
+    (the other unknowns held at q0), from z0, by Powell's hybrid method: dogleg steps in a trust
+    region, the Jacobian by forward differences (steps (len(cols),) in z) at the start and after
+    two failed steps in a row, Broyden's rank-one updates in between; MINPACK's hybrj, compiled
+    (and with no QR factors: n is at most 11). Stops where the trust region falls below xtol of
+    the scaled unknowns, after maxfev residuals, or after five Jacobians or ten steps without
+    progress. Returns (z, max |residual|, evaluations, the Jacobians' included); the caller judges convergence by the
+    residual."""
+    n = cols.size
+    q = q0.copy()
+    z = z0.copy()
+    f = np.empty(n)
+    fn = np.empty(n)
+    zt = np.empty(n)
+    p = np.empty(n)
+    J = np.empty((n, n))
+    A = np.empty((n, n))
+    b = np.empty(n)
+    gn = np.empty(n)
+    grad = np.empty(n)
+    y = np.empty(n)
+    diag = np.zeros(n)
+    _sub_eval(z, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale, memory, f)
+    nfev = 1
+    calls = 1  # residuals outside the Jacobians: what maxfev bounds, as in MINPACK
+    fnorm = _norm(f)
+    delta = 0.0
+    first = True
+    nslow1 = 0
+    nslow2 = 0
+    eps = 2.220446049250313e-16
+    while True:
+        # a fresh Jacobian; every column's in-flow starts from the base state's
+        w0 = memory[0]
+        for j in range(n):
+            zt[:] = z
+            zt[j] = z[j] + steps[j]
+            memory[0] = w0
+            _sub_eval(zt, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale,
+                      memory, fn)
+            for i in range(n):
+                J[i, j] = (fn[i] - f[i]) / steps[j]
+        memory[0] = w0
+        nfev += n
+        jeval = True
+        for j in range(n):
+            acc = 0.0
+            for i in range(n):
+                acc += J[i, j] * J[i, j]
+            cn = math.sqrt(acc) if math.isfinite(acc) else 0.0
+            if first:
+                diag[j] = cn if cn > 0.0 else 1.0
+            else:
+                diag[j] = max(diag[j], cn)
+        if first:
+            acc = 0.0
+            for j in range(n):
+                acc += (diag[j] * z[j]) ** 2
+            delta = 100.0 * math.sqrt(acc) if acc > 0.0 else 100.0
+        ncfail = 0
+        ncsuc = 0
+        while True:
+            _dogleg(J, f, diag, delta, p, A, b, gn, grad)
+            pnorm = 0.0
+            for j in range(n):
+                pnorm += (diag[j] * p[j]) ** 2
+                zt[j] = z[j] + p[j]
+            pnorm = math.sqrt(pnorm)
+            if first:
+                delta = min(delta, pnorm)
+                first = False
+            _sub_eval(zt, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale,
+                      memory, fn)
+            nfev += 1
+            calls += 1
+            fnorm1 = _norm(fn)
+            actred = 1.0 - (fnorm1 / fnorm) ** 2 if fnorm1 < fnorm else -1.0
+            # the reduction the linear model predicts, |J p + f| against |f|
+            for i in range(n):
+                acc = f[i]
+                for j in range(n):
+                    acc += J[i, j] * p[j]
+                y[i] = acc
+            temp = _norm(y)
+            prered = 1.0 - (temp / fnorm) ** 2 if temp < fnorm else 0.0
+            ratio = actred / prered if prered > 0.0 else 0.0
+            if ratio < 0.1:
+                ncsuc = 0
+                ncfail += 1
+                delta = 0.5 * delta
+            else:
+                ncfail = 0
+                ncsuc += 1
+                if ratio >= 0.5 or ncsuc > 1:
+                    delta = max(delta, pnorm / 0.5)
+                if abs(ratio - 1.0) <= 0.1:
+                    delta = pnorm / 0.5
+            # Broyden's update, scaled as MINPACK's: J += (fn - f - J p)(diag^2 p)^T / |diag p|^2
+            if pnorm > 0.0:
+                for i in range(n):
+                    r = fn[i] - f[i]
+                    for j in range(n):
+                        r -= J[i, j] * p[j]
+                    y[i] = r / (pnorm * pnorm)
+            accepted = ratio >= 1e-4
+            if accepted:
+                for j in range(n):
+                    z[j] = zt[j]
+                f[:] = fn
+                fnorm = fnorm1
+            if pnorm > 0.0:
+                for i in range(n):
+                    for j in range(n):
+                        J[i, j] += y[i] * diag[j] * diag[j] * p[j]
+            nslow1 = 0 if actred >= 1e-3 else nslow1 + 1
+            if jeval:
+                nslow2 = 0 if actred >= 0.1 else nslow2 + 1
+            jeval = False
+            xnorm = 0.0
+            for j in range(n):
+                xnorm += (diag[j] * z[j]) ** 2
+            xnorm = math.sqrt(xnorm)
+            worst = 0.0
+            for i in range(n):
+                worst = max(worst, abs(f[i]))
+            if (delta <= xtol * xnorm or fnorm == 0.0 or calls >= maxfev
+                    or 0.1 * max(0.1 * delta, pnorm) <= eps * xnorm
+                    or nslow2 == 5 or nslow1 == 10):
+                return z, worst, nfev
+            if ncfail == 2:
+                break
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def seed_equilibria(starts, full, structure, no_spin, maxfev, xtol, tol, prm, table, masses,
+                    roots, tips, rest, scale, memory):
+    """The branch search's first equilibria, compiled in one call (no Python, no GIL: a thread
+    may solve them beside the continuation). starts (k, m, 11): for each of k trial spins, m
+    geometric starts in order; for each spin, the first start whose structure (rows and
+    unknowns `structure`) settles to tol and then, the sink released (`no_spin`), settles
+    again, by :func:`sub_solve` (steps 1e-7 of the unknowns' sizes `full` (11,)). Returns
+    (found (k,) bool, q (k, 11), evaluations (k,))."""
+    k, m, _ = starts.shape
+    found = np.zeros(k, dtype=np.bool_)
+    out = np.zeros((k, 11))
+    nfev = np.zeros(k, dtype=np.int64)
+    stages = (structure, no_spin)
+    for i in range(k):
+        for j in range(m):
+            q = starts[i, j].copy()
+            settled = True
+            for cols in stages:
+                zscale = np.empty(cols.size)
+                z0 = np.empty(cols.size)
+                for c in range(cols.size):
+                    zscale[c] = full[cols[c]]
+                    z0[c] = q[cols[c]] / zscale[c]
+                z, worst, n = sub_solve(z0, q, cols, zscale, cols, np.full(cols.size, 1e-7),
+                                        maxfev, xtol, prm, table, masses, roots, tips, rest,
+                                        scale, memory)
+                nfev[i] += n
+                for c in range(cols.size):
+                    q[cols[c]] = z[c] * zscale[c]
+                if not worst < tol:
+                    settled = False
+                    break
+            if settled:
+                found[i] = True
+                out[i] = q
+                break
+    return found, out, nfev
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -265,6 +504,115 @@ def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, ro
     return -1, un, g
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _family_q(u, fscale, q):
+    """q (11,) of the family coordinates u: q = u fscale, with q[2] = exp(u[2])."""
+    for i in range(11):
+        q[i] = u[i] * fscale[i]
+    q[2] = math.exp(min(u[2], 700.0))  # beyond, a step has run away: the residual says so
+
+
+@numba.njit(cache=True, error_model="numpy")
+def family_jacobian(u, fscale, rows, prm, table, masses, roots, tips, rest, scale, memory):
+    """DF (len(rows), 11) of the held-spin family in its coordinates u (11,), by forward
+    differences of 1e-7 (12 residuals)."""
+    q = np.empty(11)
+    _family_q(u, fscale, q)
+    dqdu = fscale.copy()
+    dqdu[2] = q[2]
+    Jq = fd_jacobian(q, 1e-7 * dqdu, np.arange(11), False, prm, table, masses, roots, tips,
+                     rest, scale, memory, 1.0)
+    J = np.empty((rows.size, 11))
+    for i in range(rows.size):
+        for j in range(11):
+            J[i, j] = Jq[rows[i], j] * dqdu[j]
+    return J
+
+
+#: why family_walk stopped
+WALK_STEPS, WALK_COLLAPSED, WALK_RANGE, WALK_SINGULAR, WALK_KINK, WALK_SLACK = 0, 1, 2, 3, 4, 5
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale, rows, tol,
+                max_iter, step_min, step_max, prm, table, masses, roots, tips, rest, scale, memory, Q, G3, TAUT,
+                COLLAPSED):
+    """Steps of the pseudo-arclength continuation of the held-spin family, compiled (the loop of
+    samara_mj.steady.solve.trace): from the point u (11,) with its family Jacobian J
+    (len(rows), 11) and unit tangent t (11,), at most `steps` steps starting at step length h.
+    Each step: the tangent predictor, :func:`family_correct`; where it fails, first a fresh
+    Jacobian and tangent at u, then halved steps down to step_min. The step grows by 1.5 after
+    a corrector of at most 5 iterations, stays after 6-7 and shrinks by 0.7 after more (with a
+    fresh Jacobian there). Writes each point to Q (steps, 11) q, G3 (steps,) the scaled spin
+    torque, TAUT and COLLAPSED (steps,) (all four cords taut; both edge cords slack); stops on a
+    collapse, outside [spin_lo, spin_hi] (rad/s), after slack_steps points in a row with a
+    slack cord (slack: those before this call), where the tangent is singular, or where no
+    step down to step_min corrects (a kink: the caller crosses it).
+
+    Returns (why (WALK_*), steps taken, points written, u, J, t, h, slack, evaluations): u, J,
+    t, h where the walk stands (for a kink: the last point and the step it failed at)."""
+    nfev = 0
+    npts = 0
+    q = np.empty(11)
+    Jt = np.empty_like(J)
+    vec = np.empty((8, 3))
+    rot = np.empty((2, 3, 3))
+    cl = np.empty(12)
+    ten = np.empty(4)
+    for k in range(steps):
+        it = -1
+        fresh = False
+        un = u
+        g = np.empty(11)
+        while h >= step_min:
+            Jt[:] = J
+            it, un, g = family_correct(u + h * t, t, Jt, fscale, rows, tol, max_iter, prm, table,
+                                       masses, roots, tips, rest, scale, memory)
+            nfev += (it if it >= 0 else max_iter) + 1
+            if it >= 0:
+                break
+            if not fresh:  # first a fresh Jacobian at the last point, then smaller steps
+                J = family_jacobian(u, fscale, rows, prm, table, masses, roots, tips, rest, scale,
+                                    memory)
+                nfev += 12
+                ok, tn = null_vector(J, t)
+                if not ok:
+                    return WALK_SINGULAR, k, npts, u, J, t, h, slack, nfev
+                t = tn
+                fresh = True
+                continue
+            h *= 0.5
+        if it < 0:
+            return WALK_KINK, k, npts, u, J, t, h, slack, nfev
+        J[:] = Jt
+        _family_q(un, fscale, q)
+        spin = lunar_state_into(q, masses[S.M1], masses[S.M2], vec, rot)
+        cords.cord_loads(roots, tips, rest, masses[S.K], vec[0], rot[0], vec[3], rot[1], cl, ten)
+        Q[npts] = q
+        G3[npts] = g[2]
+        TAUT[npts] = ten[0] > 0.0 and ten[1] > 0.0 and ten[2] > 0.0 and ten[3] > 0.0
+        COLLAPSED[npts] = ten[0] <= 0.0 and ten[1] <= 0.0
+        npts += 1
+        if COLLAPSED[npts - 1]:
+            return WALK_COLLAPSED, k + 1, npts, un, J, t, h, slack, nfev
+        if not spin_lo <= spin <= spin_hi:
+            return WALK_RANGE, k + 1, npts, un, J, t, h, slack, nfev
+        slack = 0 if TAUT[npts - 1] else slack + 1
+        if slack >= slack_steps:
+            return WALK_SLACK, k + 1, npts, un, J, t, h, slack, nfev
+        if it > 7:  # the updated Jacobian has drifted: a fresh one
+            J = family_jacobian(un, fscale, rows, prm, table, masses, roots, tips, rest, scale,
+                                memory)
+            nfev += 12
+        ok, tn = null_vector(J, t)
+        if not ok:
+            return WALK_SINGULAR, k + 1, npts, un, J, t, h, slack, nfev
+        t = tn
+        u = un
+        h = min(step_max, h * (1.5 if it <= 5 else 1.0 if it <= 7 else 0.7))
+    return WALK_STEPS, steps, npts, u, J, t, h, slack, nfev
+
+
 @dataclass(frozen=True)
 class PaperSystem:
     """Packed inputs of the paper's residual for one configuration (see :func:`build`)."""
@@ -304,12 +652,51 @@ class PaperSystem:
                               self.masses, self.roots, self.tips, self.rest, self.residual_scale,
                               self.last_inflow)
 
+    def walk(self, u, J, t, h, steps, slack, slack_steps, spin_range, fscale, rows, tol, max_iter,
+             step_min, step_max):
+        """Continuation steps of the held-spin family (compiled; see :func:`family_walk`):
+        (why, steps taken, points (q (n, 11), g3 (n,), taut (n,), collapsed (n,)), u, J, t, h,
+        slack, evaluations)."""
+        Q = np.empty((steps, 11))
+        G3 = np.empty(steps)
+        taut = np.empty(steps, dtype=np.bool_)
+        collapsed = np.empty(steps, dtype=np.bool_)
+        why, k, n, u, J, t, h, slack, nfev = family_walk(
+            np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(J, dtype=float),
+            np.ascontiguousarray(t, dtype=float), float(h), int(steps), int(slack),
+            int(slack_steps), float(spin_range[0]),
+            float(spin_range[1]), fscale, rows, float(tol), int(max_iter), float(step_min),
+            float(step_max), self.P, self.table, self.masses, self.roots, self.tips, self.rest,
+            self.residual_scale, self.last_inflow, Q, G3, taut, collapsed)
+        return why, k, (Q[:n], G3[:n], taut[:n], collapsed[:n]), u, J, t, h, slack, nfev
+
     def sub_residual(self, z, q0, cols, zscale, rows):
-        """Rows `rows` of :meth:`residual` at q0 with q0[cols] = z * zscale (compiled; see
-        :func:`sub_residual`)."""
-        return sub_residual(z, q0, cols, zscale, rows, self.P, self.table, self.masses,
-                            self.roots, self.tips, self.rest, self.residual_scale,
-                            self.last_inflow)
+        """Rows `rows` of :meth:`residual` at q0 with q0[cols] = z * zscale, 1e6 in every row
+        where it is not finite: the subsystem :func:`sub_solve` solves (its compiled residual)."""
+        f = np.empty(len(rows))
+        _sub_eval(np.ascontiguousarray(z, dtype=float), np.array(q0, dtype=float), cols, zscale,
+                  rows, self.P, self.table, self.masses, self.roots, self.tips, self.rest,
+                  self.residual_scale, self.last_inflow, f)
+        return f
+
+    def sub_solve(self, z0, q0, cols, zscale, rows, steps, maxfev, xtol, memory=None):
+        """A root of rows `rows` over q[cols] = z * zscale from z0 (compiled; see
+        :func:`sub_solve`): (z, max |residual|, evaluations). memory (1,): the in-flow its
+        residuals start from and update (default this system's; a thread of its own passes
+        its own)."""
+        return sub_solve(z0, q0, cols, zscale, rows, steps, int(maxfev), float(xtol), self.P,
+                         self.table, self.masses, self.roots, self.tips, self.rest,
+                         self.residual_scale, self.last_inflow if memory is None else memory)
+
+    def seed_equilibria(self, starts, full, structure, no_spin, maxfev, xtol, tol, memory):
+        """The first equilibria of the branch search (compiled; see :func:`seed_equilibria`):
+        (found (k,), q (k, 11), evaluations (k,)); memory (1,) the in-flow they start from."""
+        return seed_equilibria(np.ascontiguousarray(starts, dtype=float),
+                               np.ascontiguousarray(full, dtype=float),
+                               np.asarray(structure, dtype=np.int64),
+                               np.asarray(no_spin, dtype=np.int64), int(maxfev), float(xtol),
+                               float(tol), self.P, self.table, self.masses, self.roots,
+                               self.tips, self.rest, self.residual_scale, memory)
 
     def jacobian(self, q, steps, cols=None, *, central: bool = True, aero_scale: float = 1.0):
         """Finite-difference Jacobian (11, len(cols)) of :meth:`residual` at q (compiled: one

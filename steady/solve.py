@@ -6,13 +6,15 @@ methods share everything here and the damped Newton of :mod:`samara_mj.steady.ne
 Cold solve: the branch search.
 
 1. A first equilibrium of the wing at a held spin: the structure alone (cone, tip pose, centre of
-   rotation) at a trial spin and sink, then the sink released; MINPACK's hybrid Powell method on
-   these subsystems, from the geometric start of :func:`samara_mj.core.lunar.start_from`, trying a
-   few spins.
+   rotation) at a trial spin and sink, then the sink released; Powell's hybrid method on these
+   subsystems, from the geometric start of :func:`samara_mj.core.lunar.start_from`, trying a
+   few spins. (The paper's system has it compiled, and solves the later trial spins on a helper
+   thread while the first family is walked; MuJoCo's uses MINPACK's.)
 2. From there the one-parameter family of equilibria at held spin (every residual but the spin
    torque G3) is followed both ways by pseudo-arclength continuation (tangent predictor,
    Newton corrector), through folds, over the spin range, until the wing no longer holds
-   together (a slack cord) or the range ends.
+   together (its edge cords slack, or no step corrects), it has stayed slack for SLACK_STEPS
+   points, or the range ends. (Compiled for the paper's system, the same steps.)
 3. Every sign change of the spin torque along the family is a steady state: the full
    11-unknown Newton polishes it to round-off.
 
@@ -24,12 +26,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy import optimize
 
 from samara_mj.core import geometry
 from samara_mj.core.layout import O
@@ -38,8 +40,10 @@ from samara_mj.core.lunar import (Q_NAMES, adapt_start, body_euler, descent_spee
                                   with_spin)
 from samara_mj.core.params import Params
 from samara_mj.core.status import Status
+from samara_mj.core.threads import default_threads
 
-from .equations import null_vector
+from .equations import (WALK_COLLAPSED, WALK_KINK, WALK_RANGE, WALK_SINGULAR, WALK_SLACK,
+                        WALK_STEPS, null_vector)
 from .newton import damped_newton
 
 ResidualFn = Callable[[np.ndarray], np.ndarray]
@@ -58,6 +62,9 @@ TIP_SPEED_RATIO_RANGE = (0.15, 15.0)
 STEP_FIRST, STEP_MIN, STEP_MAX = 0.05, 1e-3, 0.25
 #: at most this many continuation steps each way
 MAX_STEPS = 160
+#: a walk ends after this many points in a row with a slack cord: a steady state needs all four
+#: taut, and no family checked came back taut after a slack stretch (docs/solver.md)
+SLACK_STEPS = 60
 #: corrector: iterations at most (Newton with Broyden's updates), and the scaled residual that
 #: ends them
 CORRECTOR_ITERATIONS, CORRECTOR_TOL = 10, 1e-8
@@ -202,8 +209,9 @@ class _Sub:
 
 def _powell(system, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarray, *,
             maxfev: int = 3000) -> _Sub:
-    """Square subsystem residual(q)[rows] = 0 over q[cols] by MINPACK's hybrid Powell method
-    (with the system's compiled Jacobian where it has one).
+    """Square subsystem residual(q)[rows] = 0 over q[cols] by Powell's hybrid method: the
+    system's compiled one (:func:`samara_mj.steady.equations.sub_solve`) where it has one, else
+    MINPACK's (with the system's compiled Jacobian where it has one).
 
     Used only to get near the family: the trust region keeps it out of the stalls that the
     tension-only cords and the stalled sections put in a plain Newton's way.
@@ -218,17 +226,18 @@ def _powell(system, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarra
         q[cols] = z * scale
         return q
 
-    if hasattr(system, "sub_residual"):  # compiled: one call an evaluation
-        q0c = np.ascontiguousarray(q0, dtype=float)
-        cols_i, rows_i = np.asarray(cols, dtype=np.int64), np.asarray(rows, dtype=np.int64)
-        scale_c = np.ascontiguousarray(scale, dtype=float)
+    if hasattr(system, "sub_solve"):  # compiled: the whole solve in one call
+        z, worst, nfev = system.sub_solve(
+            np.ascontiguousarray(q0[cols] / scale), np.ascontiguousarray(q0, dtype=float),
+            np.asarray(cols, dtype=np.int64), np.ascontiguousarray(scale, dtype=float),
+            np.asarray(rows, dtype=np.int64), np.full(cols.size, 1e-7), maxfev, 1e-12)
+        return _Sub(state(z), bool(worst < 1e-8), int(nfev))
 
-        def f(z):
-            return system.sub_residual(z, q0c, cols_i, scale_c, rows_i)
-    else:
-        def f(z):
-            r = fun(state(z))[rows]
-            return r if np.all(np.isfinite(r)) else np.full(rows.size, 1e6)
+    from scipy import optimize  # MINPACK: only MuJoCo's residuals need it (0.1 s of a start)
+
+    def f(z):
+        r = fun(state(z))[rows]
+        return r if np.all(np.isfinite(r)) else np.full(rows.size, 1e6)
 
     jac = None
     if hasattr(system, "jacobian"):
@@ -256,18 +265,84 @@ SEED_SPINS = (1.0, 0.8, 1.25, 0.6, 1.6, 2.0)
 SEED_SHAPES = ((1.0, 0.0), (1.4, 0.0), (1.0, -10.0), (1.4, -10.0))
 
 
+def _seed_starts(p: Params, spins=SEED_SPINS) -> np.ndarray:
+    """The geometric starts of the first equilibria at trial spins `spins` (multiples of the
+    first-guess spin), (len(spins), len(SEED_SHAPES), 11)."""
+    guess_spin, guess_sink = first_guess_rates(p)
+    return np.array([[start_from(p, spin=f * guess_spin, sink=g * guess_sink,
+                                 twist=math.radians(twist)) for g, twist in SEED_SHAPES]
+                     for f in spins])
+
+
+class _Seeds:
+    """The first equilibria of a compiled system, solved on demand by whoever asks first: the
+    caller, and a helper thread where the process has a second core. The compiled solves run
+    without the GIL, so the helper solves the next trial spins while the caller walks a family.
+    Each spin starts its in-flow afresh, so the answers do not depend on who solved them."""
+
+    def __init__(self, p: Params, system):
+        self.p = p
+        self.full = x_scale(p)
+        self.system = system
+        n = len(SEED_SPINS)
+        self.results: list = [None] * n
+        self.done = [threading.Event() for _ in range(n)]
+        self.claimed = 0
+        self.lock = threading.Lock()
+        self.error: BaseException | None = None
+        if default_threads() > 1:
+            threading.Thread(target=self._help, name="samara-seeds", daemon=True).start()
+
+    def _claim(self) -> int | None:
+        with self.lock:
+            if self.claimed >= len(SEED_SPINS) or self.error is not None:
+                return None
+            self.claimed += 1
+            return self.claimed - 1
+
+    def _solve(self, i: int) -> None:
+        try:
+            found, q, nfev = self.system.seed_equilibria(
+                _seed_starts(self.p, SEED_SPINS[i:i + 1]), self.full, STRUCTURE, NO_SPIN, 3000, 1e-12, 1e-8,
+                np.array([math.nan]))
+            self.results[i] = (q[0].copy() if found[0] else None), int(nfev[0])
+        except BaseException as err:  # re-raised to the caller by get()
+            self.error = err
+        finally:
+            self.done[i].set()
+
+    def _help(self) -> None:
+        while (i := self._claim()) is not None:
+            self._solve(i)
+
+    def get(self, i: int):
+        """(q or None, evaluations) of trial spin i, solving later spins while it waits."""
+        while not self.done[i].is_set():
+            j = self._claim()
+            if j is None:
+                self.done[i].wait()
+                break
+            self._solve(j)
+        if self.error is not None:
+            raise self.error
+        return self.results[i]
+
+
 def equilibria(p: Params, system):
     """First equilibria of the wing at held spins (step 1 of the module): for each trial spin,
     the first trial sink and twist whose structure settles and then releases the sink; yields
     (q or None, evaluations spent). (A seed inside the spin range of a family already walked is
     not skipped: another family may lie at the same spins.)"""
-    guess_spin, guess_sink = first_guess_rates(p)
-    for f in SEED_SPINS:
+    if hasattr(system, "seed_equilibria"):
+        seeds = _Seeds(p, system)
+        for i in range(len(SEED_SPINS)):
+            yield seeds.get(i)
+        return
+    for block in _seed_starts(p):
         nfev = 0
         found = None
-        for g, twist in SEED_SHAPES:
-            r = _powell(system, start_from(p, spin=f * guess_spin, sink=g * guess_sink,
-                                           twist=math.radians(twist)), p, STRUCTURE, STRUCTURE)
+        for start in block:
+            r = _powell(system, start, p, STRUCTURE, STRUCTURE)
             nfev += r.nfev
             if r.converged:
                 r = _powell(system, r.x, p, NO_SPIN, NO_SPIN)
@@ -278,13 +353,13 @@ def equilibria(p: Params, system):
         yield found, nfev
 
 
-def _on_walk(fam: "_Family", q: np.ndarray, walk: list) -> bool:
-    """Whether q lies on a family already walked (between two of its points, to 2 %)."""
-    if len(walk) < 2:
+def _on_walk(fam: "_Family", q: np.ndarray, walk_u: np.ndarray) -> bool:
+    """Whether q lies on a family already walked, its points walk_u (n, 11) in the family's
+    coordinates (between two of them, to 2 %)."""
+    if len(walk_u) < 2:
         return False
     u = fam.u(q)
-    pts = np.array([fam.u(pt.q) for pt in walk])
-    ua, d = pts[:-1], pts[1:] - pts[:-1]
+    ua, d = walk_u[:-1], walk_u[1:] - walk_u[:-1]
     w = np.clip(((u - ua) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0.0, 1.0)
     return bool(np.min(np.max(np.abs(u - (ua + w[:, None] * d)), axis=1)) < 0.02)
 
@@ -330,6 +405,12 @@ class _Family:
     def u(self, q):
         u = np.asarray(q, dtype=float) / self.scale
         u[2] = math.log(q[2])
+        return u
+
+    def u_of_points(self, points) -> np.ndarray:
+        """u (n, 11) of family points."""
+        u = np.array([pt.q for pt in points], dtype=float).reshape(-1, 11) / self.scale
+        u[:, 2] = np.log(u[:, 2] * self.scale[2])
         return u
 
     def full(self, u):
@@ -433,6 +514,25 @@ def _across_kink(fam: _Family, u: np.ndarray, t: np.ndarray):
     return None
 
 
+#: why a walk ended, by the code of the compiled walk (samara_mj.steady.equations.WALK_*)
+WALK_ENDS = {WALK_STEPS: "the step limit",
+             WALK_COLLAPSED: "the wing collapses (its edge cords go slack)",
+             WALK_RANGE: "the end of the spin range", WALK_SINGULAR: "singular",
+             WALK_SLACK: f"the wing stays slack ({SLACK_STEPS} points in a row with a slack cord)"}
+FAILS = "the wing no longer holds together (the continuation fails)"
+
+
+def _stop(pt: FamilyPoint, spin_range, slack: int) -> tuple[str | None, int]:
+    """Why a walk ends at its new point pt (None: it goes on), and its count of points in a row
+    with a slack cord, slack before pt."""
+    if pt.collapsed:
+        return WALK_ENDS[WALK_COLLAPSED], slack
+    if not spin_range[0] <= pt.spin <= spin_range[1]:
+        return WALK_ENDS[WALK_RANGE], slack
+    slack = 0 if pt.taut else slack + 1
+    return (WALK_ENDS[WALK_SLACK] if slack >= SLACK_STEPS else None), slack
+
+
 def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[float, float]
           ) -> tuple[list[FamilyPoint], str]:
     """Follow the family from q0 in the direction of rising (+1) or falling (-1) omega_z1;
@@ -446,7 +546,9 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
     t = _tangent(J, seed)
     if t is None:
         return pts, "singular at the start"
-    h = STEP_FIRST
+    if hasattr(fam.system, "walk"):
+        return _trace_compiled(fam, u, J, t, pts, spin_range)
+    h, slack = STEP_FIRST, 0
     for _ in range(MAX_STEPS):
         step = None
         fresh = False
@@ -455,10 +557,10 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
             if step is not None:
                 break
             if not fresh:  # first a fresh Jacobian at the last point, then smaller steps
-                J, _ = fam.jac(u)
+                J, _ = fam.jac(u, g[fam.rows])
                 t_new = _tangent(J, t)
                 if t_new is None:
-                    return pts, "singular"
+                    return pts, WALK_ENDS[WALK_SINGULAR]
                 t, fresh = t_new, True
                 continue
             h *= 0.5
@@ -467,24 +569,58 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
             # structure a little further on by the trust-region solve and carry on from there
             resumed = _across_kink(fam, u, t)
             if resumed is None:
-                return pts, "the wing no longer holds together (the continuation fails)"
+                return pts, FAILS
             step = resumed
             h = STEP_FIRST
         un, g, J, iterations = step
         pt = fam.point(un, g)
         pts.append(pt)
-        if pt.collapsed:
-            return pts, "the wing collapses (its edge cords go slack)"
-        if not spin_range[0] <= pt.spin <= spin_range[1]:
-            return pts, "the end of the spin range"
+        why, slack = _stop(pt, spin_range, slack)
+        if why is not None:
+            return pts, why
         if iterations > 7:  # the updated Jacobian has drifted: a fresh one
             J, _ = fam.jac(un, g[fam.rows])
         t_new = _tangent(J, t)
         if t_new is None:
-            return pts, "singular"
+            return pts, WALK_ENDS[WALK_SINGULAR]
         t, u = t_new, un
         h = min(STEP_MAX, h * (1.5 if iterations <= 5 else 1.0 if iterations <= 7 else 0.7))
-    return pts, "the step limit"
+    return pts, WALK_ENDS[WALK_STEPS]
+
+
+def _trace_compiled(fam: _Family, u, J, t, pts: list, spin_range
+                    ) -> tuple[list[FamilyPoint], str]:
+    """The loop of :func:`trace` in the system's compiled walk; back here only to cross a kink
+    (the trust-region solve of :func:`_across_kink`), with the same steps and ends."""
+    h, left, slack = STEP_FIRST, MAX_STEPS, 0
+    while True:
+        why, k, (Q, G3, taut, collapsed), u, J, t, h, slack, nfev = fam.system.walk(
+            u, J, t, h, left, slack, SLACK_STEPS, spin_range, fam.scale, fam.rows, CORRECTOR_TOL,
+            CORRECTOR_ITERATIONS, STEP_MIN, STEP_MAX)
+        fam.nfev += nfev
+        left -= k
+        pts.extend(FamilyPoint(q, spin_of(q), float(g3), bool(a), bool(c))
+                   for q, g3, a, c in zip(Q, G3, taut, collapsed))
+        if why != WALK_KINK:
+            return pts, WALK_ENDS[why]
+        # a kink the corrector did not cross: as trace does, settle the structure beyond it
+        left -= 1
+        resumed = _across_kink(fam, u, t)
+        if resumed is None:
+            return pts, FAILS
+        un, g, J, _ = resumed
+        pt = fam.point(un, g)
+        pts.append(pt)
+        why, slack = _stop(pt, spin_range, slack)
+        if why is not None:
+            return pts, why
+        t_new = _tangent(J, t)
+        if t_new is None:
+            return pts, WALK_ENDS[WALK_SINGULAR]
+        t, u = t_new, un
+        h = min(STEP_MAX, STEP_FIRST * 1.5)
+        if left <= 0:
+            return pts, WALK_ENDS[WALK_STEPS]
 
 
 @dataclass(frozen=True)
@@ -512,15 +648,17 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
     spin_range = tuple(r * guess_sink / p.rotor_radius for r in TIP_SPEED_RATIO_RANGE)
     nfev = 0
     walks: list[list[FamilyPoint]] = []
+    walks_u: list[np.ndarray] = []  # each walk's points in the family's coordinates
     ends: list[tuple[str, str]] = []
 
     for q0, n in equilibria(p, system):
         nfev += n
-        if q0 is None or any(_on_walk(fam, q0, w) for w in walks):
+        if q0 is None or any(_on_walk(fam, q0, w) for w in walks_u):
             continue
         down, why_down = trace(fam, q0, -1.0, spin_range)
         up, why_up = trace(fam, q0, 1.0, spin_range)
         walks.append(down[::-1] + up[1:])
+        walks_u.append(fam.u_of_points(walks[-1]))
         ends.append((why_down, why_up))
     nfev += fam.nfev
     if not walks:

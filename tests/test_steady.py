@@ -245,3 +245,99 @@ def test_the_compiled_subsystem_is_the_residual_rows_it_names():
     z_bad = z.copy()
     z_bad[0] = math.nan
     assert np.array_equal(system.sub_residual(z_bad, q0, cols, scale, rows), np.full(9, 1e6))
+
+
+# --- the compiled search is the Python search ------------------------------------------------
+
+class _Uncompiled:
+    """A paper system with some of its compiled search hidden, so that the branch search takes
+    its Python path (the continuation loop, MINPACK) for those parts."""
+
+    def __init__(self, system, hidden):
+        self._system, self._hidden = system, frozenset(hidden)
+
+    def __getattr__(self, name):
+        if name in self._hidden:
+            raise AttributeError(name)
+        return getattr(self._system, name)
+
+
+def _walk_both(name, direction, hidden):
+    from samara_mj.steady import solve
+
+    p = params(name)
+    system = equations.build(p)
+    q0 = next(q for q, _ in solve.equilibria(p, system) if q is not None)
+    _, sink = solve.first_guess_rates(p)
+    spins = tuple(r * sink / p.rotor_radius for r in solve.TIP_SPEED_RATIO_RANGE)
+    walks = []
+    for s in (system, _Uncompiled(system, hidden)):
+        system.last_inflow[0] = math.nan
+        fam = solve._Family(p, s)
+        points, why = solve.trace(fam, q0, direction, spins)
+        walks.append((points, why, fam.nfev))
+    return walks
+
+
+@pytest.mark.parametrize("name, direction", [("model-5lb", -1.0), ("model-17lb", -1.0),
+                                             ("model-17lb", 1.0)])
+def test_the_compiled_walk_takes_the_python_walks_steps(name, direction):
+    # model-17lb crosses kinks both ways (the compiled walk hands them back to Python), and
+    # model-5lb's walk down ends on its slack stretch: every point bit for bit, the same end
+    # and the same count of evaluations
+    (a, why_a, n_a), (b, why_b, n_b) = _walk_both(name, direction, {"walk"})
+    assert why_a == why_b and n_a == n_b and len(a) == len(b) > 10
+    for x, y in zip(a, b):
+        assert np.array_equal(x.q, y.q) and (x.g3, x.taut, x.collapsed) == (y.g3, y.taut,
+                                                                            y.collapsed)
+
+
+def test_a_walk_ends_where_the_wing_has_stayed_slack():
+    # model-5lb's family below its stalled state runs on with a slack diagonal, never taut
+    # again: the walk stops SLACK_STEPS points into it rather than at the step limit
+    from samara_mj.steady.solve import SLACK_STEPS
+
+    (points, why, _), _ = _walk_both("model-5lb", -1.0, {"walk"})
+    assert "stays slack" in why
+    assert not any(pt.taut for pt in points[-SLACK_STEPS:]) and points[-SLACK_STEPS - 1].taut
+
+
+@pytest.mark.parametrize("name", ["model-5lb", "model-17lb"])
+def test_the_compiled_subsystem_solve_lands_where_minpack_does(name):
+    """Powell's hybrid method compiled and MINPACK's, on the first step of the branch search
+    (the structure at a held spin and sink, from the geometric start of each trial spin): where
+    MINPACK settles, the compiled solve settles at the same equilibrium (both solve to 1e-8 of
+    the weight; they agree to 1e-9 of the unknowns' sizes)."""
+    from samara_mj.steady.solve import STRUCTURE, _powell, _seed_starts
+
+    p = params(name)
+    system = equations.build(p)
+    settled = 0
+    for start in _seed_starts(p)[:, 0]:
+        mine = _powell(system, start, p, STRUCTURE, STRUCTURE)
+        minpack = _powell(_Uncompiled(system, {"sub_solve"}), start, p, STRUCTURE, STRUCTURE)
+        if minpack.converged:
+            settled += 1
+            assert mine.converged
+            assert np.max(np.abs(mine.x - minpack.x) / x_scale(p)) < 1e-9
+        if mine.converged:
+            assert np.max(np.abs(system.residual(mine.x)[STRUCTURE])) < 1e-8
+    assert settled >= 4  # the comparison is not empty
+
+
+def test_the_branch_search_is_the_same_with_or_without_its_helper_thread(monkeypatch):
+    # the later trial spins are solved by whichever thread gets to them first; each starts its
+    # in-flow afresh, so the search is bit for bit the same on one core
+    from samara_mj.core import threads
+    from samara_mj.steady.solve import branch_search
+
+    p = params("model-1.5lb")
+    searches = []
+    for one in (False, True):
+        monkeypatch.setattr(threads, "_one", one)
+        searches.append(branch_search(p, equations.build(p)))
+    a, b = searches
+    assert threads.default_threads() == 1 and a.nfev == b.nfev and a.ends == b.ends
+    assert len(a.roots) == len(b.roots) >= 1
+    assert all(np.array_equal(x, y) for x, y in zip(a.roots, b.roots))
+    assert all(np.array_equal(x.q, y.q) for x, y in zip(a.family, b.family))
