@@ -218,7 +218,7 @@ def test_the_two_bodies_receive_the_whole_strip_theory_load():
     p, s, (x1, R1, v1, w1, x2, R2, v2, w2, *_) = _state("paper")
     out = np.zeros(aero.O_SIZE)
     prm, table = aero.pack(p)
-    aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(3), math.nan, out)
+    aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(6), math.nan, out)
     F1 = R1.T @ (out[O.F1:O.F1 + 3] - out[O.BODY_F:O.BODY_F + 3])
     F2, M1, M2 = R1.T @ out[O.F2:O.F2 + 3], R1.T @ out[O.M1:O.M1 + 3], R1.T @ out[O.M2:O.M2 + 3]
     rt = R1.T @ (x2 - x1)
