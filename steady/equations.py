@@ -10,6 +10,7 @@ the same answer as MuJoCo's rigid-body dynamics.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -626,6 +627,11 @@ class PaperSystem:
     rest: np.ndarray
     residual_scale: np.ndarray  # (11,) N or N m per unit of scaled residual
     last_inflow: np.ndarray = None  # (1,) the last in-flow, where the next solve starts
+
+    def fresh(self) -> "PaperSystem":
+        """This system with an in-flow memory of its own (a part of a search that another
+        thread may run, started afresh so that its result does not depend on the thread)."""
+        return dataclasses.replace(self, last_inflow=np.array([math.nan]))
 
     def raw_residual(self, q, *, aero_scale: float = 1.0, gravity_on: bool = True):
         """(G (11,), aero output (O_SIZE,), tensions (4,)) in SI for unknowns q (11,)."""

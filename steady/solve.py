@@ -274,83 +274,101 @@ def _seed_starts(p: Params, spins=SEED_SPINS) -> np.ndarray:
                      for f in spins])
 
 
-class _Seeds:
-    """The first equilibria of a compiled system, solved on demand by whoever asks first: the
-    caller, and a helper thread where the process has a second core. The compiled solves run
-    without the GIL, so the helper solves the next trial spins while the caller walks a family.
-    Each spin starts its in-flow afresh, so the answers do not depend on who solved them."""
-
-    def __init__(self, p: Params, system):
-        self.p = p
-        self.full = x_scale(p)
-        self.system = system
-        n = len(SEED_SPINS)
-        self.results: list = [None] * n
-        self.done = [threading.Event() for _ in range(n)]
-        self.claimed = 0
-        self.lock = threading.Lock()
-        self.error: BaseException | None = None
-        if default_threads() > 1:
-            threading.Thread(target=self._help, name="samara-seeds", daemon=True).start()
-
-    def _claim(self) -> int | None:
-        with self.lock:
-            if self.claimed >= len(SEED_SPINS) or self.error is not None:
-                return None
-            self.claimed += 1
-            return self.claimed - 1
-
-    def _solve(self, i: int) -> None:
-        try:
-            found, q, nfev = self.system.seed_equilibria(
-                _seed_starts(self.p, SEED_SPINS[i:i + 1]), self.full, STRUCTURE, NO_SPIN, 3000, 1e-12, 1e-8,
-                np.array([math.nan]))
-            self.results[i] = (q[0].copy() if found[0] else None), int(nfev[0])
-        except BaseException as err:  # re-raised to the caller by get()
-            self.error = err
-        finally:
-            self.done[i].set()
-
-    def _help(self) -> None:
-        while (i := self._claim()) is not None:
-            self._solve(i)
-
-    def get(self, i: int):
-        """(q or None, evaluations) of trial spin i, solving later spins while it waits."""
-        while not self.done[i].is_set():
-            j = self._claim()
-            if j is None:
-                self.done[i].wait()
-                break
-            self._solve(j)
-        if self.error is not None:
-            raise self.error
-        return self.results[i]
+def _seed(p: Params, system, i: int) -> tuple[np.ndarray | None, int]:
+    """The first equilibrium at trial spin SEED_SPINS[i] (step 1 of the module): the first trial
+    sink and twist whose structure settles and then, the sink released, settles again; (q or
+    None, evaluations spent). Each trial spin starts its in-flow afresh."""
+    starts = _seed_starts(p, SEED_SPINS[i:i + 1])
+    if hasattr(system, "seed_equilibria"):  # compiled: the whole trial spin in one call
+        found, q, nfev = system.seed_equilibria(starts, x_scale(p), STRUCTURE, NO_SPIN, 3000,
+                                                1e-12, 1e-8, np.array([math.nan]))
+        return (q[0].copy() if found[0] else None), int(nfev[0])
+    nfev = 0
+    for start in starts[0]:
+        r = _powell(system, start, p, STRUCTURE, STRUCTURE)
+        nfev += r.nfev
+        if r.converged:
+            r = _powell(system, r.x, p, NO_SPIN, NO_SPIN)
+            nfev += r.nfev
+            if r.converged:
+                return r.x, nfev
+    return None, nfev
 
 
 def equilibria(p: Params, system):
-    """First equilibria of the wing at held spins (step 1 of the module): for each trial spin,
-    the first trial sink and twist whose structure settles and then releases the sink; yields
-    (q or None, evaluations spent). (A seed inside the spin range of a family already walked is
-    not skipped: another family may lie at the same spins.)"""
-    if hasattr(system, "seed_equilibria"):
-        seeds = _Seeds(p, system)
-        for i in range(len(SEED_SPINS)):
-            yield seeds.get(i)
-        return
-    for block in _seed_starts(p):
-        nfev = 0
-        found = None
-        for start in block:
-            r = _powell(system, start, p, STRUCTURE, STRUCTURE)
-            nfev += r.nfev
-            if r.converged:
-                r = _powell(system, r.x, p, NO_SPIN, NO_SPIN)
-                nfev += r.nfev
-                if r.converged:
-                    found = r.x
-                    break
-        yield found, nfev
+    """First equilibria of the wing at held spins (step 1 of the module), one trial spin after
+    another: yields (q or None, evaluations spent). (A seed inside the spin range of a family
+    already walked is not skipped: another family may lie at the same spins.)"""
+    for i in range(len(SEED_SPINS)):
+        yield _seed(p, system, i)
+
+
+class _Jobs:
+    """Parts of the branch search (the trial spins, the walks each way), done by whoever gets to
+    them first: the caller, and a helper thread where `threaded` (a second core, and a compiled
+    system, whose calls hold no GIL). Each part starts its in-flow afresh, so the results do not
+    depend on which thread did which."""
+
+    def __init__(self, threaded: bool):
+        self.queue: list = []  # (key, function) not yet started, the walks first
+        self.results: dict = {}
+        self.cond = threading.Condition()
+        self.closed = False
+        self.error: BaseException | None = None
+        if threaded:
+            threading.Thread(target=self._help, name="samara-search", daemon=True).start()
+
+    def post(self, key: tuple, fn, *, urgent: bool = False) -> None:
+        """Queue part `key` (a tuple), fn() its work; urgent: before every part not urgent."""
+        with self.cond:
+            at = sum(1 for k, _ in self.queue if k[0] == "walk") if urgent else len(self.queue)
+            self.queue.insert(at, (key, fn))
+            self.cond.notify_all()
+
+    def _claim(self, block: bool):
+        with self.cond:
+            while block and not self.queue and not self.closed and self.error is None:
+                self.cond.wait()
+            if not self.queue or self.closed or self.error is not None:
+                return None
+            return self.queue.pop(0)
+
+    def _run(self, key, fn) -> None:
+        try:
+            result = fn()
+        except BaseException as err:  # re-raised to the caller by get()
+            with self.cond:
+                self.error = err
+                self.cond.notify_all()
+            return
+        with self.cond:
+            self.results[key] = result
+            self.cond.notify_all()
+
+    def _help(self) -> None:
+        while (job := self._claim(block=True)) is not None:
+            self._run(*job)
+
+    def get(self, key: tuple):
+        """The result of part `key`, doing the next parts while it waits for another thread."""
+        while True:
+            with self.cond:
+                if self.error is not None:
+                    raise self.error
+                if key in self.results:
+                    return self.results.pop(key)
+                if not self.queue:  # the helper is on it
+                    self.cond.wait()
+                    continue
+            job = self._claim(block=False)
+            if job is not None:
+                self._run(*job)
+
+    def close(self) -> None:
+        """Let the helper go (its current part finishes; nothing new starts)."""
+        with self.cond:
+            self.closed = True
+            self.cond.notify_all()
 
 
 def _on_walk(fam: "_Family", q: np.ndarray, walk_u: np.ndarray) -> bool:
@@ -651,15 +669,34 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
     walks_u: list[np.ndarray] = []  # each walk's points in the family's coordinates
     ends: list[tuple[str, str]] = []
 
-    for q0, n in equilibria(p, system):
-        nfev += n
-        if q0 is None or any(_on_walk(fam, q0, w) for w in walks_u):
-            continue
-        down, why_down = trace(fam, q0, -1.0, spin_range)
-        up, why_up = trace(fam, q0, 1.0, spin_range)
-        walks.append(down[::-1] + up[1:])
-        walks_u.append(fam.u_of_points(walks[-1]))
-        ends.append((why_down, why_up))
+    fresh = getattr(system, "fresh", lambda: system)  # a copy with its own in-flow memory
+
+    def walk(q0, direction):
+        family = _Family(p, fresh())
+        points, why = trace(family, q0, direction, spin_range)
+        return points, why, family.nfev
+
+    compiled = hasattr(system, "walk") and hasattr(system, "seed_equilibria")
+    jobs = _Jobs(threaded=compiled and default_threads() > 1)
+    try:
+        for i in range(len(SEED_SPINS)):
+            jobs.post(("seed", i), lambda i=i: _seed(p, system, i))
+        for i in range(len(SEED_SPINS)):
+            q0, n = jobs.get(("seed", i))
+            nfev += n
+            if q0 is None or any(_on_walk(fam, q0, w) for w in walks_u):
+                continue
+            for direction in (-1.0, 1.0):  # the caller takes the first, the helper the second
+                jobs.post(("walk", i, direction), lambda d=direction, q=q0: walk(q, d),
+                          urgent=True)
+            (down, why_down, n_down), (up, why_up, n_up) = (
+                jobs.get(("walk", i, d)) for d in (-1.0, 1.0))
+            nfev += n_down + n_up
+            walks.append(down[::-1] + up[1:])
+            walks_u.append(fam.u_of_points(walks[-1]))
+            ends.append((why_down, why_up))
+    finally:
+        jobs.close()
     nfev += fam.nfev
     if not walks:
         hz = ", ".join(f"{f * first_guess_rates(p)[0] / (2 * math.pi):.0f}" for f in SEED_SPINS)
