@@ -8,13 +8,16 @@ Cold solve: the branch search.
 1. A first equilibrium of the wing at a held spin: the structure alone (cone, tip pose, centre of
    rotation) at a trial spin and sink, then the sink released; Powell's hybrid method on these
    subsystems, from the geometric start of :func:`samara_mj.core.lunar.start_from`, trying a
-   few spins. (The paper's system has it compiled, and solves the later trial spins on a helper
-   thread while the first family is walked; MuJoCo's uses MINPACK's.)
+   few spins. (The paper's system has it compiled; MuJoCo's uses MINPACK's.)
 2. From there the one-parameter family of equilibria at held spin (every residual but the spin
    torque G3) is followed both ways by pseudo-arclength continuation (tangent predictor,
    Newton corrector), through folds, over the spin range, until the wing no longer holds
    together (its edge cords slack, or no step corrects), it has stayed slack for SLACK_STEPS
    points, or the range ends. (Compiled for the paper's system, the same steps.)
+
+For the paper's system the trial spins and the walks each way are parts that the caller and a
+helper thread (:class:`_Jobs`, where there is a second core) take as they come: compiled, they
+hold no GIL, and each starts its in-flow afresh, so the search is the same on one core.
 3. Every sign change of the spin torque along the family is a steady state: the full
    11-unknown Newton polishes it to round-off.
 
