@@ -554,6 +554,22 @@ def _stop(pt: FamilyPoint, spin_range, slack: int) -> tuple[str | None, int]:
     return (WALK_ENDS[WALK_SLACK] if slack >= SLACK_STEPS else None), slack
 
 
+def _accept(fam: _Family, pts: list, un, g, J, t, spin_range, slack: int, fresh: bool):
+    """Add the point un (its full residual g) to the walk pts; (why the walk ends there or None,
+    slack count, Jacobian, tangent): a fresh Jacobian where `fresh`, the tangent from J along t."""
+    pt = fam.point(un, g)
+    pts.append(pt)
+    why, slack = _stop(pt, spin_range, slack)
+    if why is not None:
+        return why, slack, J, t
+    if fresh:
+        J, _ = fam.jac(un, g[fam.rows])
+    t_new = _tangent(J, t)
+    if t_new is None:
+        return WALK_ENDS[WALK_SINGULAR], slack, J, t
+    return None, slack, J, t_new
+
+
 def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[float, float]
           ) -> tuple[list[FamilyPoint], str]:
     """Follow the family from q0 in the direction of rising (+1) or falling (-1) omega_z1;
@@ -594,17 +610,11 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
             step = resumed
             h = STEP_FIRST
         un, g, J, iterations = step
-        pt = fam.point(un, g)
-        pts.append(pt)
-        why, slack = _stop(pt, spin_range, slack)
+        # after more than 7 corrector iterations the updated Jacobian has drifted: a fresh one
+        why, slack, J, t = _accept(fam, pts, un, g, J, t, spin_range, slack, iterations > 7)
         if why is not None:
             return pts, why
-        if iterations > 7:  # the updated Jacobian has drifted: a fresh one
-            J, _ = fam.jac(un, g[fam.rows])
-        t_new = _tangent(J, t)
-        if t_new is None:
-            return pts, WALK_ENDS[WALK_SINGULAR]
-        t, u = t_new, un
+        u = un
         h = min(STEP_MAX, h * (1.5 if iterations <= 5 else 1.0 if iterations <= 7 else 0.7))
     return pts, WALK_ENDS[WALK_STEPS]
 
@@ -630,15 +640,10 @@ def _trace_compiled(fam: _Family, u, J, t, pts: list, spin_range
         if resumed is None:
             return pts, FAILS
         un, g, J, _ = resumed
-        pt = fam.point(un, g)
-        pts.append(pt)
-        why, slack = _stop(pt, spin_range, slack)
+        why, slack, J, t = _accept(fam, pts, un, g, J, t, spin_range, slack, False)
         if why is not None:
             return pts, why
-        t_new = _tangent(J, t)
-        if t_new is None:
-            return pts, WALK_ENDS[WALK_SINGULAR]
-        t, u = t_new, un
+        u = un
         h = min(STEP_MAX, STEP_FIRST * 1.5)
         if left <= 0:
             return pts, WALK_ENDS[WALK_STEPS]
