@@ -14,6 +14,8 @@ join the root leading edge (LE) and trailing edge (TE) to the ends of the tip ro
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .params import Params
@@ -52,11 +54,12 @@ def euler_zxz(psi: float, theta: float, phi: float) -> np.ndarray:
 
 def zxz_of_axis(axis: np.ndarray) -> tuple[float, float]:
     """(psi, theta), rad, of the z-x-z triple whose third axis is the unit vector `axis` (3,)."""
-    a = np.asarray(axis, dtype=float)
-    a = a / np.linalg.norm(a)
-    theta = float(np.arccos(np.clip(a[2], -1.0, 1.0)))
+    a0, a1, a2 = (float(v) for v in axis)
+    norm = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    # numpy's arccos and arctan2, as elsewhere in the package (math's can differ in the last bit)
+    theta = float(np.arccos(min(max(a2 / norm, -1.0), 1.0)))
     # third column of Rz(psi) Rx(theta) is (sin psi sin theta, -cos psi sin theta, cos theta)
-    psi = float(np.arctan2(a[0], -a[1]))
+    psi = float(np.arctan2(a0 / norm, -(a1 / norm)))
     return psi, theta
 
 
@@ -94,16 +97,18 @@ def tip_pose_from_flap_twist(p: Params, flap: float, twist: float) -> tuple[np.n
     The rod centre sits one span out along the flapped span line; this is a start for the solvers,
     not an equilibrium.
     """
-    e_span = np.array([0.0, np.cos(flap), np.sin(flap)])
-    normal = np.array([0.0, -np.sin(flap), np.cos(flap)])
-    chord_dir = np.cos(twist) * np.array([1.0, 0.0, 0.0]) - np.sin(twist) * normal
-    root_mid = np.array([0.0, p.root_y, p.root_z])
-    rod_mid = root_mid + p.span * e_span
-    pos = rod_mid + (p.tip_cg_fraction - 0.5) * p.chord * chord_dir
-    x2 = e_span
-    z2 = chord_dir
-    y2 = np.cross(z2, x2)
-    return pos, np.column_stack([x2, y2, z2])
+    # by components: the branch search builds 24 of these starts each cold solve
+    cf, sf = math.cos(flap), math.sin(flap)
+    ct, st = math.cos(twist), math.sin(twist)
+    # x2 = e_span (0, cf, sf); z2 = chord_dir = ct e_x - st (0, -sf, cf); y2 = z2 x x2
+    z0, z1, z2 = ct, st * sf, -st * cf
+    off = (p.tip_cg_fraction - 0.5) * p.chord
+    pos = np.array([off * z0, p.root_y + p.span * cf + off * z1,
+                    p.root_z + p.span * sf + off * z2])
+    rot = np.array([[0.0, z1 * sf - z2 * cf, z0],
+                    [cf, z2 * 0.0 - z0 * sf, z1],
+                    [sf, z0 * cf - z1 * 0.0, z2]])
+    return pos, rot
 
 
 def tip_mass_inertia(p: Params) -> np.ndarray:
