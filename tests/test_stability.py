@@ -140,3 +140,30 @@ def test_three_methods_agree(case):
         ref = getattr(paper, q)
         assert abs(getattr(mj, q) - ref) <= 1e-6 * abs(ref)  # docs/design.md targets
         assert abs(getattr(drop, q) - getattr(mj, q)) <= 5e-3 * abs(ref)
+
+
+def test_the_reduced_coordinates_are_those_of_the_lunar_state_and_ignore_heading_and_place():
+    """The 18 coordinates the stability differentiates: for the lunar state of model-5lb's
+    answer they are its cone, roll and body rates (as set), and turning the whole vehicle about
+    the vertical, or moving it, leaves them as they were (what makes lunar rotation an
+    equilibrium of them), to round-off."""
+    import mujoco
+
+    from samara_mj.mj import model as mjmodel
+    from samara_mj.mj.state import move_rigidly, reduced_state, set_lunar_state
+
+    p, s = params("model-5lb"), steady("model-5lb")
+    model = mjmodel.build_model(p)
+    data = mujoco.MjData(model)
+    set_lunar_state(model, data, p, s.q)
+    r = reduced_state(data.qpos, data.qvel)
+    assert r[0] == pytest.approx(s.cone_angle, abs=1e-12)
+    assert r[1] == pytest.approx(s.phi_angle, abs=1e-12)
+    assert np.allclose(r[7:10], s.q[0:3], rtol=0, atol=1e-12)  # omega in body axes, rad/s
+    assert r[12] == pytest.approx(-s.sink_rate, abs=1e-12)  # vertical velocity, m/s
+    turn = 1.1  # rad about the vertical
+    c, sn = math.cos(turn), math.sin(turn)
+    move_rigidly(model, data, p, rotation=np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]]))
+    data.qpos[0:3] += [3.0, -2.0, 50.0]  # m
+    data.qpos[7:10] += [3.0, -2.0, 50.0]
+    assert np.allclose(reduced_state(data.qpos, data.qvel), r, rtol=0, atol=1e-12)

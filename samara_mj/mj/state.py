@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import mujoco
+import numba
 import numpy as np
 
 from samara_mj.core import geometry
@@ -210,6 +211,68 @@ GROUPS = (
 N_REDUCED = 18
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _unit_quat_matrix(q, i, R):
+    """R (3, 3) of the quaternion q[i:i+4] (w, x, y, z), normalised first (as
+    :func:`samara_mj.mj.model.matrix_from_quat`)."""
+    n = math.sqrt(q[i] * q[i] + q[i + 1] * q[i + 1] + q[i + 2] * q[i + 2] + q[i + 3] * q[i + 3])
+    w, x, y, z = q[i] / n, q[i + 1] / n, q[i + 2] / n, q[i + 3] / n
+    R[0, 0] = w * w + x * x - y * y - z * z
+    R[1, 1] = w * w - x * x + y * y - z * z
+    R[2, 2] = w * w - x * x - y * y + z * z
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _reduced_into(qpos, qvel, out):
+    """The 18 reduced coordinates of qpos (14,), qvel (12,) into out (18,) (see
+    :func:`reduced_state`); compiled, since the stability takes about ninety a solve."""
+    R1 = np.empty((3, 3))
+    R2 = np.empty((3, 3))
+    _unit_quat_matrix(qpos, 3, R1)
+    _unit_quat_matrix(qpos, 10, R2)
+    out[0] = math.acos(max(-1.0, min(1.0, R1[2, 2])))  # cone
+    out[1] = math.atan2(R1[2, 0], R1[2, 1])  # phi
+    psi = math.atan2(R1[0, 2], -R1[1, 2])  # heading
+    c, s = math.cos(psi), math.sin(psi)
+    rel = np.empty(3)
+    d = np.empty(3)
+    vrel = np.empty(3)
+    w2 = np.empty(3)
+    w2w = np.empty(3)
+    for i in range(3):
+        w2w[i] = R2[i, 0] * qvel[9] + R2[i, 1] * qvel[10] + R2[i, 2] * qvel[11]
+    for i in range(3):  # R1^T (...)
+        rel[i] = (R1[0, i] * (qpos[7] - qpos[0]) + R1[1, i] * (qpos[8] - qpos[1])
+                  + R1[2, i] * (qpos[9] - qpos[2]))
+        d[i] = R1[0, i] * R2[0, 2] + R1[1, i] * R2[1, 2] + R1[2, i] * R2[2, 2]
+        vrel[i] = (R1[0, i] * (qvel[6] - qvel[0]) + R1[1, i] * (qvel[7] - qvel[1])
+                   + R1[2, i] * (qvel[8] - qvel[2]))
+        w2[i] = R1[0, i] * w2w[0] + R1[1, i] * w2w[1] + R1[2, i] * w2w[2]
+    out[2], out[3], out[4] = rel[0], rel[1], rel[2]
+    # the rod direction d as z-x-z angles (geometry.zxz_of_axis)
+    dn = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    out[6] = math.acos(min(max(d[2] / dn, -1.0), 1.0))
+    out[5] = math.atan2(d[0] / dn, -(d[1] / dn))
+    out[7], out[8], out[9] = qvel[3], qvel[4], qvel[5]  # body angular velocity, body axes
+    out[10] = c * qvel[0] + s * qvel[1]  # c.m. velocity in the turned axes
+    out[11] = -s * qvel[0] + c * qvel[1]
+    out[12] = qvel[2]
+    out[13], out[14], out[15] = vrel[0], vrel[1], vrel[2]
+    # the tip's angular velocity normal to the rod: along ea = d x y1 / |.| and eb = d x ea
+    ea0, ea2 = -d[2], d[0]
+    na = math.sqrt(ea0 * ea0 + ea2 * ea2)
+    ea0, ea2 = ea0 / na, ea2 / na
+    eb0, eb1, eb2 = d[1] * ea2, d[2] * ea0 - d[0] * ea2, -d[1] * ea0
+    out[16] = w2[0] * ea0 + w2[2] * ea2
+    out[17] = w2[0] * eb0 + w2[1] * eb1 + w2[2] * eb2
+
+
 def reduced_state(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
     """The 18 coordinates (SI) of a MuJoCo state that are constant in lunar rotation.
 
@@ -218,28 +281,15 @@ def reduced_state(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
     the angular velocity in body axes, the c.m. velocity in axes turned with the heading, the
     tip's relative velocity and its angular velocity normal to the rod. The absolute position,
     the heading and the rod's roll about its own axis, on which the dynamics do not depend, are
-    left out.
+    left out. Order: cone, phi, tip position relative to the centerbody (3, centerbody axes), rod
+    psi2, theta2, body angular velocity (3, body axes), c.m. velocity (3, turned axes), tip
+    velocity relative to the centerbody (3, centerbody axes), tip angular velocity along the
+    two rod normals.
     """
-    R1 = matrix_from_quat(qpos[3:7])
-    R2 = matrix_from_quat(qpos[10:14])
-    theta = math.acos(max(-1.0, min(1.0, R1[2, 2])))
-    phi = math.atan2(R1[2, 0], R1[2, 1])
-    psi = math.atan2(R1[0, 2], -R1[1, 2])
-    c, s = math.cos(psi), math.sin(psi)
-    heading = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world -> turned axes
-    rel = R1.T @ (qpos[7:10] - qpos[0:3])
-    d = R1.T @ R2[:, 2]
-    psi2, theta2 = geometry.zxz_of_axis(d)
-    w1b = qvel[3:6]
-    v1h = heading @ qvel[0:3]
-    vrel = R1.T @ (qvel[6:9] - qvel[0:3])
-    w2 = R1.T @ (R2 @ qvel[9:12])
-    ea = np.cross(d, [0.0, 1.0, 0.0])
-    ea /= np.linalg.norm(ea)
-    eb = np.cross(d, ea)
-    # order: cone, phi, rel (x, y, z), rod psi2, theta2, w1b, v1h, vrel, w2 . ea, w2 . eb
-    return np.array([theta, phi, rel[0], rel[1], rel[2], psi2, theta2, *w1b, *v1h, *vrel,
-                     w2 @ ea, w2 @ eb])
+    out = np.empty(N_REDUCED)
+    _reduced_into(np.ascontiguousarray(qpos, dtype=float), np.ascontiguousarray(qvel, dtype=float),
+                  out)
+    return out
 
 
 def reduced_scales(p: Params, spin: float) -> np.ndarray:
