@@ -242,8 +242,8 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
     two failed steps in a row, Broyden's rank-one updates in between; MINPACK's hybrj, compiled
     (and with no QR factors: n is at most 11). Stops where the trust region falls below xtol of
     the scaled unknowns, after maxfev residuals, or after five Jacobians or ten steps without
-    progress. Returns (z, max |residual|, evaluations, the Jacobians' included); the caller judges convergence by the
-    residual."""
+    progress. Returns (z, max |residual|, evaluations, the Jacobians' included); the caller
+    judges convergence by the residual."""
     n = cols.size
     q = q0.copy()
     z = z0.copy()
@@ -536,8 +536,8 @@ WALK_STEPS, WALK_COLLAPSED, WALK_RANGE, WALK_SINGULAR, WALK_KINK, WALK_SLACK = 0
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale, rows, tol,
-                max_iter, step_min, step_max, prm, table, masses, roots, tips, rest, scale, memory, Q, G3, TAUT,
-                COLLAPSED):
+                max_iter, step_min, step_max, prm, table, masses, roots, tips, rest, scale, memory,
+                Q, G3, TAUT, COLLAPSED):
     """Steps of the pseudo-arclength continuation of the held-spin family, compiled (the loop of
     samara_mj.steady.solve.trace): from the point u (11,) with its family Jacobian J
     (len(rows), 11) and unit tangent t (11,), at most `steps` steps starting at step length h.
