@@ -144,7 +144,7 @@ def main(argv=None) -> int:
           "chain from its first branch")
     kernel = _residual_s(first)
     wall = statistics.median(per_eval)
-    helper = ("the trial-spin equilibria on a helper thread beside the walk"
+    helper = ("its parts (trial spins, walks) shared with a helper thread"
               if default_threads() > 1 else "one thread: no core for the helper")
     print(f"one residual evaluation (model-5lb, compiled, inside a finite-difference Jacobian) "
           f"{kernel * 1e6:.2f} us; a cold solve spends {wall * 1e6:.2f} us of its wall_s per "
