@@ -242,12 +242,12 @@ def _powell(system, q0: np.ndarray, p: Params, cols: np.ndarray, rows: np.ndarra
         r = fun(state(z))[rows]
         return r if np.all(np.isfinite(r)) else np.full(rows.size, 1e6)
 
-    jac = None
-    if hasattr(system, "jacobian"):
-        def jac(z):
-            counted[0] += cols.size
-            J = system.jacobian(state(z), 1e-7 * full, cols, central=False)[rows] * scale
-            return J if np.all(np.isfinite(J)) else np.eye(rows.size)
+    def compiled_jacobian(z):
+        counted[0] += cols.size
+        J = system.jacobian(state(z), 1e-7 * full, cols, central=False)[rows] * scale
+        return J if np.all(np.isfinite(J)) else np.eye(rows.size)
+
+    jac = compiled_jacobian if hasattr(system, "jacobian") else None
     sol = optimize.root(f, q0[cols] / scale, method="hybr", jac=jac,
                         options={"xtol": 1e-12, "maxfev": maxfev})
     ok = bool(np.all(np.isfinite(sol.fun)) and np.max(np.abs(sol.fun)) < 1e-8)
@@ -679,7 +679,7 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
 
     fresh = getattr(system, "fresh", lambda: system)  # a copy with its own in-flow memory
 
-    def walk(q0, direction):
+    def walk_from(q0, direction):
         family = _Family(p, fresh())
         points, why = trace(family, q0, direction, spin_range)
         return points, why, family.nfev
@@ -695,7 +695,7 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
             if q0 is None or any(_on_walk(fam, q0, w) for w in walks_u):
                 continue
             for direction in (-1.0, 1.0):  # the caller takes the first, the helper the second
-                jobs.post(("walk", i, direction), lambda d=direction, q=q0: walk(q, d),
+                jobs.post(("walk", i, direction), lambda d=direction, q=q0: walk_from(q, d),
                           urgent=True)
             (down, why_down, n_down), (up, why_up, n_up) = (
                 jobs.get(("walk", i, d)) for d in (-1.0, 1.0))

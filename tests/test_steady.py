@@ -1,14 +1,12 @@
 """The paper's iteration: residuals, Jacobian, the branch search, the answer and its checks."""
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from samara_mj.core import cords, geometry
-from samara_mj.core.params import Params
 from samara_mj.core.status import Status
 from samara_mj.steady import equations, steady_branches, steady_state
 from samara_mj.steady.newton import central_jacobian
