@@ -369,23 +369,72 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
                 break
 
 
+def start_geometry(p: Params) -> np.ndarray:
+    """What :func:`geometric_start` needs of `p` (SI): root y1w, root z1w, span, chord, tip c.g.
+    fraction, tip mass, cord stiffness."""
+    return np.array([p.root_y, p.root_z, p.span, p.chord, p.tip_cg_fraction, p.tip_mass,
+                     p.cord_stiffness])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def geometric_start(spin, sink, cone, twist, geo, q):
+    """q (11,) written with the geometric start of :func:`samara_mj.core.lunar.start_from` at
+    spin (rad/s), sink (m/s), twist (rad) and flap = cone = `cone` (rad), compiled (the branch
+    search builds some three hundred); geo : :func:`start_geometry`."""
+    root_y, root_z, span, chord, tip_cg, tip_mass, k = geo[0], geo[1], geo[2], geo[3], geo[4], \
+        geo[5], geo[6]
+    cf, sf = math.cos(cone), math.sin(cone)
+    ct, st = math.cos(twist), math.sin(twist)
+    z0, z1, z2 = ct, st * sf, -st * cf  # the rod axis (geometry.tip_pose_from_flap_twist)
+    off = (tip_cg - 0.5) * chord
+    stretch = tip_mass * spin * spin * (root_y * cf + root_z * sf + span) / (3.0 * k)
+    q[0], q[1], q[2] = 0.0, -spin * sf, spin * cf
+    q[3] = -sink
+    q[4] = off * z0
+    q[5] = root_y + span * cf + off * z1 + stretch * cf
+    q[6] = root_z + span * sf + off * z2 + stretch * sf
+    n = math.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
+    q[7] = math.atan2(z0 / n, -(z1 / n))
+    q[8] = math.acos(min(max(z2 / n, -1.0), 1.0))
+    q[9] = 0.0
+    q[10] = 0.0
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def seed_equilibria(starts, full, structure, no_spin, maxfev, xtol, tol, prm, table, masses,
-                    roots, tips, rest, scale, memory):
+def seed_equilibria(shapes, cones, geo, full, structure, no_spin, maxfev, xtol, tol, prm, table,
+                    masses, roots, tips, rest, scale, memory):
     """The branch search's first equilibria, compiled in one call (no Python, no GIL: a thread
-    may solve them beside the continuation). starts (k, m, 11): for each of k trial spins, m
-    geometric starts in order; for each spin, the first start whose structure (rows and
+    may solve them beside the continuation). shapes (k, m, 3): for each of k trial spins, m
+    trials (spin rad/s, sink m/s, twist rad) in order. Each trial starts from the geometric
+    start (:func:`geometric_start`) whose cone, of `cones` (rad), leaves the least structural
+    residual (rows `structure`); for each spin, the first trial whose structure (rows and
     unknowns `structure`) settles to tol and then, the sink released (`no_spin`), settles
     again, by :func:`sub_solve` (steps 1e-7 of the unknowns' sizes `full` (11,)). Returns
     (found (k,) bool, q (k, 11), evaluations (k,))."""
-    k, m, _ = starts.shape
+    k, m, _ = shapes.shape
     found = np.zeros(k, dtype=np.bool_)
     out = np.zeros((k, 11))
     nfev = np.zeros(k, dtype=np.int64)
     stages = (structure, no_spin)
+    trial = np.empty(11)
     for i in range(k):
         for j in range(m):
-            q = starts[i, j].copy()
+            q = np.empty(11)
+            best = math.inf
+            for c in range(cones.size):  # the cone whose start is nearest the structure's balance
+                geometric_start(shapes[i, j, 0], shapes[i, j, 1], cones[c], shapes[i, j, 2], geo,
+                                trial)
+                g = scaled_residual(trial, prm, table, masses, roots, tips, rest, scale, memory,
+                                    1.0)
+                nfev[i] += 1
+                norm = 0.0
+                for r in range(structure.size):
+                    norm += g[structure[r]] * g[structure[r]]
+                if norm < best:  # a norm that is not finite is never the least
+                    best = norm
+                    q[:] = trial
+            if best == math.inf:
+                continue
             settled = True
             for cols in stages:
                 zscale = np.empty(cols.size)
@@ -694,11 +743,13 @@ class PaperSystem:
                          self.table, self.masses, self.roots, self.tips, self.rest,
                          self.residual_scale, self.last_inflow if memory is None else memory)
 
-    def seed_equilibria(self, starts, full, structure, no_spin, maxfev, xtol, tol, memory):
+    def seed_equilibria(self, shapes, cones, full, structure, no_spin, maxfev, xtol, tol,
+                        memory):
         """The first equilibria of the branch search (compiled; see :func:`seed_equilibria`):
         (found (k,), q (k, 11), evaluations (k,)); memory (1,) the in-flow they start from."""
-        return seed_equilibria(np.ascontiguousarray(starts, dtype=float),
-                               np.ascontiguousarray(full, dtype=float),
+        return seed_equilibria(np.ascontiguousarray(shapes, dtype=float),
+                               np.ascontiguousarray(cones, dtype=float),
+                               start_geometry(self.params), np.ascontiguousarray(full, dtype=float),
                                np.asarray(structure, dtype=np.int64),
                                np.asarray(no_spin, dtype=np.int64), int(maxfev), float(xtol),
                                float(tol), self.P, self.table, self.masses, self.roots,

@@ -7,8 +7,8 @@ Cold solve: the branch search.
 
 1. A first equilibrium of the wing at a held spin: the structure alone (cone, tip pose, centre of
    rotation) at a trial spin and sink, then the sink released; Powell's hybrid method on these
-   subsystems, from the geometric start of :func:`samara_mj.core.lunar.start_from`, trying a
-   few spins. (The paper's system has it compiled; MuJoCo's uses MINPACK's.)
+   subsystems, from the geometric start of :func:`samara_mj.core.lunar.start_from` (with the
+   cone, of a few, that leaves the least structural residual), trying a few spins. (The paper's system has it compiled; MuJoCo's uses MINPACK's.)
 2. From there the one-parameter family of equilibria at held spin (every residual but the spin
    torque G3) is followed both ways by pseudo-arclength continuation (tangent predictor,
    Newton corrector), through folds, over the spin range, until the wing no longer holds
@@ -266,28 +266,61 @@ def _newton(system, q0, p: Params, **kw):
 #: (sink multiple, tip twist in deg) of each, in order
 SEED_SPINS = (1.0, 0.8, 1.25, 0.6, 1.6, 2.0)
 SEED_SHAPES = ((1.0, 0.0), (1.4, 0.0), (1.0, -10.0), (1.4, -10.0))
+#: cones (deg) a trial may start from besides the geometric one: the one whose start is nearest
+#: the structure's balance (least residual) is taken, a shorter way for the solves
+SEED_CONES_DEG = tuple(range(5, 66, 5))
 
 
-def _seed_starts(p: Params, spins=SEED_SPINS) -> np.ndarray:
-    """The geometric starts of the first equilibria at trial spins `spins` (multiples of the
-    first-guess spin), (len(spins), len(SEED_SHAPES), 11)."""
+def _seed_cones(p: Params) -> np.ndarray:
+    """The cones (rad) a trial may start from: the geometric one (the cords' pull through the
+    centerbody c.g., atan(z1w / y1w)), then SEED_CONES_DEG."""
+    return np.radians([math.degrees(math.atan2(p.root_z, p.root_y)), *SEED_CONES_DEG])
+
+
+def _seed_shapes(p: Params, spins=SEED_SPINS) -> np.ndarray:
+    """(spin rad/s, sink m/s, twist rad) of each trial at trial spins `spins` (multiples of the
+    first-guess spin), (len(spins), len(SEED_SHAPES), 3)."""
     guess_spin, guess_sink = first_guess_rates(p)
-    return np.array([[start_from(p, spin=f * guess_spin, sink=g * guess_sink,
-                                 twist=math.radians(twist)) for g, twist in SEED_SHAPES]
-                     for f in spins])
+    return np.array([[(f * guess_spin, g * guess_sink, math.radians(twist))
+                      for g, twist in SEED_SHAPES] for f in spins])
+
+
+def _seed_start(p: Params, system, spin: float, sink: float, twist: float) -> np.ndarray:
+    """The geometric start (11,) of a trial at spin (rad/s), sink (m/s) and twist (rad): of the
+    cones of :func:`_seed_cones` (flap = cone: the span level), the one that leaves the least
+    structural residual (the rows the trial's first solve settles)."""
+    best, q = math.inf, None
+    for cone in _seed_cones(p):
+        trial = start_from(p, spin=spin, sink=sink, flap=cone, cone=cone, twist=twist)
+        g = system.residual(trial)[STRUCTURE]
+        norm = float(g @ g) if np.all(np.isfinite(g)) else math.inf
+        if norm < best:
+            best, q = norm, trial
+    return q
+
+
+def _seed_starts(p: Params, system, spins=SEED_SPINS) -> np.ndarray:
+    """The starts of every trial at trial spins `spins` (:func:`_seed_start`), (len(spins),
+    len(SEED_SHAPES), 11)."""
+    shapes = _seed_shapes(p, spins)
+    return np.array([[_seed_start(p, system, *shape) for shape in row] for row in shapes])
 
 
 def _seed(p: Params, system, i: int) -> tuple[np.ndarray | None, int]:
     """The first equilibrium at trial spin SEED_SPINS[i] (step 1 of the module): the first trial
     sink and twist whose structure settles and then, the sink released, settles again; (q or
     None, evaluations spent). Each trial spin starts its in-flow afresh."""
-    starts = _seed_starts(p, SEED_SPINS[i:i + 1])
     if hasattr(system, "seed_equilibria"):  # compiled: the whole trial spin in one call
-        found, q, nfev = system.seed_equilibria(starts, x_scale(p), STRUCTURE, NO_SPIN, 3000,
-                                                1e-12, 1e-8, np.array([math.nan]))
+        found, q, nfev = system.seed_equilibria(
+            _seed_shapes(p, SEED_SPINS[i:i + 1]), _seed_cones(p), x_scale(p), STRUCTURE,
+            NO_SPIN, 3000, 1e-12, 1e-8, np.array([math.nan]))
         return (q[0].copy() if found[0] else None), int(nfev[0])
     nfev = 0
-    for start in starts[0]:
+    for shape in _seed_shapes(p, SEED_SPINS[i:i + 1])[0]:
+        start = _seed_start(p, system, *shape)
+        nfev += len(_seed_cones(p))  # the starts' residuals
+        if start is None:  # no start with a finite residual
+            continue
         r = _powell(system, start, p, STRUCTURE, STRUCTURE)
         nfev += r.nfev
         if r.converged:

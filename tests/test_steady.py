@@ -311,7 +311,7 @@ def test_the_compiled_subsystem_solve_lands_where_minpack_does(name):
     p = params(name)
     system = equations.build(p)
     settled = 0
-    for start in _seed_starts(p)[:, 0]:
+    for start in _seed_starts(p, system)[:, 0]:
         mine = _powell(system, start, p, STRUCTURE, STRUCTURE)
         minpack = _powell(_Uncompiled(system, {"sub_solve"}), start, p, STRUCTURE, STRUCTURE)
         if minpack.converged:
@@ -339,3 +339,36 @@ def test_the_branch_search_is_the_same_with_or_without_its_helper_thread(monkeyp
     assert len(a.roots) == len(b.roots) >= 1
     assert all(np.array_equal(x, y) for x, y in zip(a.roots, b.roots))
     assert all(np.array_equal(x.q, y.q) for x, y in zip(a.family, b.family))
+
+
+def test_the_compiled_geometric_start_is_start_from():
+    # the trials' starts, built compiled by the hundred, are lunar.start_from's to round-off
+    from samara_mj.core.lunar import start_from
+
+    p = params("model-17lb")
+    geo = equations.start_geometry(p)
+    q = np.empty(11)
+    for spin, sink, cone, twist in ((100.0, 30.0, 0.3, 0.0), (60.0, 45.0, 1.1, -0.2)):
+        equations.geometric_start(spin, sink, cone, twist, geo, q)
+        want = start_from(p, spin=spin, sink=sink, flap=cone, cone=cone, twist=twist)
+        assert np.allclose(q, want, rtol=1e-14, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["model-5lb", "model-1.5lb"])
+def test_the_compiled_trials_find_the_equilibria_of_the_python_trials(name):
+    """Step 1 of the search compiled (the cone of least structural residual, then the two
+    solves) and through Python (start_from, the residual, the same solver): the same
+    equilibrium at every trial spin, or none at both (1e-9 of the unknowns' sizes)."""
+    from samara_mj.steady.solve import SEED_SPINS, _seed
+
+    p = params(name)
+    system = equations.build(p)
+    found = 0
+    for i in range(len(SEED_SPINS)):
+        mine, _ = _seed(p, system, i)
+        python, _ = _seed(p, _Uncompiled(system, {"seed_equilibria"}), i)
+        assert (mine is None) == (python is None), i
+        if mine is not None:
+            found += 1
+            assert np.max(np.abs(mine - python) / x_scale(p)) < 1e-9
+    assert found >= 3
