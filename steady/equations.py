@@ -235,15 +235,16 @@ def _dogleg(J, f, diag, delta, p, A, b, gn, grad):
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masses, roots, tips,
-              rest, scale, memory):
+              rest, scale, memory, stop):
     """A root of the square subsystem rows `rows` of the scaled residual over q[cols] = z * zscale
     (the other unknowns held at q0), from z0, by Powell's hybrid method: dogleg steps in a trust
     region, the Jacobian by forward differences (steps (len(cols),) in z) at the start and after
     two failed steps in a row, Broyden's rank-one updates in between; MINPACK's hybrj, compiled
     (and with no QR factors: n is at most 11). Stops where the trust region falls below xtol of
     the scaled unknowns, after maxfev residuals, or after five Jacobians or ten steps without
-    progress. Returns (z, max |residual|, evaluations, the Jacobians' included); the caller
-    judges convergence by the residual."""
+    progress, or as soon as stop[0] is set (by another thread: a trial no longer wanted).
+    Returns (z, max |residual|, evaluations, the Jacobians' included; inf where stopped); the
+    caller judges convergence by the residual."""
     n = cols.size
     q = q0.copy()
     z = z0.copy()
@@ -298,6 +299,8 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
         ncfail = 0
         ncsuc = 0
         while True:
+            if stop[0] != 0:
+                return z, math.inf, nfev
             _dogleg(J, f, diag, delta, p, A, b, gn, grad)
             pnorm = 0.0
             for j in range(n):
@@ -402,15 +405,16 @@ def geometric_start(spin, sink, cone, twist, geo, q):
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def seed_equilibria(shapes, cones, geo, full, structure, no_spin, maxfev, xtol, tol, prm, table,
-                    masses, roots, tips, rest, scale, memory):
+                    masses, roots, tips, rest, scale, memory, stop):
     """The branch search's first equilibria, compiled in one call (no Python, no GIL: a thread
     may solve them beside the continuation). shapes (k, m, 3): for each of k trial spins, m
     trials (spin rad/s, sink m/s, twist rad) in order. Each trial starts from the geometric
     start (:func:`geometric_start`) whose cone, of `cones` (rad), leaves the least structural
     residual (rows `structure`); for each spin, the first trial whose structure (rows and
     unknowns `structure`) settles to tol and then, the sink released (`no_spin`), settles
-    again, by :func:`sub_solve` (steps 1e-7 of the unknowns' sizes `full` (11,)). Returns
-    (found (k,) bool, q (k, 11), evaluations (k,))."""
+    again, by :func:`sub_solve` (steps 1e-7 of the unknowns' sizes `full` (11,)); stop (1,):
+    set by another thread, nothing more is found. Returns (found (k,) bool, q (k, 11),
+    evaluations (k,))."""
     k, m, _ = shapes.shape
     found = np.zeros(k, dtype=np.bool_)
     out = np.zeros((k, 11))
@@ -444,7 +448,7 @@ def seed_equilibria(shapes, cones, geo, full, structure, no_spin, maxfev, xtol, 
                     z0[c] = q[cols[c]] / zscale[c]
                 z, worst, n = sub_solve(z0, q, cols, zscale, cols, np.full(cols.size, 1e-7),
                                         maxfev, xtol, prm, table, masses, roots, tips, rest,
-                                        scale, memory)
+                                        scale, memory, stop)
                 nfev[i] += n
                 for c in range(cols.size):
                     q[cols[c]] = z[c] * zscale[c]
@@ -734,26 +738,30 @@ class PaperSystem:
                   self.residual_scale, self.last_inflow, f)
         return f
 
-    def sub_solve(self, z0, q0, cols, zscale, rows, steps, maxfev, xtol, memory=None):
+    def sub_solve(self, z0, q0, cols, zscale, rows, steps, maxfev, xtol, memory=None,
+                  stop=None):
         """A root of rows `rows` over q[cols] = z * zscale from z0 (compiled; see
         :func:`sub_solve`): (z, max |residual|, evaluations). memory (1,): the in-flow its
         residuals start from and update (default this system's; a thread of its own passes
         its own)."""
         return sub_solve(z0, q0, cols, zscale, rows, steps, int(maxfev), float(xtol), self.P,
                          self.table, self.masses, self.roots, self.tips, self.rest,
-                         self.residual_scale, self.last_inflow if memory is None else memory)
+                         self.residual_scale, self.last_inflow if memory is None else memory,
+                         np.zeros(1, dtype=np.int64) if stop is None else stop)
 
     def seed_equilibria(self, shapes, cones, full, structure, no_spin, maxfev, xtol, tol,
-                        memory):
+                        memory, stop=None):
         """The first equilibria of the branch search (compiled; see :func:`seed_equilibria`):
-        (found (k,), q (k, 11), evaluations (k,)); memory (1,) the in-flow they start from."""
+        (found (k,), q (k, 11), evaluations (k,)); memory (1,) the in-flow they start from; stop
+        (1,) int64 another thread may set to end them early."""
         return seed_equilibria(np.ascontiguousarray(shapes, dtype=float),
                                np.ascontiguousarray(cones, dtype=float),
                                start_geometry(self.params), np.ascontiguousarray(full, dtype=float),
                                np.asarray(structure, dtype=np.int64),
                                np.asarray(no_spin, dtype=np.int64), int(maxfev), float(xtol),
                                float(tol), self.P, self.table, self.masses, self.roots,
-                               self.tips, self.rest, self.residual_scale, memory)
+                               self.tips, self.rest, self.residual_scale, memory,
+                               np.zeros(1, dtype=np.int64) if stop is None else stop)
 
     def jacobian(self, q, steps, cols=None, *, central: bool = True, aero_scale: float = 1.0):
         """Finite-difference Jacobian (11, len(cols)) of :meth:`residual` at q (compiled: one

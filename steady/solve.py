@@ -15,9 +15,9 @@ Cold solve: the branch search.
    together (its edge cords slack, or no step corrects), it has stayed slack for SLACK_STEPS
    points, or the range ends. (Compiled for the paper's system, the same steps.)
 
-For the paper's system the trial spins and the walks each way are parts that the caller and a
-helper thread (:class:`_Jobs`, where there is a second core) take as they come: compiled, they
-hold no GIL, and each starts its in-flow afresh, so the search is the same on one core.
+For the paper's system the trials and the walks each way are parts that the caller and a helper
+thread (:class:`_Parts`, where there is a second core) take as they come: compiled, they hold no
+GIL, and each starts its in-flow afresh, so the search is the same on one core.
 3. Every sign change of the spin torque along the family is a steady state: the full
    11-unknown Newton polishes it to round-off.
 
@@ -299,35 +299,44 @@ def _seed_start(p: Params, system, spin: float, sink: float, twist: float) -> np
     return q
 
 
-def _seed_starts(p: Params, system, spins=SEED_SPINS) -> np.ndarray:
-    """The starts of every trial at trial spins `spins` (:func:`_seed_start`), (len(spins),
-    len(SEED_SHAPES), 11)."""
-    shapes = _seed_shapes(p, spins)
-    return np.array([[_seed_start(p, system, *shape) for shape in row] for row in shapes])
-
-
-def _seed(p: Params, system, i: int) -> tuple[np.ndarray | None, int]:
-    """The first equilibrium at trial spin SEED_SPINS[i] (step 1 of the module): the first trial
-    sink and twist whose structure settles and then, the sink released, settles again; (q or
-    None, evaluations spent). Each trial spin starts its in-flow afresh."""
-    if hasattr(system, "seed_equilibria"):  # compiled: the whole trial spin in one call
-        found, q, nfev = system.seed_equilibria(
-            _seed_shapes(p, SEED_SPINS[i:i + 1]), _seed_cones(p), x_scale(p), STRUCTURE,
-            NO_SPIN, 3000, 1e-12, 1e-8, np.array([math.nan]))
+def _trial(p: Params, system, i: int, j: int, stop=None) -> tuple[np.ndarray | None, int]:
+    """One trial of step 1 of the module, shape SEED_SHAPES[j] at trial spin SEED_SPINS[i]: from
+    its geometric start (:func:`_seed_start`) the structure settled and then, the sink released,
+    settled again; (q or None, evaluations spent). It starts its in-flow afresh, so its result
+    does not depend on what ran before it. stop (1,) int64: set by another thread, the
+    compiled trial ends at once (its result is then not used)."""
+    shape = _seed_shapes(p, SEED_SPINS[i:i + 1])[:, j:j + 1]
+    if hasattr(system, "seed_equilibria"):  # compiled: the whole trial in one call
+        found, q, nfev = system.seed_equilibria(shape, _seed_cones(p), x_scale(p), STRUCTURE,
+                                                NO_SPIN, 3000, 1e-12, 1e-8,
+                                                np.array([math.nan]), stop)
         return (q[0].copy() if found[0] else None), int(nfev[0])
-    nfev = 0
-    for shape in _seed_shapes(p, SEED_SPINS[i:i + 1])[0]:
-        start = _seed_start(p, system, *shape)
-        nfev += len(_seed_cones(p))  # the starts' residuals
-        if start is None:  # no start with a finite residual
-            continue
-        r = _powell(system, start, p, STRUCTURE, STRUCTURE)
+    start = _seed_start(p, system, *shape[0, 0])
+    nfev = len(_seed_cones(p))  # the starts' residuals
+    if start is None:  # no start with a finite residual
+        return None, nfev
+    r = _powell(system, start, p, STRUCTURE, STRUCTURE)
+    nfev += r.nfev
+    if r.converged:
+        r = _powell(system, r.x, p, NO_SPIN, NO_SPIN)
         nfev += r.nfev
         if r.converged:
-            r = _powell(system, r.x, p, NO_SPIN, NO_SPIN)
-            nfev += r.nfev
-            if r.converged:
-                return r.x, nfev
+            return r.x, nfev
+    return None, nfev
+
+
+def _seed(trials: dict, i: int):
+    """(q or None, evaluations) of trial spin i from the trials done, (i, j) -> (q or None,
+    evaluations): its first shape that settles, once every shape before it is known to fail;
+    None while that is not known. The evaluations are those of the shapes up to it."""
+    nfev = 0
+    for j in range(len(SEED_SHAPES)):
+        r = trials.get((i, j))
+        if r is None:
+            return None
+        nfev += r[1]
+        if r[0] is not None:
+            return r[0], nfev
     return None, nfev
 
 
@@ -336,17 +345,29 @@ def equilibria(p: Params, system):
     another: yields (q or None, evaluations spent). (A seed inside the spin range of a family
     already walked is not skipped: another family may lie at the same spins.)"""
     for i in range(len(SEED_SPINS)):
-        yield _seed(p, system, i)
+        trials: dict = {}
+        for j in range(len(SEED_SHAPES)):
+            trials[i, j] = _trial(p, system, i, j)
+            if trials[i, j][0] is not None:
+                break
+        yield _seed(trials, i)
 
 
-class _Jobs:
-    """Parts of the branch search (the trial spins, the walks each way), done by whoever gets to
-    them first: the caller, and a helper thread where `threaded` (a second core, and a compiled
-    system, whose calls hold no GIL). Each part starts its in-flow afresh, so the results do not
-    depend on which thread did which."""
+class _Parts:
+    """The parts of the branch search (the trials of step 1, the walks each way), done by whoever
+    gets to them first: the caller, and a helper thread where `threaded` (a second core, and a
+    compiled system, whose calls hold no GIL). The next part is a walk if one waits, else the
+    first trial the search needs next (the next shape of a trial spin whose earlier shapes
+    failed), else, for a thread with nothing needed to do, the next shape of a trial spin whose
+    earlier shape is still running (its result is used only if that one fails). Each part starts
+    its in-flow afresh, so the results, and the evaluations counted (those the search needs), do
+    not depend on which thread did what."""
 
-    def __init__(self, threaded: bool):
-        self.queue: list = []  # (key, function) not yet started, the walks first
+    def __init__(self, trial, threaded: bool):
+        self.trial = trial  # trial(i, j, stop) -> (q or None, evaluations)
+        self.trials: dict = {}  # (i, j) -> (q or None, evaluations), those done
+        self.running: dict = {}  # (i, j) -> its stop flag (1,) int64
+        self.walks: list = []  # (key, function) not yet started
         self.results: dict = {}
         self.cond = threading.Condition()
         self.closed = False
@@ -354,57 +375,99 @@ class _Jobs:
         if threaded:
             threading.Thread(target=self._help, name="samara-search", daemon=True).start()
 
-    def post(self, key: tuple, fn, *, urgent: bool = False) -> None:
-        """Queue part `key` (a tuple), fn() its work; urgent: before every part not urgent."""
+    def post_walk(self, key, fn) -> None:
         with self.cond:
-            at = sum(1 for k, _ in self.queue if k[0] == "walk") if urgent else len(self.queue)
-            self.queue.insert(at, (key, fn))
+            self.walks.append((key, fn))
             self.cond.notify_all()
 
-    def _claim(self, block: bool):
-        with self.cond:
-            while block and not self.queue and not self.closed and self.error is None:
-                self.cond.wait()
-            if not self.queue or self.closed or self.error is not None:
-                return None
-            return self.queue.pop(0)
+    def _next(self):
+        """The next part to do (under the lock; marked running), or None."""
+        if self.walks:
+            return self.walks.pop(0)
+        spare = None
+        for i in range(len(SEED_SPINS)):
+            if _seed(self.trials, i) is not None:
+                continue
+            for j in range(len(SEED_SHAPES)):
+                r = self.trials.get((i, j))
+                if r is not None and r[0] is not None:
+                    break  # the shapes after one that settles are never needed
+                if r is not None or (i, j) in self.running:
+                    continue
+                if all((i, k) in self.trials for k in range(j)):
+                    self.running[i, j] = np.zeros(1, dtype=np.int64)
+                    return (i, j), None
+                spare = spare or (i, j)
+                break
+        if spare is not None:
+            self.running[spare] = np.zeros(1, dtype=np.int64)
+            return spare, None
+        return None
 
-    def _run(self, key, fn) -> None:
+    def _do(self, key, fn) -> None:
         try:
-            result = fn()
-        except BaseException as err:  # re-raised to the caller by get()
+            result = self.trial(*key, self.running[key]) if fn is None else fn()
+        except BaseException as err:  # re-raised to the caller
             with self.cond:
                 self.error = err
                 self.cond.notify_all()
             return
         with self.cond:
-            self.results[key] = result
+            if fn is None:
+                stopped = self.running.pop(key)[0] != 0
+                if not stopped:  # a stopped trial's result is never wanted
+                    self.trials[key] = result
+                if result[0] is not None:  # the shapes after it are not wanted: stop them
+                    for (i, j), flag in self.running.items():
+                        if i == key[0] and j > key[1]:
+                            flag[0] = 1
+            else:
+                self.results[key] = result
             self.cond.notify_all()
 
     def _help(self) -> None:
-        while (job := self._claim(block=True)) is not None:
-            self._run(*job)
+        while True:
+            with self.cond:
+                job = None
+                while not self.closed and self.error is None and (job := self._next()) is None:
+                    self.cond.wait()
+                if job is None:
+                    return
+            self._do(*job)
 
-    def get(self, key: tuple):
-        """The result of part `key`, doing the next parts while it waits for another thread."""
+    def _wait(self, ready):
+        """ready() (under the lock) once it is not None, doing the next parts meanwhile."""
         while True:
             with self.cond:
                 if self.error is not None:
                     raise self.error
-                if key in self.results:
-                    return self.results.pop(key)
-                if not self.queue:  # the helper is on it
+                got = ready()
+                if got is not None:
+                    return got
+                job = self._next()
+                if job is None:  # another thread has what is wanted
                     self.cond.wait()
                     continue
-            job = self._claim(block=False)
-            if job is not None:
-                self._run(*job)
+            self._do(*job)
+
+    def seed(self, i: int):
+        """(q or None, evaluations) of trial spin i (see :func:`_seed`)."""
+        return self._wait(lambda: _seed(self.trials, i))
+
+    def result(self, key):
+        """What the walk `key` returned."""
+        return self._wait(lambda: self.results.get(key))
 
     def close(self) -> None:
-        """Let the helper go (its current part finishes; nothing new starts)."""
+        """Let the helper go: nothing new starts, a trial it has started is stopped, and this
+        returns once it has (no work of the search outlives it)."""
         with self.cond:
             self.closed = True
+            for flag in self.running.values():
+                flag[0] = 1
             self.cond.notify_all()
+            while self.running:
+                self.cond.wait()
 
 
 def _on_walk(fam: "_Family", q: np.ndarray, walk_u: np.ndarray) -> bool:
@@ -718,26 +781,25 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
         return points, why, family.nfev
 
     compiled = hasattr(system, "walk") and hasattr(system, "seed_equilibria")
-    jobs = _Jobs(threaded=compiled and default_threads() > 1)
+    parts = _Parts(lambda i, j, stop: _trial(p, system, i, j, stop),
+                   threaded=compiled and default_threads() > 1)
     try:
         for i in range(len(SEED_SPINS)):
-            jobs.post(("seed", i), lambda i=i: _seed(p, system, i))
-        for i in range(len(SEED_SPINS)):
-            q0, n = jobs.get(("seed", i))
+            q0, n = parts.seed(i)
             nfev += n
             if q0 is None or any(_on_walk(fam, q0, w) for w in walks_u):
                 continue
             for direction in (-1.0, 1.0):  # the caller takes the first, the helper the second
-                jobs.post(("walk", i, direction), lambda d=direction, q=q0: walk_from(q, d),
-                          urgent=True)
+                parts.post_walk(("walk", i, direction),
+                                lambda d=direction, q=q0: walk_from(q, d))
             (down, why_down, n_down), (up, why_up, n_up) = (
-                jobs.get(("walk", i, d)) for d in (-1.0, 1.0))
+                parts.result(("walk", i, d)) for d in (-1.0, 1.0))
             nfev += n_down + n_up
             walks.append(down[::-1] + up[1:])
             walks_u.append(fam.u_of_points(walks[-1]))
             ends.append((why_down, why_up))
     finally:
-        jobs.close()
+        parts.close()
     nfev += fam.nfev
     if not walks:
         hz = ", ".join(f"{f * first_guess_rates(p)[0] / (2 * math.pi):.0f}" for f in SEED_SPINS)

@@ -306,12 +306,13 @@ def test_the_compiled_subsystem_solve_lands_where_minpack_does(name):
     (the structure at a held spin and sink, from the geometric start of each trial spin): where
     MINPACK settles, the compiled solve settles at the same equilibrium (both solve to 1e-8 of
     the weight; they agree to 1e-9 of the unknowns' sizes)."""
-    from samara_mj.steady.solve import STRUCTURE, _powell, _seed_starts
+    from samara_mj.steady.solve import STRUCTURE, _powell, _seed_shapes, _seed_start
 
     p = params(name)
     system = equations.build(p)
     settled = 0
-    for start in _seed_starts(p, system)[:, 0]:
+    for shape in _seed_shapes(p)[:, 0]:
+        start = _seed_start(p, system, *shape)
         mine = _powell(system, start, p, STRUCTURE, STRUCTURE)
         minpack = _powell(_Uncompiled(system, {"sub_solve"}), start, p, STRUCTURE, STRUCTURE)
         if minpack.converged:
@@ -359,16 +360,15 @@ def test_the_compiled_trials_find_the_equilibria_of_the_python_trials(name):
     """Step 1 of the search compiled (the cone of least structural residual, then the two
     solves) and through Python (start_from, the residual, the same solver): the same
     equilibrium at every trial spin, or none at both (1e-9 of the unknowns' sizes)."""
-    from samara_mj.steady.solve import SEED_SPINS, _seed
+    from samara_mj.steady.solve import equilibria
 
     p = params(name)
     system = equations.build(p)
     found = 0
-    for i in range(len(SEED_SPINS)):
-        mine, _ = _seed(p, system, i)
-        python, _ = _seed(p, _Uncompiled(system, {"seed_equilibria"}), i)
-        assert (mine is None) == (python is None), i
+    python = list(equilibria(p, _Uncompiled(system, {"seed_equilibria"})))
+    for i, ((mine, _), (theirs, _)) in enumerate(zip(equilibria(p, system), python)):
+        assert (mine is None) == (theirs is None), i
         if mine is not None:
             found += 1
-            assert np.max(np.abs(mine - python) / x_scale(p)) < 1e-9
+            assert np.max(np.abs(mine - theirs) / x_scale(p)) < 1e-9
     assert found >= 3
