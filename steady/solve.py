@@ -372,8 +372,10 @@ class _Parts:
         self.cond = threading.Condition()
         self.closed = False
         self.error: BaseException | None = None
+        self.helper = None
         if threaded:
-            threading.Thread(target=self._help, name="samara-search", daemon=True).start()
+            self.helper = threading.Thread(target=self._help, name="samara-search", daemon=True)
+            self.helper.start()
 
     def post_walk(self, key, fn) -> None:
         with self.cond:
@@ -459,15 +461,15 @@ class _Parts:
         return self._wait(lambda: self.results.get(key))
 
     def close(self) -> None:
-        """Let the helper go: nothing new starts, a trial it has started is stopped, and this
-        returns once it has (no work of the search outlives it)."""
+        """End the helper: nothing new starts, a trial it has started is stopped, and this
+        returns once its thread has ended (no work of the search outlives it)."""
         with self.cond:
             self.closed = True
             for flag in self.running.values():
                 flag[0] = 1
             self.cond.notify_all()
-            while self.running:
-                self.cond.wait()
+        if self.helper is not None:
+            self.helper.join()
 
 
 def _on_walk(fam: "_Family", q: np.ndarray, walk_u: np.ndarray) -> bool:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import pytest
@@ -336,6 +337,8 @@ def test_the_branch_search_is_the_same_with_or_without_its_helper_thread(monkeyp
         monkeypatch.setattr(threads, "_one", one)
         searches.append(branch_search(p, equations.build(p)))
     a, b = searches
+    # and the helper has ended with its search: nothing of it runs on into the next solve
+    assert not any(t.name == "samara-search" for t in threading.enumerate())
     assert threads.default_threads() == 1 and a.nfev == b.nfev and a.ends == b.ends
     assert len(a.roots) == len(b.roots) >= 1
     assert all(np.array_equal(x, y) for x, y in zip(a.roots, b.roots))
