@@ -361,12 +361,12 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
             for j in range(n):
                 xnorm += (diag[j] * z[j]) ** 2
             xnorm = math.sqrt(xnorm)
-            worst = 0.0
-            for i in range(n):
-                worst = max(worst, abs(f[i]))
             if (delta <= xtol * xnorm or fnorm == 0.0 or calls >= maxfev
                     or 0.1 * max(0.1 * delta, pnorm) <= eps * xnorm
                     or nslow2 == 5 or nslow1 == 10):
+                worst = 0.0
+                for i in range(n):
+                    worst = max(worst, abs(f[i]))
                 return z, worst, nfev
             if ncfail == 2:
                 break
@@ -404,62 +404,45 @@ def geometric_start(spin, sink, cone, twist, geo, q):
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def seed_equilibria(shapes, cones, geo, full, structure, no_spin, maxfev, xtol, tol, prm, table,
-                    masses, roots, tips, rest, scale, memory, stop):
-    """The branch search's first equilibria, compiled in one call (no Python, no GIL: a thread
-    may solve them beside the continuation). shapes (k, m, 3): for each of k trial spins, m
-    trials (spin rad/s, sink m/s, twist rad) in order. Each trial starts from the geometric
-    start (:func:`geometric_start`) whose cone, of `cones` (rad), leaves the least structural
-    residual (rows `structure`); for each spin, the first trial whose structure (rows and
-    unknowns `structure`) settles to tol and then, the sink released (`no_spin`), settles
-    again, by :func:`sub_solve` (steps 1e-7 of the unknowns' sizes `full` (11,)); stop (1,):
-    set by another thread, nothing more is found. Returns (found (k,) bool, q (k, 11),
-    evaluations (k,))."""
-    k, m, _ = shapes.shape
-    found = np.zeros(k, dtype=np.bool_)
-    out = np.zeros((k, 11))
-    nfev = np.zeros(k, dtype=np.int64)
-    stages = (structure, no_spin)
+def seed_trial(spin, sink, twist, cones, geo, full, structure, no_spin, maxfev, xtol, tol, prm,
+               table, masses, roots, tips, rest, scale, memory, stop):
+    """One trial of the branch search's first equilibria, compiled in one call (no Python, no
+    GIL: a thread may solve it beside the continuation), at spin (rad/s), sink (m/s) and twist
+    (rad): from the geometric start (:func:`geometric_start`) whose cone, of `cones` (rad),
+    leaves the least structural residual (rows `structure`), the structure (rows and unknowns
+    `structure`) settled to tol and then, the sink released (`no_spin`), settled again, by
+    :func:`sub_solve` (steps 1e-7 of the unknowns' sizes `full` (11,)); stop (1,): set by
+    another thread, the trial ends unsettled. Returns (settled, q (11,), evaluations)."""
+    q = np.empty(11)
     trial = np.empty(11)
-    for i in range(k):
-        for j in range(m):
-            q = np.empty(11)
-            best = math.inf
-            for c in range(cones.size):  # the cone whose start is nearest the structure's balance
-                geometric_start(shapes[i, j, 0], shapes[i, j, 1], cones[c], shapes[i, j, 2], geo,
-                                trial)
-                g = scaled_residual(trial, prm, table, masses, roots, tips, rest, scale, memory,
-                                    1.0)
-                nfev[i] += 1
-                norm = 0.0
-                for r in range(structure.size):
-                    norm += g[structure[r]] * g[structure[r]]
-                if norm < best:  # a norm that is not finite is never the least
-                    best = norm
-                    q[:] = trial
-            if best == math.inf:
-                continue
-            settled = True
-            for cols in stages:
-                zscale = np.empty(cols.size)
-                z0 = np.empty(cols.size)
-                for c in range(cols.size):
-                    zscale[c] = full[cols[c]]
-                    z0[c] = q[cols[c]] / zscale[c]
-                z, worst, n = sub_solve(z0, q, cols, zscale, cols, np.full(cols.size, 1e-7),
-                                        maxfev, xtol, prm, table, masses, roots, tips, rest,
-                                        scale, memory, stop)
-                nfev[i] += n
-                for c in range(cols.size):
-                    q[cols[c]] = z[c] * zscale[c]
-                if not worst < tol:
-                    settled = False
-                    break
-            if settled:
-                found[i] = True
-                out[i] = q
-                break
-    return found, out, nfev
+    nfev = 0
+    best = math.inf
+    for c in range(cones.size):  # the cone whose start is nearest the structure's balance
+        geometric_start(spin, sink, cones[c], twist, geo, trial)
+        g = scaled_residual(trial, prm, table, masses, roots, tips, rest, scale, memory, 1.0)
+        nfev += 1
+        norm = 0.0
+        for r in range(structure.size):
+            norm += g[structure[r]] * g[structure[r]]
+        if norm < best:  # a norm that is not finite is never the least
+            best = norm
+            q[:] = trial
+    if best == math.inf:
+        return False, q, nfev
+    for cols in (structure, no_spin):
+        zscale = np.empty(cols.size)
+        z0 = np.empty(cols.size)
+        for c in range(cols.size):
+            zscale[c] = full[cols[c]]
+            z0[c] = q[cols[c]] / zscale[c]
+        z, worst, n = sub_solve(z0, q, cols, zscale, cols, np.full(cols.size, 1e-7), maxfev,
+                                xtol, prm, table, masses, roots, tips, rest, scale, memory, stop)
+        nfev += n
+        for c in range(cols.size):
+            q[cols[c]] = z[c] * zscale[c]
+        if not worst < tol:
+            return False, q, nfev
+    return True, q, nfev
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -749,19 +732,19 @@ class PaperSystem:
                          self.residual_scale, self.last_inflow if memory is None else memory,
                          np.zeros(1, dtype=np.int64) if stop is None else stop)
 
-    def seed_equilibria(self, shapes, cones, full, structure, no_spin, maxfev, xtol, tol,
-                        memory, stop=None):
-        """The first equilibria of the branch search (compiled; see :func:`seed_equilibria`):
-        (found (k,), q (k, 11), evaluations (k,)); memory (1,) the in-flow they start from; stop
-        (1,) int64 another thread may set to end them early."""
-        return seed_equilibria(np.ascontiguousarray(shapes, dtype=float),
-                               np.ascontiguousarray(cones, dtype=float),
-                               start_geometry(self.params), np.ascontiguousarray(full, dtype=float),
-                               np.asarray(structure, dtype=np.int64),
-                               np.asarray(no_spin, dtype=np.int64), int(maxfev), float(xtol),
-                               float(tol), self.P, self.table, self.masses, self.roots,
-                               self.tips, self.rest, self.residual_scale, memory,
-                               np.zeros(1, dtype=np.int64) if stop is None else stop)
+    def seed_trial(self, spin, sink, twist, cones, full, structure, no_spin, maxfev, xtol, tol,
+                   memory, stop=None):
+        """One trial of the branch search's first equilibria (compiled; see
+        :func:`seed_trial`): (settled, q (11,), evaluations); memory (1,) the in-flow it starts
+        from; stop (1,) int64 another thread may set to end it early."""
+        return seed_trial(float(spin), float(sink), float(twist),
+                          np.ascontiguousarray(cones, dtype=float), start_geometry(self.params),
+                          np.ascontiguousarray(full, dtype=float),
+                          np.asarray(structure, dtype=np.int64),
+                          np.asarray(no_spin, dtype=np.int64), int(maxfev), float(xtol),
+                          float(tol), self.P, self.table, self.masses, self.roots, self.tips,
+                          self.rest, self.residual_scale, memory,
+                          np.zeros(1, dtype=np.int64) if stop is None else stop)
 
     def jacobian(self, q, steps, cols=None, *, central: bool = True, aero_scale: float = 1.0):
         """Finite-difference Jacobian (11, len(cols)) of :meth:`residual` at q (compiled: one

@@ -8,18 +8,19 @@ Cold solve: the branch search.
 1. A first equilibrium of the wing at a held spin: the structure alone (cone, tip pose, centre of
    rotation) at a trial spin and sink, then the sink released; Powell's hybrid method on these
    subsystems, from the geometric start of :func:`samara_mj.core.lunar.start_from` (with the
-   cone, of a few, that leaves the least structural residual), trying a few spins. (The paper's system has it compiled; MuJoCo's uses MINPACK's.)
+   cone, of a few, that leaves the least structural residual), trying a few spins. (The
+   paper's system has it compiled; MuJoCo's uses MINPACK's.)
 2. From there the one-parameter family of equilibria at held spin (every residual but the spin
    torque G3) is followed both ways by pseudo-arclength continuation (tangent predictor,
    Newton corrector), through folds, over the spin range, until the wing no longer holds
    together (its edge cords slack, or no step corrects), it has stayed slack for SLACK_STEPS
    points, or the range ends. (Compiled for the paper's system, the same steps.)
+3. Every sign change of the spin torque along the family is a steady state: the full
+   11-unknown Newton polishes it to round-off.
 
 For the paper's system the trials and the walks each way are parts that the caller and a helper
 thread (:class:`_Parts`, where there is a second core) take as they come: compiled, they hold no
 GIL, and each starts its in-flow afresh, so the search is the same on one core.
-3. Every sign change of the spin torque along the family is a steady state: the full
-   11-unknown Newton polishes it to round-off.
 
 A root counts as a solution only with all four cords taut, positive spin and the residual at the
 tolerance. The caller (:func:`samara_mj.steady.steady_state`) then computes the stability of each
@@ -66,7 +67,8 @@ STEP_FIRST, STEP_MIN, STEP_MAX = 0.05, 1e-3, 0.25
 #: at most this many continuation steps each way
 MAX_STEPS = 160
 #: a walk ends after this many points in a row with a slack cord: a steady state needs all four
-#: taut, and no family checked came back taut after a slack stretch (docs/solver.md)
+#: taut, and no golden family comes back taut after so long a stretch (docs/model.md, section 5;
+#: tests/test_golden.py)
 SLACK_STEPS = 60
 #: corrector: iterations at most (Newton with Broyden's updates), and the scaled residual that
 #: ends them
@@ -305,13 +307,13 @@ def _trial(p: Params, system, i: int, j: int, stop=None) -> tuple[np.ndarray | N
     settled again; (q or None, evaluations spent). It starts its in-flow afresh, so its result
     does not depend on what ran before it. stop (1,) int64: set by another thread, the
     compiled trial ends at once (its result is then not used)."""
-    shape = _seed_shapes(p, SEED_SPINS[i:i + 1])[:, j:j + 1]
-    if hasattr(system, "seed_equilibria"):  # compiled: the whole trial in one call
-        found, q, nfev = system.seed_equilibria(shape, _seed_cones(p), x_scale(p), STRUCTURE,
-                                                NO_SPIN, 3000, 1e-12, 1e-8,
-                                                np.array([math.nan]), stop)
-        return (q[0].copy() if found[0] else None), int(nfev[0])
-    start = _seed_start(p, system, *shape[0, 0])
+    spin, sink, twist = _seed_shapes(p, SEED_SPINS[i:i + 1])[0, j]
+    if hasattr(system, "seed_trial"):  # compiled: the whole trial in one call
+        settled, q, nfev = system.seed_trial(spin, sink, twist, _seed_cones(p), x_scale(p),
+                                             STRUCTURE, NO_SPIN, 3000, 1e-12, 1e-8,
+                                             np.array([math.nan]), stop)
+        return (q if settled else None), int(nfev)
+    start = _seed_start(p, system, spin, sink, twist)
     nfev = len(_seed_cones(p))  # the starts' residuals
     if start is None:  # no start with a finite residual
         return None, nfev
@@ -527,9 +529,10 @@ class _Family:
         return u
 
     def u_of_points(self, points) -> np.ndarray:
-        """u (n, 11) of family points."""
-        u = np.array([pt.q for pt in points], dtype=float).reshape(-1, 11) / self.scale
-        u[:, 2] = np.log(u[:, 2] * self.scale[2])
+        """u (n, 11) of family points (:meth:`u` of each)."""
+        q = np.array([pt.q for pt in points], dtype=float).reshape(-1, 11)
+        u = q / self.scale
+        u[:, 2] = np.log(q[:, 2])
         return u
 
     def full(self, u):
@@ -782,7 +785,7 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
         points, why = trace(family, q0, direction, spin_range)
         return points, why, family.nfev
 
-    compiled = hasattr(system, "walk") and hasattr(system, "seed_equilibria")
+    compiled = hasattr(system, "walk") and hasattr(system, "seed_trial")
     parts = _Parts(lambda i, j, stop: _trial(p, system, i, j, stop),
                    threaded=compiled and default_threads() > 1)
     try:
@@ -802,7 +805,6 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
             ends.append((why_down, why_up))
     finally:
         parts.close()
-    nfev += fam.nfev
     if not walks:
         hz = ", ".join(f"{f * first_guess_rates(p)[0] / (2 * math.pi):.0f}" for f in SEED_SPINS)
         return BranchSearch((), (), nfev, (), "the wing found no equilibrium with the "

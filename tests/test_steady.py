@@ -368,7 +368,7 @@ def test_the_compiled_trials_find_the_equilibria_of_the_python_trials(name):
     p = params(name)
     system = equations.build(p)
     found = 0
-    python = list(equilibria(p, _Uncompiled(system, {"seed_equilibria"})))
+    python = list(equilibria(p, _Uncompiled(system, {"seed_trial"})))
     for i, ((mine, _), (theirs, _)) in enumerate(zip(equilibria(p, system), python)):
         assert (mine is None) == (theirs is None), i
         if mine is not None:
