@@ -194,11 +194,11 @@ def real(sim_s, folder, repeats=3):
         verdict = f"not judged on a drop shorter than {TARGET_SIM_S:g} s"
     print(f"(c) real model-5lb drop, {sim_s:g} s sim time (dt {opts.dt:g} s, a sample every "
           f"{opts.sample_dt:g} s, {rec.n_frames} frames), the recorder's open and close included:")
-    print(f"    plain {a:.3f} s, recorded {b:.3f} s, +{100 * over:.0f} % (best of {repeats}; target "
+    print(f"    plain {a:.3f} s, recorded {b:.3f} s, {100 * over:+.0f} % (best of {repeats}; target "
           f"at most +{100 * OVERHEAD_TARGET:.0f} %: {verdict})")
     if repeats > 1:
         ma, mb = statistics.median(plain), statistics.median(recorded)
-        print(f"    medians: plain {ma:.3f} s, recorded {mb:.3f} s, +{100 * (mb / ma - 1):.0f} %")
+        print(f"    medians: plain {ma:.3f} s, recorded {mb:.3f} s, {100 * (mb / ma - 1):+.0f} %")
 
 
 def main(argv=None):
