@@ -231,3 +231,27 @@ def test_the_two_bodies_receive_the_whole_strip_theory_load():
     np.testing.assert_allclose(total_m, ref_m, rtol=1e-9, atol=1e-11 * scale * p.span)
     d = (R1.T @ R2)[:, 2]
     assert abs(M2 @ d) <= 1e-12 * np.abs(M2).max()
+
+
+def test_a_pass_again_at_a_nearby_inflow_turns_the_flow_angles_as_atan2_gives_them():
+    # the kernel's repeated thrust passes (the in-flow's Newton, the loads' pass) turn each
+    # strip's flow angle by a series instead of calling atan2: the same angles, coefficients,
+    # thrust and slope to round-off, with atan2 kept where a strip's velocity turns far or runs
+    # backwards (Vt <= 0)
+    rng = np.random.default_rng(7)
+    table, _ = tables.samara_section("tn3361")
+    n = 24
+    base = np.zeros((aero._SCRATCH_ROWS, n))
+    base[aero._VT0] = rng.uniform(-5.0, 40.0, n)  # some strips with Vt < 0
+    base[aero._VN0] = rng.uniform(-10.0, 10.0, n)
+    base[aero._ALPHA0] = rng.uniform(-0.3, 0.3, n)
+    args = (0.1, 0.95, 0.02, 0.9, table, 0.03)
+    for w_old, w_new in ((2.0, 2.0 + 1e-7), (2.0, 2.003), (2.0, 2.4), (0.0, 30.0)):
+        again = base.copy()
+        aero._thrust_pass(w_old, again, *args, False)
+        t_again = aero._thrust_pass(w_new, again, *args, True)
+        fresh = base.copy()
+        t_fresh = aero._thrust_pass(w_new, fresh, *args, False)
+        for row in (aero._VT, aero._VN, aero._V, aero._ALPHA, aero._CL, aero._CD, aero._CM):
+            np.testing.assert_allclose(again[row], fresh[row], rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(t_again, t_fresh, rtol=1e-13)

@@ -57,8 +57,12 @@ def pack(p: Params) -> tuple[np.ndarray, np.ndarray]:
 _TWO_PI = 2.0 * math.pi
 _INV_DEG = 1.0 / _DEG
 # rows of the per-strip scratch of one evaluation
-_VT0, _VN0, _ALPHA0, _VT, _VN, _V, _ALPHA, _CL, _CD, _CM = range(10)
-_SCRATCH_ROWS = 10
+_VT0, _VN0, _ALPHA0, _VT, _VN, _V, _ALPHA, _CL, _CD, _CM, _FLOW = range(11)
+_SCRATCH_ROWS = 11
+#: a pass again at a nearby in-flow turns each strip's flow angle by the small angle between its
+#: old and new velocity, atan(d) = d - d^3/3 + d^5/5 (the next term below 1e-19 of d for
+#: |d| <= this); past it, or off the forward half-plane (Vt <= 0, where atan2 may wrap), atan2
+_TURN_SERIES = 1e-3
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -86,9 +90,11 @@ def section_coefficients(alpha: float, table: np.ndarray) -> tuple[float, float,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k):
+def _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k, again):
     """Wing thrust T (N) for in-flow w (m/s) and dT/dw (N s/m); the strips' velocities, angles
     and coefficients at this w are left in the scratch sc (so the loads can reuse them).
+    again: sc holds a pass of the same state at another in-flow (its velocities and flow
+    angles), from which a nearby in-flow's flow angles follow without atan2.
 
     The in-flow's share of each strip's velocities (Vt = vt0 - w_t w, Vn = vn0 - w_n w) and the
     share of the chordwise and normal force along the thrust axis (t_x, t_n) are given; k is
@@ -102,15 +108,28 @@ def _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k):
         vt = sc[_VT0, j] - w_t * w
         vn = sc[_VN0, j] - w_n * w
         v2 = vt * vt + vn * vn
+        flow = math.nan
+        if again:
+            vt_old, vn_old = sc[_VT, j], sc[_VN, j]
+            dot = vt * vt_old + vn * vn_old
+            cross = vn * vt_old - vt * vn_old
+            if vt > 0.0 and vt_old > 0.0 and abs(cross) <= _TURN_SERIES * dot:
+                d = cross / dot
+                d2 = d * d
+                flow = sc[_FLOW, j] + d * (1.0 - d2 * (1.0 / 3.0 - 0.2 * d2))
         sc[_VT, j] = vt
         sc[_VN, j] = vn
         if v2 <= 0.0:
             sc[_V, j] = 0.0
             sc[_CL, j] = sc[_CD, j] = sc[_CM, j] = 0.0
             sc[_ALPHA, j] = sc[_ALPHA0, j]
+            sc[_FLOW, j] = 0.0
             continue
         v = math.sqrt(v2)
-        alpha = sc[_ALPHA0, j] + math.atan2(vn, vt)
+        if flow != flow:  # NaN: no nearby pass to turn from
+            flow = math.atan2(vn, vt)
+        sc[_FLOW, j] = flow
+        alpha = sc[_ALPHA0, j] + flow
         i, f = _lookup(alpha, table)
         dl = table[0, i + 1] - table[0, i]
         dd = table[1, i + 1] - table[1, i]
@@ -136,9 +155,9 @@ def _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area):
-    """g(w) = w - w_i(V_d, T(w)) and g'(w)."""
-    t, dt = _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k)
+def _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, again):
+    """g(w) = w - w_i(V_d, T(w)) and g'(w) (again: as :func:`_thrust_pass`)."""
+    t, dt = _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k, again)
     disc = 0.25 * vd * vd - t / (2.0 * rho * area)
     # d w_i / d T on either branch of inflow.induced_velocity (infinite at the seam: no slope)
     dwi = 1.0 / (4.0 * rho * area * math.sqrt(abs(disc))) if disc != 0.0 else math.inf
@@ -161,7 +180,8 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
     if math.isfinite(w_guess):
         w = w_guess
         for _ in range(6):
-            g, dg = _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area)
+            g, dg = _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area,
+                                     iters > 0)
             iters += 1
             if abs(g) <= tol:
                 return w, iters, True
@@ -173,7 +193,7 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
             if abs(step) <= _NEWTON_ACCEPT * scale:
                 return w, iters, False
     wlo = 0.0
-    glo, _ = _inflow_residual(wlo, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area)
+    glo, _ = _inflow_residual(wlo, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, iters > 0)
     iters += 1
     if glo == 0.0:
         return 0.0, iters, True
@@ -182,7 +202,7 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
     ghi = glo
     for _ in range(200):
         whi = wlo + (step if glo < 0.0 else -step)
-        ghi, _ = _inflow_residual(whi, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area)
+        ghi, _ = _inflow_residual(whi, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, True)
         iters += 1
         if (ghi > 0.0) != (glo > 0.0) or ghi == 0.0:
             break
@@ -195,7 +215,7 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
         if fb == 0.0:
             return b, iters, False
         m = (a * fb - b * fa) / (fb - fa)
-        fm, _ = _inflow_residual(m, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area)
+        fm, _ = _inflow_residual(m, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, True)
         iters += 1
         w = m
         if abs(fm) <= tol or abs(b - a) <= tol:
@@ -307,7 +327,7 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     area = prm[P.DISC_AREA]
     wi, iters, fresh = solve_inflow(descent, sc, w_t, w_n, t_x, t_n, table, kq, rho, area, w_guess)
     if not fresh:
-        _thrust_pass(wi, sc, w_t, w_n, t_x, t_n, table, kq)
+        _thrust_pass(wi, sc, w_t, w_n, t_x, t_n, table, kq, True)
 
     # strip loads with the converged in-flow, shared between root and tip
     fr0 = fr1 = fr2 = ft0 = ft1 = ft2 = 0.0
