@@ -248,10 +248,14 @@ def test_a_pass_again_at_a_nearby_inflow_turns_the_flow_angles_as_atan2_gives_th
     args = (0.1, 0.95, 0.02, 0.9, table, 0.03)
     for w_old, w_new in ((2.0, 2.0 + 1e-7), (2.0, 2.003), (2.0, 2.4), (0.0, 30.0)):
         again = base.copy()
-        aero._thrust_pass(w_old, again, *args, False)
-        t_again = aero._thrust_pass(w_new, again, *args, True)
+        aero._thrust_pass(w_old, again, *args, False, True)
+        t_again = aero._thrust_pass(w_new, again, *args, True, True)
         fresh = base.copy()
-        t_fresh = aero._thrust_pass(w_new, fresh, *args, False)
+        t_fresh = aero._thrust_pass(w_new, fresh, *args, False, True)
         for row in (aero._VT, aero._VN, aero._V, aero._ALPHA, aero._CL, aero._CD, aero._CM):
             np.testing.assert_allclose(again[row], fresh[row], rtol=1e-14, atol=1e-15)
         np.testing.assert_allclose(t_again, t_fresh, rtol=1e-13)
+        # without the slope (the bracketing and the loads' passes): the same thrust and strips
+        bare = base.copy()
+        assert aero._thrust_pass(w_new, bare, *args, False, False) == (t_fresh[0], 0.0)
+        assert np.array_equal(bare, fresh)

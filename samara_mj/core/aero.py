@@ -70,7 +70,8 @@ def _lookup(alpha, table):
     """(index, fraction) of alpha (rad) on the 1 deg table, wrapped to [-180, 180) deg by floor
     (not a float modulo)."""
     a = alpha + math.pi
-    a -= _TWO_PI * math.floor(a / _TWO_PI)
+    if not 0.0 <= a < _TWO_PI:  # (inside, floor gives 0: the same a, without the division)
+        a -= _TWO_PI * math.floor(a / _TWO_PI)
     u = a * _INV_DEG
     i = int(u)
     if i >= 360:
@@ -90,9 +91,10 @@ def section_coefficients(alpha: float, table: np.ndarray) -> tuple[float, float,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k, again):
-    """Wing thrust T (N) for in-flow w (m/s) and dT/dw (N s/m); the strips' velocities, angles
-    and coefficients at this w are left in the scratch sc (so the loads can reuse them).
+def _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k, again, with_slope):
+    """Wing thrust T (N) for in-flow w (m/s) and dT/dw (N s/m; 0 unless with_slope: the
+    bracketing passes and the loads' pass do without it); the strips' velocities, angles and
+    coefficients at this w are left in the scratch sc (so the loads can reuse them).
     again: sc holds a pass of the same state at another in-flow (its velocities and flow
     angles), from which a nearby in-flow's flow angles follow without atan2.
 
@@ -140,12 +142,14 @@ def _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k, again):
         sc[_CL, j] = cl
         sc[_CD, j] = cd
         sc[_CM, j] = table[2, i] + f * (table[2, i + 1] - table[2, i])
-        dcl = dl * _INV_DEG
-        dcd = dd * _INV_DEG
         # chordwise (x1) and normal force per span over q c / v
         fx = -cl * vn + cd * vt
         fn = cl * vt + cd * vn
         total += k * v * (t_x * fx + t_n * fn)
+        if not with_slope:
+            continue
+        dcl = dl * _INV_DEG
+        dcd = dd * _INV_DEG
         dv = -(vt * w_t + vn * w_n) / v
         dalpha = (vn * w_t - vt * w_n) / v2
         dfx = -dcl * dalpha * vn + cl * w_n + dcd * dalpha * vt - cd * w_t
@@ -155,9 +159,12 @@ def _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k, again):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, again):
-    """g(w) = w - w_i(V_d, T(w)) and g'(w) (again: as :func:`_thrust_pass`)."""
-    t, dt = _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k, again)
+def _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, again, with_slope):
+    """g(w) = w - w_i(V_d, T(w)) and g'(w) (NaN unless with_slope; again: as
+    :func:`_thrust_pass`)."""
+    t, dt = _thrust_pass(w, sc, w_t, w_n, t_x, t_n, table, k, again, with_slope)
+    if not with_slope:
+        return w - induced_velocity(vd, t, rho, area), math.nan
     disc = 0.25 * vd * vd - t / (2.0 * rho * area)
     # d w_i / d T on either branch of inflow.induced_velocity (infinite at the seam: no slope)
     dwi = 1.0 / (4.0 * rho * area * math.sqrt(abs(disc))) if disc != 0.0 else math.inf
@@ -181,7 +188,7 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
         w = w_guess
         for _ in range(6):
             g, dg = _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area,
-                                     iters > 0)
+                                     iters > 0, True)
             iters += 1
             if abs(g) <= tol:
                 return w, iters, True
@@ -193,7 +200,8 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
             if abs(step) <= _NEWTON_ACCEPT * scale:
                 return w, iters, False
     wlo = 0.0
-    glo, _ = _inflow_residual(wlo, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, iters > 0)
+    glo, _ = _inflow_residual(wlo, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, iters > 0,
+                              False)
     iters += 1
     if glo == 0.0:
         return 0.0, iters, True
@@ -202,7 +210,8 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
     ghi = glo
     for _ in range(200):
         whi = wlo + (step if glo < 0.0 else -step)
-        ghi, _ = _inflow_residual(whi, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, True)
+        ghi, _ = _inflow_residual(whi, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, True,
+                                  False)
         iters += 1
         if (ghi > 0.0) != (glo > 0.0) or ghi == 0.0:
             break
@@ -215,7 +224,7 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
         if fb == 0.0:
             return b, iters, False
         m = (a * fb - b * fa) / (fb - fa)
-        fm, _ = _inflow_residual(m, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, True)
+        fm, _ = _inflow_residual(m, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, True, False)
         iters += 1
         w = m
         if abs(fm) <= tol or abs(b - a) <= tol:
@@ -327,7 +336,7 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     area = prm[P.DISC_AREA]
     wi, iters, fresh = solve_inflow(descent, sc, w_t, w_n, t_x, t_n, table, kq, rho, area, w_guess)
     if not fresh:
-        _thrust_pass(wi, sc, w_t, w_n, t_x, t_n, table, kq, True)
+        _thrust_pass(wi, sc, w_t, w_n, t_x, t_n, table, kq, True, False)
 
     # strip loads with the converged in-flow, shared between root and tip
     fr0 = fr1 = fr2 = ft0 = ft1 = ft2 = 0.0
