@@ -11,7 +11,7 @@ Cold solve: the branch search.
    cone, of a few, that leaves the least structural residual), trying a few spins. (The
    paper's system has it compiled; MuJoCo's uses MINPACK's.)
 2. From there the one-parameter family of equilibria at held spin (every residual but the spin
-   torque G3) is followed both ways by pseudo-arclength continuation (tangent predictor,
+   torque G3) is followed both ways by pseudo-arclength continuation (quadratic predictor,
    Newton corrector), through folds, over the spin range, until the wing no longer holds
    together (its edge cords slack, or no step corrects), it has stayed slack for SLACK_STEPS
    points, or the range ends. (Compiled for the paper's system, the same steps.)
@@ -47,7 +47,7 @@ from samara_mj.core.status import Status
 from samara_mj.core.threads import default_threads
 
 from .equations import (WALK_COLLAPSED, WALK_KINK, WALK_RANGE, WALK_SINGULAR, WALK_SLACK,
-                        WALK_STEPS, null_vector)
+                        WALK_STEPS, family_predict, family_remember, null_vector)
 from .newton import damped_newton
 
 ResidualFn = Callable[[np.ndarray], np.ndarray]
@@ -687,11 +687,14 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
     if hasattr(fam.system, "walk"):
         return _trace_compiled(fam, u, J, t, pts, spin_range)
     h, slack = STEP_FIRST, 0
+    back, nback = np.empty((2, u.size)), 0  # the predictor's points before u
+    up = np.empty(u.size)
     for _ in range(MAX_STEPS):
         step = None
-        fresh = False
+        fresh = kinked = False
         while h >= STEP_MIN:
-            step = _correct(fam, u + h * t, t, J)
+            family_predict(back, nback, u, t, h, up)
+            step = _correct(fam, up.copy(), t, J)
             if step is not None:
                 break
             if not fresh:  # first a fresh Jacobian at the last point, then smaller steps
@@ -710,11 +713,14 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
                 return pts, FAILS
             step = resumed
             h = STEP_FIRST
+            kinked = True
         un, g, J, iterations = step
         # after more than 7 corrector iterations the updated Jacobian has drifted: a fresh one
         why, slack, J, t = _accept(fam, pts, un, g, J, t, spin_range, slack, iterations > 7)
         if why is not None:
             return pts, why
+        # the family's curve does not run on through a kink: the predictor's history starts past it
+        nback = 0 if kinked else family_remember(back, nback, u)
         u = un
         h = min(STEP_MAX, h * (1.5 if iterations <= 5 else 1.0 if iterations <= 7 else 0.7))
     return pts, WALK_ENDS[WALK_STEPS]
