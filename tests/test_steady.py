@@ -375,3 +375,30 @@ def test_the_compiled_trials_find_the_equilibria_of_the_python_trials(name):
             found += 1
             assert np.max(np.abs(mine - theirs) / x_scale(p)) < 1e-9
     assert found >= 3
+
+
+def test_the_walks_predictor_follows_the_curve_through_its_last_points():
+    # on a circle of radius 1 (in 11 coordinates, the rest zero), points 0.1 apart: the quadratic
+    # through the last three lands within 2e-4 of the circle a step ahead (its error ~ h^3), the
+    # tangent 5e-3 off (~ h^2 / 2); with fewer than two earlier points, or a step past
+    # PREDICT_REACH spacings, the tangent
+    def on(a):
+        u = np.zeros(11)
+        u[2], u[4] = math.cos(a), math.sin(a)
+        return u
+
+    back = np.array([on(0.0), on(0.1)])
+    u, h = on(0.2), 0.1
+    t = np.zeros(11)
+    t[2], t[4] = -math.sin(0.2), math.cos(0.2)
+    up = np.empty(11)
+    equations.family_predict(back, 2, u, t, h, up)
+    assert abs(np.hypot(up[2], up[4]) - 1.0) < 2e-4
+    assert np.linalg.norm(up - on(0.3)) < 2e-3  # a step on, to the spacing's chord-arc difference
+    tangent = u + h * t
+    assert abs(np.hypot(tangent[2], tangent[4]) - 1.0) > 4e-3
+    for nback, step in ((1, h), (2, 1.01 * equations.PREDICT_REACH * 2.0 * math.sin(0.05))):
+        equations.family_predict(back, nback, u, t, step, up)
+        assert np.array_equal(up, u + step * t)
+    nback = equations.family_remember(back, 2, u)  # the oldest point drops out
+    assert nback == 2 and np.array_equal(back, [on(0.1), on(0.2)])
