@@ -620,9 +620,9 @@ def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale,
     samara_mj.steady.solve.trace): from the point u (11,) with its family Jacobian J
     (len(rows), 11) and unit tangent t (11,), at most `steps` steps starting at step length h.
     Each step: the predictor of :func:`family_predict` (the walk's points before u are not
-    carried into the call: a walk resumed past a kink starts its history there),
-    :func:`family_correct`; where it fails, first a fresh
-    Jacobian and tangent at u, then halved steps down to step_min. The step grows by 1.5 after
+    carried into the call: a walk resumed past a kink starts its history there), then
+    :func:`family_correct`; where it fails, first a fresh Jacobian and tangent at u, then
+    halved steps down to step_min. The step grows by 1.5 after
     a corrector of at most 5 iterations, stays after 6-7 and shrinks by 0.7 after more (with a
     fresh Jacobian there). Writes each point to Q (steps, 11) q, G3 (steps,) the scaled spin
     torque, TAUT and COLLAPSED (steps,) (all four cords taut; both edge cords slack); stops on a
