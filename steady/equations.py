@@ -615,7 +615,7 @@ WALK_STEPS, WALK_COLLAPSED, WALK_RANGE, WALK_SINGULAR, WALK_KINK, WALK_SLACK = 0
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale, rows, tol,
                 max_iter, step_min, step_max, prm, table, masses, roots, tips, rest, scale, memory,
-                Q, G3, TAUT, COLLAPSED):
+                Q, SPIN, G3, TAUT, COLLAPSED):
     """Steps of the pseudo-arclength continuation of the held-spin family, compiled (the loop of
     samara_mj.steady.solve.trace): from the point u (11,) with its family Jacobian J
     (len(rows), 11) and unit tangent t (11,), at most `steps` steps starting at step length h.
@@ -624,11 +624,12 @@ def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale,
     :func:`family_correct`; where it fails, first a fresh Jacobian and tangent at u, then
     halved steps down to step_min. The step grows by 1.5 after
     a corrector of at most 5 iterations, stays after 6-7 and shrinks by 0.7 after more (with a
-    fresh Jacobian there). Writes each point to Q (steps, 11) q, G3 (steps,) the scaled spin
-    torque, TAUT and COLLAPSED (steps,) (all four cords taut; both edge cords slack); stops on a
-    collapse, outside [spin_lo, spin_hi] (rad/s), after slack_steps points in a row with a
-    slack cord (slack: those before this call), where the tangent is singular, or where no
-    step down to step_min corrects (a kink: the caller crosses it).
+    fresh Jacobian there). Writes each point to Q (steps, 11) q, SPIN (steps,) its spin rate
+    (rad/s), G3 (steps,) the scaled spin torque, TAUT and COLLAPSED (steps,) (all four cords
+    taut; both edge cords slack); stops on a collapse, outside [spin_lo, spin_hi] (rad/s), after
+    slack_steps points in a row with a slack cord (slack: those before this call), where the
+    tangent is singular, or where no step down to step_min corrects (a kink: the caller crosses
+    it).
 
     Returns (why (WALK_*), steps taken, points written, u, J, t, h, slack, evaluations): u, J,
     t, h where the walk stands (for a kink: the last point and the step it failed at)."""
@@ -674,6 +675,7 @@ def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale,
         spin = lunar_state_into(q, masses[S.M1], masses[S.M2], vec, rot)
         cords.cord_loads(roots, tips, rest, masses[S.K], vec[0], rot[0], vec[3], rot[1], cl, ten)
         Q[npts] = q
+        SPIN[npts] = spin
         G3[npts] = g[2]
         TAUT[npts] = ten[0] > 0.0 and ten[1] > 0.0 and ten[2] > 0.0 and ten[3] > 0.0
         COLLAPSED[npts] = ten[0] <= 0.0 and ten[1] <= 0.0
@@ -746,9 +748,10 @@ class PaperSystem:
     def walk(self, u, J, t, h, steps, slack, slack_steps, spin_range, fscale, rows, tol, max_iter,
              step_min, step_max):
         """Continuation steps of the held-spin family (compiled; see :func:`family_walk`):
-        (why, steps taken, points (q (n, 11), g3 (n,), taut (n,), collapsed (n,)), u, J, t, h,
-        slack, evaluations)."""
+        (why, steps taken, points (q (n, 11), spin (n,), g3 (n,), taut (n,), collapsed (n,)), u,
+        J, t, h, slack, evaluations)."""
         Q = np.empty((steps, 11))
+        spin = np.empty(steps)
         G3 = np.empty(steps)
         taut = np.empty(steps, dtype=np.bool_)
         collapsed = np.empty(steps, dtype=np.bool_)
@@ -758,8 +761,8 @@ class PaperSystem:
             int(slack_steps), float(spin_range[0]),
             float(spin_range[1]), fscale, rows, float(tol), int(max_iter), float(step_min),
             float(step_max), self.P, self.table, self.masses, self.roots, self.tips, self.rest,
-            self.residual_scale, self.last_inflow, Q, G3, taut, collapsed)
-        return why, k, (Q[:n], G3[:n], taut[:n], collapsed[:n]), u, J, t, h, slack, nfev
+            self.residual_scale, self.last_inflow, Q, spin, G3, taut, collapsed)
+        return why, k, (Q[:n], spin[:n], G3[:n], taut[:n], collapsed[:n]), u, J, t, h, slack, nfev
 
     def sub_residual(self, z, q0, cols, zscale, rows):
         """Rows `rows` of :meth:`residual` at q0 with q0[cols] = z * zscale, 1e6 in every row

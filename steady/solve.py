@@ -694,7 +694,7 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
         fresh = kinked = False
         while h >= STEP_MIN:
             family_predict(back, nback, u, t, h, up)
-            step = _correct(fam, up.copy(), t, J)
+            step = _correct(fam, up, t, J)  # (the corrector starts from a copy)
             if step is not None:
                 break
             if not fresh:  # first a fresh Jacobian at the last point, then smaller steps
@@ -732,13 +732,13 @@ def _trace_compiled(fam: _Family, u, J, t, pts: list, spin_range
     (the trust-region solve of :func:`_across_kink`), with the same steps and ends."""
     h, left, slack = STEP_FIRST, MAX_STEPS, 0
     while True:
-        why, k, (Q, G3, taut, collapsed), u, J, t, h, slack, nfev = fam.system.walk(
+        why, k, (Q, spins, G3, taut, collapsed), u, J, t, h, slack, nfev = fam.system.walk(
             u, J, t, h, left, slack, SLACK_STEPS, spin_range, fam.scale, fam.rows, CORRECTOR_TOL,
             CORRECTOR_ITERATIONS, STEP_MIN, STEP_MAX)
         fam.nfev += nfev
         left -= k
-        pts.extend(FamilyPoint(q, spin_of(q), float(g3), bool(a), bool(c))
-                   for q, g3, a, c in zip(Q, G3, taut, collapsed))
+        pts.extend(FamilyPoint(q, float(w), float(g3), bool(a), bool(c))
+                   for q, w, g3, a, c in zip(Q, spins, G3, taut, collapsed))
         if why != WALK_KINK:
             return pts, WALK_ENDS[why]
         # a kink the corrector did not cross: as trace does, settle the structure beyond it
