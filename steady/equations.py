@@ -19,7 +19,7 @@ import numpy as np
 
 from samara_mj.core import aero, cords, geometry
 from samara_mj.core.layout import O, O_SIZE, slots
-from samara_mj.core.lunar import lunar_state_into
+from samara_mj.core.lunar import lunar_state_into, lunar_state_parts
 from samara_mj.core.mat3 import mtv_parts
 from samara_mj.core.params import Params
 
@@ -42,16 +42,13 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
     solve from (m/s; NaN: none), the same root to solver tolerance either way.
     """
     m1, m2 = masses[S.M1], masses[S.M2]
-    # four scratch arrays in all, the states' vectors and matrices their rows: no allocation
-    # per vector (at a few microseconds a residual, allocation was half its cost)
-    vec = np.empty((8, 3))
-    rot = np.empty((2, 3, 3))
-    lunar_state_into(q, m1, m2, vec, rot)
-    x1, v1, w1, x2, v2, w2, a1, a2 = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7]
-    R1, R2 = rot[0], rot[1]
+    # the states' vectors and rotations are values (tuples), not arrays: no allocation, and no
+    # views whose references the kernel's calls would count (each cost as much as an allocation)
+    x1, v1, w1, x2, v2, w2, a1, a2, R1, R2, _ = lunar_state_parts(q, m1, m2)
     aero_out[:] = 0.0
     if aero_scale != 0.0:
-        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, np.zeros(6), w_guess, aero_out)
+        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, (0.0,) * 6, w_guess,
+                        aero_out)
         aero_out[O.F1:O.M2 + 3] *= aero_scale
     cl = np.zeros(12)
     cords.cord_loads(roots, tips, rest, masses[S.K], x1, R1, x2, R2, cl, tensions)

@@ -250,7 +250,9 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     x1, v1 : centerbody c.m. position and velocity, world, m and m/s, (3,).
     R1 : centerbody orientation (3, 3), columns the body axes in world.
     w1 : centerbody angular velocity, world, rad/s, (3,).
-    x2, R2, v2, w2 : the same for the tip mass.
+    x2, R2, v2, w2 : the same for the tip mass. (The vectors and rotations may be arrays or
+           tuples, a vector's components and a rotation's rows: the paper's residual passes
+           tuples, values that cost no allocation and no reference counting.)
     wind : air velocity, world, m/s, (6,): at the centerbody c.m. [0:3] and at the tip c.m.
            [3:6] (the wing's strips see the air velocity between them, as they see the motion).
     w_guess : a start for the in-flow (m/s), e.g. the last value; NaN for none. The in-flow
@@ -275,7 +277,7 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     wb0, wb1, wb2 = _tmul(R1, w1[0], w1[1], w1[2])
     # tip rod relative to the centerbody: its c.m. and its axis (LE end -> TE end)
     rt0, rt1, rt2 = _tmul(R1, x2[0] - x1[0], x2[1] - x1[1], x2[2] - x1[2])
-    d0, d1, d2 = _tmul(R1, R2[0, 2], R2[1, 2], R2[2, 2])
+    d0, d1, d2 = _tmul(R1, R2[0][2], R2[1][2], R2[2][2])
     off = (0.5 - pcg) * c
     rm0, rm1, rm2 = rt0 + off * d0, rt1 + off * d1, rt2 + off * d2  # rod mid-point
     beta = math.atan2(rm2 - zw, rm1 - yw)
@@ -321,7 +323,7 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     # spin axis of lunar rotation, the vertical Z; the strips see its chordwise and normal parts,
     # and the descent speed and the thrust are taken along Z too.
     if exact:
-        ez0, ez1, ez2 = R1[2, 0], R1[2, 1], R1[2, 2]  # world Z in centerbody axes
+        ez0, ez1, ez2 = R1[2][0], R1[2][1], R1[2][2]  # world Z in centerbody axes
         w_t = ez0
         w_n = ez1 * -sb + ez2 * cbeta
         t_x, t_n = w_t, w_n

@@ -28,17 +28,17 @@ def cord_loads(root_sites, tip_sites, rest, stiffness, x1, R1, x2, R2, out, tens
     root_sites : (2, 3) LE and TE of the root chord, centerbody frame, m.
     tip_sites : (2, 3) LE and TE ends of the tip rod, tip frame, m.
     rest : (4,) unstretched lengths, m; stiffness : N/m, each cord.
-    x1, R1, x2, R2 : positions (world, m) and orientations (3, 3) of the two c.m. frames.
+    x1, R1, x2, R2 : positions (world, m) and orientations (3, 3) of the two c.m. frames
+        (arrays, or tuples: a vector's components, a rotation's rows).
     out : (12,) written with F1, M1, F2, M2 (world; moments about each c.m.), N and N m.
     tensions : (4,) written with each cord's tension, N (zero when slack).
     Cord order and ends as geometry.CORDS (CORD_ROOT, CORD_TIP: site indices, 0 = LE, 1 = TE).
     """
     out[:] = 0.0
     for i in range(4):  # by components: no allocation (the residual's inner loop)
-        a = root_sites[CORD_ROOT[i]]
-        b = tip_sites[CORD_TIP[i]]
-        ra0, ra1, ra2 = mv_parts(R1, a[0], a[1], a[2])
-        rb0, rb1, rb2 = mv_parts(R2, b[0], b[1], b[2])
+        a, b = CORD_ROOT[i], CORD_TIP[i]
+        ra0, ra1, ra2 = mv_parts(R1, root_sites[a, 0], root_sites[a, 1], root_sites[a, 2])
+        rb0, rb1, rb2 = mv_parts(R2, tip_sites[b, 0], tip_sites[b, 1], tip_sites[b, 2])
         d0 = (x2[0] + rb0) - (x1[0] + ra0)
         d1 = (x2[1] + rb1) - (x1[1] + ra1)
         d2 = (x2[2] + rb2) - (x1[2] + ra2)

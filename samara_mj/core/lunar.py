@@ -26,20 +26,22 @@ Q_UNITS = ("rad/s", "rad/s", "rad/s", "m/s", "m", "m", "m", "rad", "rad", "m", "
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def rot_zxz_into(psi, theta, phi, R):
-    """Rz(psi) Rx(theta) Rz(phi) written into R (3, 3), angles in rad (no allocation)."""
+def rot_zxz_rows(psi, theta, phi):
+    """Rz(psi) Rx(theta) Rz(phi) as its rows (three 3-tuples), angles in rad."""
     cs, ss = math.cos(psi), math.sin(psi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(phi), math.sin(phi)
-    R[0, 0] = cs * cp - ss * ct * sp
-    R[0, 1] = -cs * sp - ss * ct * cp
-    R[0, 2] = ss * st
-    R[1, 0] = ss * cp + cs * ct * sp
-    R[1, 1] = -ss * sp + cs * ct * cp
-    R[1, 2] = -cs * st
-    R[2, 0] = st * sp
-    R[2, 1] = st * cp
-    R[2, 2] = ct
+    return ((cs * cp - ss * ct * sp, -cs * sp - ss * ct * cp, ss * st),
+            (ss * cp + cs * ct * sp, -ss * sp + cs * ct * cp, -cs * st),
+            (st * sp, st * cp, ct))
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def rot_zxz_into(psi, theta, phi, R):
+    """Rz(psi) Rx(theta) Rz(phi) written into R (3, 3), angles in rad (no allocation)."""
+    rows = rot_zxz_rows(psi, theta, phi)
+    for i in range(3):
+        R[i, 0], R[i, 1], R[i, 2] = rows[i]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -76,31 +78,44 @@ def lunar_state(q, m1, m2):
             rot[1].copy(), vec[4].copy(), vec[5].copy(), vec[6].copy(), vec[7].copy(), spin)
 
 
-@numba.njit(cache=True, error_model="numpy")
-def lunar_state_into(q, m1, m2, vec, rot):
-    """:func:`lunar_state` without allocation (the residual's inner loop): writes x1, v1, w1,
-    x2, v2, w2, a1, a2 into the rows of vec (8, 3) and R1, R2 into rot (2, 3, 3); returns the
-    spin rate, rad/s."""
-    phi, theta, spin = body_euler(q[0:3])
-    R1, R2 = rot[0], rot[1]
-    rot_zxz_into(0.0, theta, phi, R1)
-    x1, v1, w1, x2, v2, w2, a1, a2 = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7]
-    x1[0] = x1[1] = x1[2] = 0.0
-    x2[0], x2[1], x2[2] = mv_parts(R1, q[4], q[5], q[6])
-    rot_zxz_into(q[7], q[8], 0.0, R2)  # the rod relative to the centerbody, then R1 times it
-    for j in range(3):
-        R2[0, j], R2[1, j], R2[2, j] = mv_parts(R1, R2[0, j], R2[1, j], R2[2, j])
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def lunar_state_parts(q, m1, m2):
+    """:func:`lunar_state` as values (the residual's inner loop: no array, no allocation):
+    (x1, v1, w1, x2, v2, w2, a1, a2, R1, R2, spin), the vectors 3-tuples and the rotations their
+    rows (three 3-tuples), the spin rate in rad/s."""
+    phi, theta, spin = body_euler((q[0], q[1], q[2]))
+    R1 = rot_zxz_rows(0.0, theta, phi)
+    x1 = (0.0, 0.0, 0.0)
+    x2 = mv_parts(R1, q[4], q[5], q[6])
+    rod = rot_zxz_rows(q[7], q[8], 0.0)  # the rod relative to the centerbody, then R1 times it
+    c0 = mv_parts(R1, rod[0][0], rod[1][0], rod[2][0])
+    c1 = mv_parts(R1, rod[0][1], rod[1][1], rod[2][1])
+    c2 = mv_parts(R1, rod[0][2], rod[1][2], rod[2][2])
+    R2 = ((c0[0], c1[0], c2[0]), (c0[1], c1[1], c2[1]), (c0[2], c1[2], c2[2]))
     f = m2 / (m1 + m2)
     cr0 = f * x2[0] + q[9]
     cr1 = f * x2[1] + q[10]
     r10, r11 = x1[0] - cr0, x1[1] - cr1
     r20, r21 = x2[0] - cr0, x2[1] - cr1
-    v1[0], v1[1], v1[2] = -spin * r11, spin * r10, q[3]
-    v2[0], v2[1], v2[2] = -spin * r21, spin * r20, q[3]
-    w1[0], w1[1], w1[2] = 0.0, 0.0, spin
-    w2[0], w2[1], w2[2] = 0.0, 0.0, spin
-    a1[0], a1[1], a1[2] = -spin * spin * r10, -spin * spin * r11, 0.0
-    a2[0], a2[1], a2[2] = -spin * spin * r20, -spin * spin * r21, 0.0
+    v1 = (-spin * r11, spin * r10, q[3])
+    v2 = (-spin * r21, spin * r20, q[3])
+    w1 = (0.0, 0.0, spin)
+    w2 = (0.0, 0.0, spin)
+    a1 = (-spin * spin * r10, -spin * spin * r11, 0.0)
+    a2 = (-spin * spin * r20, -spin * spin * r21, 0.0)
+    return x1, v1, w1, x2, v2, w2, a1, a2, R1, R2, spin
+
+
+@numba.njit(cache=True, error_model="numpy")
+def lunar_state_into(q, m1, m2, vec, rot):
+    """:func:`lunar_state_parts` written into arrays: x1, v1, w1, x2, v2, w2, a1, a2 into the
+    rows of vec (8, 3) and R1, R2 into rot (2, 3, 3); returns the spin rate, rad/s."""
+    x1, v1, w1, x2, v2, w2, a1, a2, R1, R2, spin = lunar_state_parts(q, m1, m2)
+    for j in range(3):
+        vec[0, j], vec[1, j], vec[2, j], vec[3, j] = x1[j], v1[j], w1[j], x2[j]
+        vec[4, j], vec[5, j], vec[6, j], vec[7, j] = v2[j], w2[j], a1[j], a2[j]
+        for i in range(3):
+            rot[0, i, j], rot[1, i, j] = R1[i][j], R2[i][j]
     return spin
 
 
