@@ -30,28 +30,22 @@ G_NAMES = ("G1_Mx1", "G2_My1", "G3_Mz1", "G4_FZ1", "G5_Mx2", "G6_My2", "G7_FX2",
 MOMENT_ROWS = np.array([0, 1, 2, 4, 5])
 
 
-@numba.njit(cache=True, error_model="numpy")
-def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on, w_guess, G,
-                   aero_out, tensions):
-    """Raw residuals G (11,), N and N m, for unknowns q (11,).
-
-    prm, table : the kernel inputs (core.aero.pack); masses : (S_SIZE,) in the layout S; roots,
-    tips, rest : the cords (core.cords.pack). aero_out (O_SIZE,) and the cord tensions (4,) are
-    written as by-products. aero_scale multiplies the aerodynamic loads (1 for the physics; 0
-    switches them off for tests); gravity_on switches gravity; w_guess : the in-flow to start its
-    solve from (m/s; NaN: none), the same root to solver tolerance either way.
-    """
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on, w_guess,
+                    aero_out):
+    """:func:`paper_residual` as values: (G, the cords' tensions) as an 11-tuple and a 4-tuple;
+    aero_out (O_SIZE,) written."""
     m1, m2 = masses[S.M1], masses[S.M2]
-    # the states' vectors and rotations are values (tuples), not arrays: no allocation, and no
-    # views whose references the kernel's calls would count (each cost as much as an allocation)
+    # the states' vectors and rotations, and the cords' loads, are values (tuples), not arrays:
+    # no allocation, and no views whose references the kernel's calls would count (each cost
+    # about as much as an allocation, a fiftieth of a residual)
     x1, v1, w1, x2, v2, w2, a1, a2, R1, R2, _ = lunar_state_parts(q, m1, m2)
     aero_out[:] = 0.0
     if aero_scale != 0.0:
         aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, (0.0,) * 6, w_guess,
                         aero_out)
         aero_out[O.F1:O.M2 + 3] *= aero_scale
-    cl = np.zeros(12)
-    cords.cord_loads(roots, tips, rest, masses[S.K], x1, R1, x2, R2, cl, tensions)
+    cl, tensions = cords.cord_loads_parts(roots, tips, rest, masses[S.K], x1, R1, x2, R2)
     grav = masses[S.G] if gravity_on else 0.0
     a = aero_out
     F10, F11, F12 = a[O.F1] + cl[0], a[O.F1 + 1] + cl[1], a[O.F1 + 2] + cl[2]
@@ -64,35 +58,56 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
     wb10, wb11, wb12 = mtv_parts(R1, w1[0], w1[1], w1[2])
     mb10, mb11, mb12 = mtv_parts(R1, M10, M11, M12)
     h10, h11, h12 = masses[S.I1] * wb10, masses[S.I1 + 1] * wb11, masses[S.I1 + 2] * wb12
-    G[0] = h11 * wb12 - h12 * wb11 + mb10
-    G[1] = h12 * wb10 - h10 * wb12 + mb11
-    G[2] = h10 * wb11 - h11 * wb10 + mb12
-    G[3] = F12
     # tip rod Euler equations about its transverse axes x2, y2
     wb20, wb21, wb22 = mtv_parts(R2, w2[0], w2[1], w2[2])
     mb20, mb21, _ = mtv_parts(R2, M20, M21, M22)
     h20, h21, h22 = masses[S.I2] * wb20, masses[S.I2 + 1] * wb21, masses[S.I2 + 2] * wb22
-    G[4] = h21 * wb22 - h22 * wb21 + mb20
-    G[5] = h22 * wb20 - h20 * wb22 + mb21
-    G[6] = F20 - m2 * a2[0]
-    G[7] = F21 - m2 * a2[1]
-    G[8] = F22
-    G[9] = F10 - m1 * a1[0]
-    G[10] = F11 - m1 * a1[1]
+    G = (h11 * wb12 - h12 * wb11 + mb10,
+         h12 * wb10 - h10 * wb12 + mb11,
+         h10 * wb11 - h11 * wb10 + mb12,
+         F12,
+         h21 * wb22 - h22 * wb21 + mb20,
+         h22 * wb20 - h20 * wb22 + mb21,
+         F20 - m2 * a2[0],
+         F21 - m2 * a2[1],
+         F22,
+         F10 - m1 * a1[0],
+         F11 - m1 * a1[1])
+    return G, tensions
+
+
+@numba.njit(cache=True, error_model="numpy")
+def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on, w_guess, G,
+                   aero_out, tensions):
+    """Raw residuals G (11,), N and N m, for unknowns q (11,).
+
+    prm, table : the kernel inputs (core.aero.pack); masses : (S_SIZE,) in the layout S; roots,
+    tips, rest : the cords (core.cords.pack). aero_out (O_SIZE,) and the cord tensions (4,) are
+    written as by-products. aero_scale multiplies the aerodynamic loads (1 for the physics; 0
+    switches them off for tests); gravity_on switches gravity; w_guess : the in-flow to start its
+    solve from (m/s; NaN: none), the same root to solver tolerance either way.
+    """
+    g, pulls = _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on,
+                               w_guess, aero_out)
+    for i in range(11):
+        G[i] = g[i]
+    for i in range(4):
+        tensions[i] = pulls[i]
 
 
 @numba.njit(cache=True, error_model="numpy")
 def scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale):
     """The scaled residual G / scale (11,) for unknowns q (11,); memory[0] holds the in-flow the
     solve starts from and is updated to this state's (the next state is usually a neighbour)."""
-    G = np.empty(11)
     out = np.empty(O_SIZE)
-    ten = np.empty(4)
-    paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, True, memory[0], G, out,
-                   ten)
+    g, _ = _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, True,
+                           memory[0], out)
     if math.isfinite(out[O.INFLOW]):
         memory[0] = out[O.INFLOW]
-    return G / scale
+    scaled = np.empty(11)
+    for i in range(11):
+        scaled[i] = g[i] / scale[i]
+    return scaled
 
 
 @numba.njit(cache=True, error_model="numpy")
