@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from samara_mj.core import aero, cords, geometry
-from samara_mj.core.layout import O, O_SIZE, slots
+from samara_mj.core.layout import O, O_SIZE, P, slots
 from samara_mj.core.lunar import lunar_state_into, lunar_state_parts
 from samara_mj.core.mat3 import mtv_parts
 from samara_mj.core.params import Params
@@ -30,11 +30,24 @@ G_NAMES = ("G1_Mx1", "G2_My1", "G3_Mz1", "G4_FZ1", "G5_Mx2", "G6_My2", "G7_FX2",
 MOMENT_ROWS = np.array([0, 1, 2, 4, 5])
 
 
+#: A residual's memory, (aero.SCRATCH_ROWS + 1, strips): the kernel's scratch in its first rows
+#: and, at INFLOW, the in-flow (m/s) its next evaluation starts from (NaN: none). One per thread
+#: of a search (the scratch then costs no allocation per evaluation); see :func:`new_memory`.
+INFLOW = (aero.SCRATCH_ROWS, 0)
+
+
+def new_memory(p: Params) -> np.ndarray:
+    """A fresh residual memory for `p`: no in-flow yet."""
+    memory = np.zeros((aero.SCRATCH_ROWS + 1, p.strips))
+    memory[INFLOW] = math.nan
+    return memory
+
+
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on, w_guess,
-                    aero_out):
+                    aero_out, scratch):
     """:func:`paper_residual` as values: (G, the cords' tensions) as an 11-tuple and a 4-tuple;
-    aero_out (O_SIZE,) written."""
+    aero_out (O_SIZE,) written, scratch the kernel's (core.aero.aero_loads_into)."""
     m1, m2 = masses[S.M1], masses[S.M2]
     # the states' vectors and rotations, and the cords' loads, are values (tuples), not arrays:
     # no allocation, and no views whose references the kernel's calls would count (each cost
@@ -42,8 +55,8 @@ def _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, gravit
     x1, v1, w1, x2, v2, w2, a1, a2, R1, R2, _ = lunar_state_parts(q, m1, m2)
     aero_out[:] = 0.0
     if aero_scale != 0.0:
-        aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, (0.0,) * 6, w_guess,
-                        aero_out)
+        aero.aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, (0.0,) * 6, w_guess,
+                             aero_out, scratch)
         aero_out[O.F1:O.M2 + 3] *= aero_scale
     cl, tensions = cords.cord_loads_parts(roots, tips, rest, masses[S.K], x1, R1, x2, R2)
     grav = masses[S.G] if gravity_on else 0.0
@@ -88,7 +101,8 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
     solve from (m/s; NaN: none), the same root to solver tolerance either way.
     """
     g, pulls = _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on,
-                               w_guess, aero_out)
+                               w_guess, aero_out,
+                               np.empty((aero.SCRATCH_ROWS, int(prm[P.STRIPS]))))
     for i in range(11):
         G[i] = g[i]
     for i in range(4):
@@ -97,13 +111,14 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
 
 @numba.njit(cache=True, error_model="numpy")
 def scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale):
-    """The scaled residual G / scale (11,) for unknowns q (11,); memory[0] holds the in-flow the
-    solve starts from and is updated to this state's (the next state is usually a neighbour)."""
+    """The scaled residual G / scale (11,) for unknowns q (11,); memory (:func:`new_memory`)
+    holds the in-flow the solve starts from, updated to this state's (the next state is usually
+    a neighbour), and is the kernel's scratch."""
     out = np.empty(O_SIZE)
     g, _ = _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, True,
-                           memory[0], out)
+                           memory[INFLOW], out, memory)
     if math.isfinite(out[O.INFLOW]):
-        memory[0] = out[O.INFLOW]
+        memory[INFLOW] = out[O.INFLOW]
     scaled = np.empty(11)
     for i in range(11):
         scaled[i] = g[i] / scale[i]
@@ -112,24 +127,30 @@ def scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aer
 
 @numba.njit(cache=True, error_model="numpy")
 def _lu_solve(A, b, x):
-    """x (n,) with A x = b for A (n, n) and b (n,), both overwritten: Gaussian elimination with
-    partial pivoting, no allocation (the corrector solves one such system an iteration). False
-    where A is singular."""
+    """x (n,) with A x = b for A (n, n) and b (n,), both overwritten (A is left holding no
+    factors: only what the solve reads): Gaussian elimination with partial pivoting, no
+    allocation (the corrector solves one such system an iteration). False where A is
+    singular."""
     n = b.size
     for k in range(n):
         p = k
+        largest = abs(A[k, k])
         for i in range(k + 1, n):
-            if abs(A[i, k]) > abs(A[p, k]):
+            if abs(A[i, k]) > largest:
                 p = i
-        if A[p, k] == 0.0 or not math.isfinite(A[p, k]):
+                largest = abs(A[i, k])
+        pivot = A[p, k]
+        if pivot == 0.0 or not math.isfinite(pivot):
             return False
+        # the columns left of k (eliminated) and column k below the pivot are never read
+        # again: neither swapped nor updated
         if p != k:
-            for j in range(n):
+            for j in range(k, n):
                 A[k, j], A[p, j] = A[p, j], A[k, j]
             b[k], b[p] = b[p], b[k]
         for i in range(k + 1, n):
-            f = A[i, k] / A[k, k]
-            for j in range(k, n):
+            f = A[i, k] / pivot
+            for j in range(k + 1, n):
                 A[i, j] -= f * A[k, j]
             b[i] -= f * b[k]
     for i in range(n - 1, -1, -1):
@@ -282,16 +303,16 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
     eps = 2.220446049250313e-16
     while True:
         # a fresh Jacobian; every column's in-flow starts from the base state's
-        w0 = memory[0]
+        w0 = memory[INFLOW]
         for j in range(n):
             zt[:] = z
             zt[j] = z[j] + steps[j]
-            memory[0] = w0
+            memory[INFLOW] = w0
             _sub_eval(zt, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale,
                       memory, fn)
             for i in range(n):
                 J[i, j] = (fn[i] - f[i]) / steps[j]
-        memory[0] = w0
+        memory[INFLOW] = w0
         nfev += n
         jeval = True
         for j in range(n):
@@ -464,18 +485,18 @@ def fd_jacobian(q, steps, cols, central, prm, table, masses, roots, tips, rest, 
     with steps `steps` (per unknown), central or forward; every perturbed state starts its
     in-flow from the base state's, so the columns do not depend on their order."""
     base = scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale)
-    w0 = memory[0]
+    w0 = memory[INFLOW]
     J = np.empty((11, cols.size))
     x = q.copy()
     for j in range(cols.size):
         c = cols[j]
         h = steps[c]
         x[c] = q[c] + h
-        memory[0] = w0
+        memory[INFLOW] = w0
         fp = scaled_residual(x, prm, table, masses, roots, tips, rest, scale, memory, aero_scale)
         if central:
             x[c] = q[c] - h
-            memory[0] = w0
+            memory[INFLOW] = w0
             fm = scaled_residual(x, prm, table, masses, roots, tips, rest, scale, memory,
                                  aero_scale)
             for i in range(11):
@@ -484,7 +505,7 @@ def fd_jacobian(q, steps, cols, central, prm, table, masses, roots, tips, rest, 
             for i in range(11):
                 J[i, j] = (fp[i] - base[i]) / h
         x[c] = q[c]
-    memory[0] = w0
+    memory[INFLOW] = w0
     return J
 
 
@@ -725,12 +746,12 @@ class PaperSystem:
     tips: np.ndarray
     rest: np.ndarray
     residual_scale: np.ndarray  # (11,) N or N m per unit of scaled residual
-    last_inflow: np.ndarray = None  # (1,) the last in-flow, where the next solve starts
+    memory: np.ndarray = None  # (new_memory): the last in-flow, where the next solve starts
 
     def fresh(self) -> "PaperSystem":
-        """This system with an in-flow memory of its own (a part of a search that another
-        thread may run, started afresh so that its result does not depend on the thread)."""
-        return dataclasses.replace(self, last_inflow=np.array([math.nan]))
+        """This system with a memory of its own (a part of a search that another thread may
+        run, started afresh so that its result does not depend on the thread)."""
+        return dataclasses.replace(self, memory=new_memory(self.params))
 
     def raw_residual(self, q, *, aero_scale: float = 1.0, gravity_on: bool = True):
         """(G (11,), aero output (O_SIZE,), tensions (4,)) in SI for unknowns q (11,)."""
@@ -739,23 +760,23 @@ class PaperSystem:
         ten = np.empty(4)
         paper_residual(np.ascontiguousarray(q, dtype=float), self.P, self.table, self.masses,
                        self.roots, self.tips, self.rest, float(aero_scale), gravity_on,
-                       self.last_inflow[0], G, out, ten)
+                       self.memory[INFLOW], G, out, ten)
         if np.isfinite(out[O.INFLOW]):  # the next state is a neighbour: start from this in-flow
-            self.last_inflow[0] = out[O.INFLOW]
+            self.memory[INFLOW] = out[O.INFLOW]
         return G, out, ten
 
     def residual(self, q, aero_scale: float = 1.0):
         """Scaled residual (11,): forces over the weight, moments over weight x rotor radius."""
         return scaled_residual(np.ascontiguousarray(q, dtype=float), self.P, self.table,
                                self.masses, self.roots, self.tips, self.rest, self.residual_scale,
-                               self.last_inflow, float(aero_scale))
+                               self.memory, float(aero_scale))
 
     def correct(self, up, t, J, fscale, rows, tol, max_iter):
         """The continuation's corrector, compiled (see :func:`family_correct`): (iterations or
         -1, u, full scaled residual); J is updated in place."""
         return family_correct(up, t, J, fscale, rows, tol, max_iter, self.P, self.table,
                               self.masses, self.roots, self.tips, self.rest, self.residual_scale,
-                              self.last_inflow)
+                              self.memory)
 
     def walk(self, u, J, t, h, steps, slack, slack_steps, spin_range, fscale, rows, tol, max_iter,
              step_min, step_max):
@@ -773,7 +794,7 @@ class PaperSystem:
             int(slack_steps), float(spin_range[0]),
             float(spin_range[1]), fscale, rows, float(tol), int(max_iter), float(step_min),
             float(step_max), self.P, self.table, self.masses, self.roots, self.tips, self.rest,
-            self.residual_scale, self.last_inflow, Q, spin, G3, taut, collapsed)
+            self.residual_scale, self.memory, Q, spin, G3, taut, collapsed)
         return why, k, (Q[:n], spin[:n], G3[:n], taut[:n], collapsed[:n]), u, J, t, h, slack, nfev
 
     def sub_residual(self, z, q0, cols, zscale, rows):
@@ -782,25 +803,26 @@ class PaperSystem:
         f = np.empty(len(rows))
         _sub_eval(np.ascontiguousarray(z, dtype=float), np.array(q0, dtype=float), cols, zscale,
                   rows, self.P, self.table, self.masses, self.roots, self.tips, self.rest,
-                  self.residual_scale, self.last_inflow, f)
+                  self.residual_scale, self.memory, f)
         return f
 
     def sub_solve(self, z0, q0, cols, zscale, rows, steps, maxfev, xtol, memory=None,
                   stop=None):
         """A root of rows `rows` over q[cols] = z * zscale from z0 (compiled; see
-        :func:`sub_solve`): (z, max |residual|, evaluations). memory (1,): the in-flow its
-        residuals start from and update (default this system's; a thread of its own passes
-        its own)."""
+        :func:`sub_solve`): (z, max |residual|, evaluations). memory (:func:`new_memory`):
+        the in-flow its residuals start from and update, and their scratch (default this
+        system's; a thread of its own passes its own)."""
         return sub_solve(z0, q0, cols, zscale, rows, steps, int(maxfev), float(xtol), self.P,
                          self.table, self.masses, self.roots, self.tips, self.rest,
-                         self.residual_scale, self.last_inflow if memory is None else memory,
+                         self.residual_scale, self.memory if memory is None else memory,
                          np.zeros(1, dtype=np.int64) if stop is None else stop)
 
     def seed_trial(self, spin, sink, twist, cones, full, structure, no_spin, maxfev, xtol, tol,
                    memory, stop=None):
         """One trial of the branch search's first equilibria (compiled; see
-        :func:`seed_trial`): (settled, q (11,), evaluations); memory (1,) the in-flow it starts
-        from; stop (1,) int64 another thread may set to end it early."""
+        :func:`seed_trial`): (settled, q (11,), evaluations); memory (:func:`new_memory`): the
+        in-flow it starts from, and its residuals' scratch; stop (1,) int64: another thread may
+        set it to end the trial early."""
         return seed_trial(float(spin), float(sink), float(twist),
                           np.ascontiguousarray(cones, dtype=float), start_geometry(self.params),
                           np.ascontiguousarray(full, dtype=float),
@@ -817,7 +839,7 @@ class PaperSystem:
         return fd_jacobian(np.ascontiguousarray(q, dtype=float),
                            np.ascontiguousarray(steps, dtype=float), cols, central, self.P,
                            self.table, self.masses, self.roots, self.tips, self.rest,
-                           self.residual_scale, self.last_inflow, float(aero_scale))
+                           self.residual_scale, self.memory, float(aero_scale))
 
 
 def build(p: Params) -> PaperSystem:
@@ -832,4 +854,4 @@ def build(p: Params) -> PaperSystem:
     masses[S.K] = p.cord_stiffness
     scale = np.full(11, p.weight)
     scale[MOMENT_ROWS] = p.weight * p.rotor_radius
-    return PaperSystem(p, P, table, masses, roots, tips, rest, scale, np.array([math.nan]))
+    return PaperSystem(p, P, table, masses, roots, tips, rest, scale, new_memory(p))

@@ -47,7 +47,7 @@ from samara_mj.core.status import Status
 from samara_mj.core.threads import default_threads
 
 from .equations import (WALK_COLLAPSED, WALK_KINK, WALK_RANGE, WALK_SINGULAR, WALK_SLACK,
-                        WALK_STEPS, family_predict, family_remember, null_vector)
+                        WALK_STEPS, family_predict, family_remember, new_memory, null_vector)
 from .newton import damped_newton
 
 ResidualFn = Callable[[np.ndarray], np.ndarray]
@@ -311,7 +311,7 @@ def _trial(p: Params, system, i: int, j: int, stop=None) -> tuple[np.ndarray | N
     if hasattr(system, "seed_trial"):  # compiled: the whole trial in one call
         settled, q, nfev = system.seed_trial(spin, sink, twist, _seed_cones(p), x_scale(p),
                                              STRUCTURE, NO_SPIN, 3000, 1e-12, 1e-8,
-                                             np.array([math.nan]), stop)
+                                             new_memory(p), stop)
         return (q if settled else None), int(nfev)
     start = _seed_start(p, system, spin, sink, twist)
     nfev = len(_seed_cones(p))  # the starts' residuals

@@ -236,9 +236,9 @@ def test_the_compiled_subsystem_is_the_residual_rows_it_names():
     z = q0[cols] / scale * 0.99
     q = q0.copy()
     q[cols] = z * scale
-    system.last_inflow[0] = math.nan
+    system.memory[equations.INFLOW] = math.nan
     expected = system.residual(q)[rows]
-    system.last_inflow[0] = math.nan
+    system.memory[equations.INFLOW] = math.nan
     got = system.sub_residual(z, q0, cols, scale, rows)
     assert np.array_equal(got, expected)
     z_bad = z.copy()
@@ -271,7 +271,7 @@ def _walk_both(name, direction, hidden):
     spins = tuple(r * sink / p.rotor_radius for r in solve.TIP_SPEED_RATIO_RANGE)
     walks = []
     for s in (system, _Uncompiled(system, hidden)):
-        system.last_inflow[0] = math.nan
+        system.memory[equations.INFLOW] = math.nan
         fam = solve._Family(p, s)
         points, why = solve.trace(fam, q0, direction, spins)
         walks.append((points, why, fam.nfev))

@@ -242,8 +242,19 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
     return w, iters, True
 
 
+#: the scratch of :func:`aero_loads_into`: (SCRATCH_ROWS, strips)
+SCRATCH_ROWS = _SCRATCH_ROWS
+
+
 @numba.njit(cache=True, error_model="numpy")
 def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
+    """Aerodynamic loads on both bodies: :func:`aero_loads_into` with a scratch of its own."""
+    aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out,
+                    np.empty((_SCRATCH_ROWS, int(prm[P.STRIPS]))))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out, scratch):
     """Aerodynamic loads on both bodies.
 
     prm, table : from :func:`pack`.
@@ -260,6 +271,9 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     out : (O_SIZE,) written: forces (world, N) and moments about each c.m. (world, N m) at O.F1,
           O.M1, O.F2, O.M2, and the diagnostics at O.INFLOW ... (in-flow m/s, thrust N, flap and
           twist rad, tip and root angle of attack rad, tip Vt and Vn m/s, in-flow iterations).
+    scratch : (at least SCRATCH_ROWS, strips), its first SCRATCH_ROWS rows overwritten: the
+              strips' working rows (a caller that evaluates many states keeps one; its contents
+              between calls do not matter).
     """
     c = prm[P.CHORD]
     span = prm[P.SPAN]
@@ -285,7 +299,7 @@ def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     # normal = (0, -sb, cbeta), span direction = (0, cbeta, sb)
     tau = math.atan2(-(d1 * -sb + d2 * cbeta), d0)  # leading edge up positive
 
-    sc = np.empty((_SCRATCH_ROWS, n))
+    sc = scratch
     ds = span / n
     # tip rod mid-point velocity relative to the air, in the centerbody frame, and its part
     # that is not the centerbody's rigid rotation: the wing's own flap, lag and stretch rates
