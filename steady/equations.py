@@ -520,10 +520,10 @@ def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, ro
     m = rows.size
     n = up.size
     un = up.copy()
+    q = np.empty(11)
 
     def resid(u):
-        q = u * fscale
-        q[2] = math.exp(min(u[2], 700.0))
+        _family_q(u, fscale, q)
         return scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, 1.0)
 
     g = resid(un)
