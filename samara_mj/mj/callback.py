@@ -103,9 +103,10 @@ def apply_aero(qpos, qvel, qfrc, user, time, timestep):
     With the hold on (user[U.HOLD] = 1), the kernel runs once per time step, at the first call
     of a step, and the later Runge-Kutta stages of that step reuse its loads expressed in each
     body's own axes (exact in steady lunar rotation, where those are constant); with it off, every
-    call evaluates the kernel (mj_forward for the steady Newton). Nothing is allocated: the
-    matrices and angular velocities live in the userdata's scratch block, and the held stages
-    rotate the held loads straight from the quaternions.
+    call evaluates the kernel (mj_forward for the steady Newton). The matrices and angular
+    velocities live in the userdata's scratch block; the kernel's one allocation is its strips'
+    working rows (once a step with the hold), and the held stages allocate nothing: they rotate
+    the held loads straight from the quaternions.
     """
     scale = user[U.SCALE]
     held = user[U.HOLD_LOADS:U.HOLD_LOADS + 12]
