@@ -599,6 +599,28 @@ def family_jacobian(u, fscale, rows, prm, table, masses, roots, tips, rest, scal
     return J
 
 
+@numba.njit(cache=True, error_model="numpy")
+def walk_distance(u, walk_u):
+    """How far the point u (11,) lies from the polyline through a walk's points walk_u (n, 11),
+    all in the family's coordinates: the least, over its segments, of the largest coordinate
+    difference from the segment's nearest point (inf for fewer than two points)."""
+    best = math.inf
+    for k in range(walk_u.shape[0] - 1):
+        num = 0.0
+        den = 0.0
+        for i in range(u.size):
+            d = walk_u[k + 1, i] - walk_u[k, i]
+            num += (u[i] - walk_u[k, i]) * d
+            den += d * d
+        w = min(max(num / max(den, 1e-300), 0.0), 1.0)
+        worst = 0.0
+        for i in range(u.size):
+            a = walk_u[k, i]
+            worst = max(worst, abs(u[i] - (a + w * (walk_u[k + 1, i] - a))))
+        best = min(best, worst)
+    return best
+
+
 #: the quadratic predictor extrapolates at most this many times its points' shorter spacing
 PREDICT_REACH = 3.0
 

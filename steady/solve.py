@@ -47,7 +47,8 @@ from samara_mj.core.status import Status
 from samara_mj.core.threads import default_threads
 
 from .equations import (WALK_COLLAPSED, WALK_KINK, WALK_RANGE, WALK_SINGULAR, WALK_SLACK,
-                        WALK_STEPS, family_predict, family_remember, new_memory, null_vector)
+                        WALK_STEPS, family_predict, family_remember, new_memory, null_vector,
+                        walk_distance)
 from .newton import damped_newton
 
 ResidualFn = Callable[[np.ndarray], np.ndarray]
@@ -476,13 +477,8 @@ class _Parts:
 
 def _on_walk(fam: "_Family", q: np.ndarray, walk_u: np.ndarray) -> bool:
     """Whether q lies on a family already walked, its points walk_u (n, 11) in the family's
-    coordinates (between two of them, to 2 %)."""
-    if len(walk_u) < 2:
-        return False
-    u = fam.u(q)
-    ua, d = walk_u[:-1], walk_u[1:] - walk_u[:-1]
-    w = np.clip(((u - ua) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0.0, 1.0)
-    return bool(np.min(np.max(np.abs(u - (ua + w[:, None] * d)), axis=1)) < 0.02)
+    coordinates (between two of them, to 2 %; compiled: it runs once a trial spin a walk)."""
+    return walk_distance(fam.u(q), walk_u) < 0.02
 
 
 # --- the held-spin family, by pseudo-arclength continuation ------------------------------------
