@@ -31,7 +31,11 @@ def _system(p: Params, method: str):
 
 
 def _with_stability(p: Params, r: SteadyResult) -> SteadyResult:
-    return dataclasses.replace(r, stability=stability(p, r))
+    t0 = time.perf_counter()
+    st = stability(p, r)
+    # its time is its whole call, the release of its own MuJoCo model included (not the solve's)
+    st = dataclasses.replace(st, wall_s=time.perf_counter() - t0)
+    return dataclasses.replace(r, stability=st)
 
 
 def steady_branches(p: Params, *, method: str = "paper", with_stability: bool = True
