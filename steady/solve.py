@@ -18,9 +18,10 @@ Cold solve: the branch search.
 3. Every sign change of the spin torque along the family is a steady state: the full
    11-unknown Newton polishes it to round-off.
 
-For the paper's system the trials and the walks each way are parts that the caller and a helper
-thread (:class:`_Parts`, where there is a second core) take as they come: compiled, they hold no
-GIL, and each starts its in-flow afresh, so the search is the same on one core.
+For the paper's system the trials, the walks each way and the polish of each walk's roots are
+parts that the caller and a helper thread (:class:`_Parts`, where there is a second core) take
+as they come: compiled, the trials and walks hold no GIL, and each part starts its in-flow
+afresh, so the search is the same on one core.
 
 A root counts as a solution only with all four cords taut, positive spin and the residual at the
 tolerance. The caller (:func:`samara_mj.steady.steady_state`) then computes the stability of each
@@ -357,9 +358,10 @@ def equilibria(p: Params, system):
 
 
 class _Parts:
-    """The parts of the branch search (the trials of step 1, the walks each way), done by whoever
-    gets to them first: the caller, and a helper thread where `threaded` (a second core, and a
-    compiled system, whose calls hold no GIL). The next part is a walk if one waits, else the
+    """The parts of the branch search (the trials of step 1, the walks each way, the polish of
+    each walk's roots), done by whoever gets to them first: the caller, and a helper thread where
+    `threaded` (a second core, and a compiled system, whose calls hold no GIL). The next part is
+    a walk or a polish if one waits, else the
     first trial the search needs next (the next shape of a trial spin whose earlier shapes
     failed), else, for a thread with nothing needed to do, the next shape of a trial spin whose
     earlier shape is still running (its result is used only if that one fails). Each part starts
@@ -380,7 +382,8 @@ class _Parts:
             self.helper = threading.Thread(target=self._help, name="samara-search", daemon=True)
             self.helper.start()
 
-    def post_walk(self, key, fn) -> None:
+    def post(self, key, fn) -> None:
+        """Post a part that is a function of its own (a walk, the polish of its roots)."""
         with self.cond:
             self.walks.append((key, fn))
             self.cond.notify_all()
@@ -787,9 +790,24 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
         points, why = trace(family, q0, direction, spin_range)
         return points, why, family.nfev
 
+    def polish_walk(walk, sub):
+        """The roots of one walk, polished on `sub`: (start, Newton result or None, why not) for
+        each pair of points, one taut, between which the spin torque changes sign."""
+        found = []
+        for a, b in zip(walk[:-1], walk[1:]):
+            if (a.g3 > 0.0) == (b.g3 > 0.0) or not (a.taut or b.taut):
+                continue
+            w = a.g3 / (a.g3 - b.g3)
+            qs = a.q + w * (b.q - a.q)
+            try:
+                found.append((qs, _newton(sub, qs, p, tol=tol, max_iter=max_iter), ""))
+            except FloatingPointError as err:  # the residual is not finite there
+                found.append((qs, None, str(err)))
+        return found
+
     compiled = hasattr(system, "walk") and hasattr(system, "seed_trial")
-    parts = _Parts(lambda i, j, stop: _trial(p, system, i, j, stop),
-                   threaded=compiled and default_threads() > 1)
+    threaded = compiled and default_threads() > 1
+    parts = _Parts(lambda i, j, stop: _trial(p, system, i, j, stop), threaded=threaded)
     try:
         for i in range(len(SEED_SPINS)):
             q0, n = parts.seed(i)
@@ -797,7 +815,7 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
             if q0 is None or any(_on_walk(fam, q0, w) for w in walks_u):
                 continue
             for direction in (-1.0, 1.0):  # the caller takes the first, the helper the second
-                parts.post_walk(("walk", i, direction),
+                parts.post(("walk", i, direction),
                                 lambda d=direction, q=q0: walk_from(q, d))
             (down, why_down, n_down), (up, why_up, n_up) = (
                 parts.result(("walk", i, d)) for d in (-1.0, 1.0))
@@ -805,6 +823,12 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
             walks.append(down[::-1] + up[1:])
             walks_u.append(fam.u_of_points(walks[-1]))
             ends.append((why_down, why_up))
+            if threaded:  # its roots are polished by a thread that is free, beside the search
+                parts.post(("polish", len(walks) - 1),
+                                lambda w=walks[-1]: polish_walk(w, fresh()))
+        # (each walk's polish on a system of its own, as a part: the same on one core)
+        polished = ([parts.result(("polish", k)) for k in range(len(walks))] if threaded else
+                    [polish_walk(w, fresh()) for w in walks])
     finally:
         parts.close()
     if not walks:
@@ -813,28 +837,21 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
                             f"weight carried at any trial spin ({hz} Hz)")
     roots, rejected = [], []
     iterations: dict[int, int] = {}
-    for walk in walks:
-        for a, b in zip(walk[:-1], walk[1:]):
-            if (a.g3 > 0.0) == (b.g3 > 0.0) or not (a.taut or b.taut):
-                continue
-            w = a.g3 / (a.g3 - b.g3)
-            qs = a.q + w * (b.q - a.q)
-            try:
-                r = _newton(system, qs, p, tol=tol, max_iter=max_iter)
-            except FloatingPointError as err:  # the residual is not finite there
-                rejected.append((qs, Status.STALLED, str(err)))
-                continue
-            nfev += r.nfev
-            if not r.converged:
-                rejected.append((r.x, r.status, r.message))
-                continue
-            bad = invalid(p, evaluate, r.x)
-            if bad is not None:
-                rejected.append((r.x, *bad))
-                continue
-            if all(abs(spin_of(r.x) - spin_of(o)) > 1e-6 * spin_of(r.x) for o in roots):
-                roots.append(r.x)
-                iterations[len(roots) - 1] = r.iterations
+    for qs, r, why in (f for found in polished for f in found):
+        if r is None:
+            rejected.append((qs, Status.STALLED, why))
+            continue
+        nfev += r.nfev
+        if not r.converged:
+            rejected.append((r.x, r.status, r.message))
+            continue
+        bad = invalid(p, evaluate, r.x)
+        if bad is not None:
+            rejected.append((r.x, *bad))
+            continue
+        if all(abs(spin_of(r.x) - spin_of(o)) > 1e-6 * spin_of(r.x) for o in roots):
+            roots.append(r.x)
+            iterations[len(roots) - 1] = r.iterations
     order = sorted(range(len(roots)), key=lambda i: spin_of(roots[i]))
     family = tuple(pt for w in walks for pt in w)
     spans = ", ".join(f"{w[0].spin / (2 * math.pi):.1f}-{w[-1].spin / (2 * math.pi):.1f} Hz"
