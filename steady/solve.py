@@ -359,20 +359,21 @@ def equilibria(p: Params, system):
 
 class _Parts:
     """The parts of the branch search (the trials of step 1, the walks each way, the polish of
-    each walk's roots), done by whoever gets to them first: the caller, and a helper thread where
-    `threaded` (a second core, and a compiled system, whose calls hold no GIL). The next part is
-    a walk or a polish if one waits, else the
-    first trial the search needs next (the next shape of a trial spin whose earlier shapes
-    failed), else, for a thread with nothing needed to do, the next shape of a trial spin whose
-    earlier shape is still running (its result is used only if that one fails). Each part starts
-    its in-flow afresh, so the results, and the evaluations counted (those the search needs), do
-    not depend on which thread did what."""
+    each walk's roots), done by whoever gets to them first: the caller, and a helper thread
+    where `threaded` (a second core, and a compiled system, whose calls hold no GIL). The next
+    part is a walk if one waits, else the first trial the search needs next (the next shape of a
+    trial spin whose earlier shapes failed), else a walk's polish, else, for a thread with
+    nothing needed to do, the next shape of a trial spin whose earlier shape is still running
+    (its result is used only if that one fails). Each part starts its in-flow afresh, so the
+    results, and the evaluations counted (those the search needs), do not depend on which thread
+    did what."""
 
     def __init__(self, trial, threaded: bool):
         self.trial = trial  # trial(i, j, stop) -> (q or None, evaluations)
         self.trials: dict = {}  # (i, j) -> (q or None, evaluations), those done
         self.running: dict = {}  # (i, j) -> its stop flag (1,) int64
-        self.walks: list = []  # (key, function) not yet started
+        self.walks: list = []  # (key, function) not yet started: before the trials
+        self.later: list = []  # (key, function) not yet started: after the needed trials
         self.results: dict = {}
         self.cond = threading.Condition()
         self.closed = False
@@ -382,10 +383,12 @@ class _Parts:
             self.helper = threading.Thread(target=self._help, name="samara-search", daemon=True)
             self.helper.start()
 
-    def post(self, key, fn) -> None:
-        """Post a part that is a function of its own (a walk, the polish of its roots)."""
+    def post(self, key, fn, *, urgent: bool = True) -> None:
+        """Post a part that is a function of its own: urgent (a walk) before the trials, or not
+        (the polish of a walk's roots, wanted only at the end) after the trials the search needs
+        and before the spare ones."""
         with self.cond:
-            self.walks.append((key, fn))
+            (self.walks if urgent else self.later).append((key, fn))
             self.cond.notify_all()
 
     def _next(self):
@@ -407,6 +410,8 @@ class _Parts:
                     return (i, j), None
                 spare = spare or (i, j)
                 break
+        if self.later:
+            return self.later.pop(0)
         if spare is not None:
             self.running[spare] = np.zeros(1, dtype=np.int64)
             return spare, None
@@ -825,7 +830,7 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
             ends.append((why_down, why_up))
             if threaded:  # its roots are polished by a thread that is free, beside the search
                 parts.post(("polish", len(walks) - 1),
-                                lambda w=walks[-1]: polish_walk(w, fresh()))
+                           lambda w=walks[-1]: polish_walk(w, fresh()), urgent=False)
         # (each walk's polish on a system of its own, as a part: the same on one core)
         polished = ([parts.result(("polish", k)) for k in range(len(walks))] if threaded else
                     [polish_walk(w, fresh()) for w in walks])
