@@ -211,6 +211,26 @@ def _strip_theory_total(p, out, x1, R1, v1, w1, x2, R2):
     return forces.sum(0), moment
 
 
+@pytest.mark.parametrize("kinematics", ["paper", "exact"])
+def test_the_kernel_takes_the_state_as_arrays_or_as_tuples_bit_for_bit(kinematics):
+    # the MuJoCo callback passes arrays, the paper's residual tuples (values: no allocation, no
+    # reference counting) and its own scratch; the same loads to the last bit, off the steady
+    # state too (a crosswind at both bodies, the tip turning against the centerbody)
+    p, s, (x1, R1, v1, w1, x2, R2, v2, w2, *_) = _state(kinematics)
+    w2 = w2 + np.array([0.3, -0.2, 0.5])
+    wind = np.array([1.5, -0.7, 0.4, 1.1, -0.2, 0.3])
+    prm, table = aero.pack(p)
+    a, b = np.zeros(aero.O_SIZE), np.zeros(aero.O_SIZE)
+    aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, math.nan, a)
+    rows = lambda R: tuple(tuple(float(x) for x in r) for r in R)  # noqa: E731
+    vec = lambda v: tuple(float(x) for x in v)  # noqa: E731
+    scratch = np.full((aero.SCRATCH_ROWS + 1, p.strips), np.nan)  # what it held must not matter
+    aero.aero_loads_into(prm, table, vec(x1), rows(R1), vec(v1), vec(w1), vec(x2), rows(R2),
+                         vec(v2), vec(w2), vec(wind), math.nan, b, scratch)
+    assert np.array_equal(a, b)
+    assert np.all(np.isfinite(a)) and np.abs(a[O.F1:O.F1 + 3]).max() > 0.0
+
+
 def test_the_two_bodies_receive_the_whole_strip_theory_load():
     # the load sharing and the tip couple moved to the root keep the wing's total force and
     # moment: the kernel's loads on both bodies, about the root midpoint, equal an independent

@@ -345,6 +345,27 @@ def test_the_branch_search_is_the_same_with_or_without_its_helper_thread(monkeyp
     assert all(np.array_equal(x.q, y.q) for x, y in zip(a.family, b.family))
 
 
+def test_walk_distance_is_the_largest_coordinate_offset_from_the_nearest_segment():
+    # whether a trial's equilibrium lies on a family already walked: a point on a segment is at
+    # 0, one beside it at its offset, one beyond the ends at its distance from the end point
+    from samara_mj.steady.equations import walk_distance
+
+    walk = np.zeros((3, 11))
+    walk[1, 0], walk[2, 0], walk[2, 1] = 1.0, 1.0, 2.0  # along u0, then along u1
+    u = np.zeros(11)
+    u[0] = 0.25
+    assert walk_distance(u, walk) == 0.0
+    u[3] = 0.015  # beside the first segment: the largest coordinate difference
+    assert walk_distance(u, walk) == pytest.approx(0.015, rel=1e-12)
+    v = np.zeros(11)
+    v[0], v[1] = 1.0 + 0.03, 1.2  # beside the second segment, 0.03 off along u0
+    assert walk_distance(v, walk) == pytest.approx(0.03, rel=1e-12)
+    w = np.zeros(11)
+    w[0] = -0.5  # before the first point: clipped to it
+    assert walk_distance(w, walk) == pytest.approx(0.5, rel=1e-12)
+    assert walk_distance(u, walk[:1]) == math.inf  # no segment
+
+
 def test_the_compiled_geometric_start_is_start_from():
     # the trials' starts, built compiled by the hundred, are lunar.start_from's to round-off
     from samara_mj.core.lunar import start_from
