@@ -32,7 +32,9 @@ MOMENT_ROWS = np.array([0, 1, 2, 4, 5])
 
 #: A residual's memory, (aero.SCRATCH_ROWS + 1, strips): the kernel's scratch in its first rows
 #: and, at INFLOW, the in-flow (m/s) its next evaluation starts from (NaN: none). One per thread
-#: of a search (the scratch then costs no allocation per evaluation); see :func:`new_memory`.
+#: of a search: the scratch costs no allocation per evaluation, and the strips of the last
+#: evaluation anchor the next one's flow angles (no atan2 where a strip turned little, exact to
+#: round-off; core.aero.aero_loads_into). See :func:`new_memory`.
 INFLOW = (aero.SCRATCH_ROWS, 0)
 
 
@@ -45,9 +47,9 @@ def new_memory(p: Params) -> np.ndarray:
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on, w_guess,
-                    aero_out, scratch):
+                    aero_out, scratch, anchored):
     """:func:`paper_residual` as values: (G, the cords' tensions) as an 11-tuple and a 4-tuple;
-    aero_out (O_SIZE,) written, scratch the kernel's (core.aero.aero_loads_into)."""
+    aero_out (O_SIZE,) written; scratch and anchored the kernel's (core.aero.aero_loads_into)."""
     m1, m2 = masses[S.M1], masses[S.M2]
     # the states' vectors and rotations, and the cords' loads, are values (tuples), not arrays:
     # no allocation, and no views whose references the kernel's calls would count (each cost
@@ -56,7 +58,7 @@ def _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, gravit
     aero_out[:] = 0.0
     if aero_scale != 0.0:
         aero.aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, (0.0,) * 6, w_guess,
-                             aero_out, scratch)
+                             aero_out, scratch, anchored)
         aero_out[O.F1:O.M2 + 3] *= aero_scale
     cl, tensions = cords.cord_loads_parts(roots, tips, rest, masses[S.K], x1, R1, x2, R2)
     grav = masses[S.G] if gravity_on else 0.0
@@ -102,7 +104,7 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
     """
     g, pulls = _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on,
                                w_guess, aero_out,
-                               np.empty((aero.SCRATCH_ROWS, int(prm[P.STRIPS]))))
+                               np.empty((aero.SCRATCH_ROWS, int(prm[P.STRIPS]))), False)
     for i in range(11):
         G[i] = g[i]
     for i in range(4):
@@ -116,7 +118,7 @@ def scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aer
     a neighbour), and is the kernel's scratch."""
     out = np.empty(O_SIZE)
     g, _ = _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, True,
-                           memory[INFLOW], out, memory)
+                           memory[INFLOW], out, memory, True)
     if math.isfinite(out[O.INFLOW]):
         memory[INFLOW] = out[O.INFLOW]
     scaled = np.empty(11)

@@ -224,11 +224,44 @@ def test_the_kernel_takes_the_state_as_arrays_or_as_tuples_bit_for_bit(kinematic
     aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, math.nan, a)
     rows = lambda R: tuple(tuple(float(x) for x in r) for r in R)  # noqa: E731
     vec = lambda v: tuple(float(x) for x in v)  # noqa: E731
-    scratch = np.full((aero.SCRATCH_ROWS + 1, p.strips), np.nan)  # what it held must not matter
+    scratch = np.full((aero.SCRATCH_ROWS + 1, p.strips), np.nan)  # not read unless anchored
     aero.aero_loads_into(prm, table, vec(x1), rows(R1), vec(v1), vec(w1), vec(x2), rows(R2),
-                         vec(v2), vec(w2), vec(wind), math.nan, b, scratch)
+                         vec(v2), vec(w2), vec(wind), math.nan, b, scratch, False)
     assert np.array_equal(a, b)
     assert np.all(np.isfinite(a)) and np.abs(a[O.F1:O.F1 + 3]).max() > 0.0
+
+
+@pytest.mark.parametrize("kinematics", ["paper", "exact"])
+@pytest.mark.parametrize("change", [1e-9, 1e-5, 1e-2, 0.3])
+def test_an_evaluation_anchored_on_an_earlier_ones_strips_gives_the_same_loads(kinematics,
+                                                                              change):
+    # a residual's memory keeps the kernel's scratch: the strips of its last evaluation anchor
+    # the next one's first pass (its flow angles turned by a series, not atan2, where a strip
+    # turned little). From an evaluation at a state `change` away (relative, in the velocities
+    # and the tip's rates: an FD column to a far jump), the loads equal a fresh evaluation's to
+    # round-off; from a zeroed scratch (a new memory), bit for bit.
+    p, s, (x1, R1, v1, w1, x2, R2, v2, w2, *_) = _state(kinematics)
+    prm, table = aero.pack(p)
+    wind = np.zeros(6)
+    fresh = np.zeros(aero.O_SIZE)
+    aero.aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, math.nan, fresh)
+    scratch = np.zeros((aero.SCRATCH_ROWS + 1, p.strips))
+    zeroed = np.zeros(aero.O_SIZE)
+    aero.aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, math.nan, zeroed,
+                         scratch, True)
+    assert np.array_equal(zeroed, fresh)
+    earlier = np.zeros(aero.O_SIZE)  # only its strips, left in the scratch, are wanted
+    f = 1.0 + change
+    aero.aero_loads_into(prm, table, x1, R1, v1 * f, w1 * f, x2, R2, v2 * f,
+                         w2 * f + change * np.array([1.0, -2.0, 0.5]), wind, math.nan, earlier,
+                         scratch, True)
+    anchored = np.zeros(aero.O_SIZE)
+    aero.aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, math.nan, anchored,
+                         scratch, True)
+    loads = slice(O.F1, O.M2 + 3)
+    scale = np.abs(fresh[loads]).max()
+    np.testing.assert_allclose(anchored[loads], fresh[loads], rtol=0, atol=1e-13 * scale)
+    assert anchored[O.INFLOW] == pytest.approx(fresh[O.INFLOW], rel=1e-12)
 
 
 def test_the_two_bodies_receive_the_whole_strip_theory_load():

@@ -172,9 +172,11 @@ def _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, again, 
 
 
 @numba.njit(cache=True, error_model="numpy")
-def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
+def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess, anchored):
     """In-flow w (m/s) with w = w_i(V_d, T(w)); the number of thrust passes; and whether the
-    scratch holds the pass at the w returned (then the loads reuse it).
+    scratch holds the pass at the w returned (then the loads reuse it). anchored: the scratch's
+    strip velocities and flow angles are a pass of an earlier state (the first pass turns them
+    instead of calling atan2, :func:`_thrust_pass`); otherwise only passes of this one are.
 
     From a finite w_guess (the last value) a safeguarded Newton; from none, or when Newton does
     not settle, a bracket and Illinois regula falsi. g is increasing in w (more in-flow, less
@@ -188,7 +190,7 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
         w = w_guess
         for _ in range(6):
             g, dg = _inflow_residual(w, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area,
-                                     iters > 0, True)
+                                     anchored or iters > 0, True)
             iters += 1
             if abs(g) <= tol:
                 return w, iters, True
@@ -200,8 +202,8 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess):
             if abs(step) <= _NEWTON_ACCEPT * scale:
                 return w, iters, False
     wlo = 0.0
-    glo, _ = _inflow_residual(wlo, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, iters > 0,
-                              False)
+    glo, _ = _inflow_residual(wlo, vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area,
+                              anchored or iters > 0, False)
     iters += 1
     if glo == 0.0:
         return 0.0, iters, True
@@ -250,11 +252,12 @@ SCRATCH_ROWS = _SCRATCH_ROWS
 def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     """Aerodynamic loads on both bodies: :func:`aero_loads_into` with a scratch of its own."""
     aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out,
-                    np.empty((_SCRATCH_ROWS, int(prm[P.STRIPS]))))
+                    np.empty((_SCRATCH_ROWS, int(prm[P.STRIPS]))), False)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out, scratch):
+def aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out, scratch,
+                    anchored):
     """Aerodynamic loads on both bodies.
 
     prm, table : from :func:`pack`.
@@ -272,8 +275,12 @@ def aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, o
           O.M1, O.F2, O.M2, and the diagnostics at O.INFLOW ... (in-flow m/s, thrust N, flap and
           twist rad, tip and root angle of attack rad, tip Vt and Vn m/s, in-flow iterations).
     scratch : (at least SCRATCH_ROWS, strips), its first SCRATCH_ROWS rows overwritten: the
-              strips' working rows (a caller that evaluates many states keeps one; its contents
-              between calls do not matter).
+              strips' working rows (a caller that evaluates many states keeps one).
+    anchored : the scratch holds zeros or the passes of an earlier call of this configuration
+               (a nearby state, as a solver's next evaluation is): its strips' velocities and
+               flow angles anchor the first pass, which then turns each angle by a series where
+               the strip's velocity turned little, as a pass again does, exact to round-off;
+               False: the scratch's contents are not read (atan2 for every first angle).
     """
     c = prm[P.CHORD]
     span = prm[P.SPAN]
@@ -350,7 +357,8 @@ def aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, o
     # in-flow consistent with the thrust (the pass at the root is reused for the loads)
     kq = 0.5 * rho * c * ds
     area = prm[P.DISC_AREA]
-    wi, iters, fresh = solve_inflow(descent, sc, w_t, w_n, t_x, t_n, table, kq, rho, area, w_guess)
+    wi, iters, fresh = solve_inflow(descent, sc, w_t, w_n, t_x, t_n, table, kq, rho, area, w_guess,
+                                    anchored)
     if not fresh:
         _thrust_pass(wi, sc, w_t, w_n, t_x, t_n, table, kq, True, False)
 
