@@ -820,8 +820,7 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
             if q0 is None or any(_on_walk(fam, q0, w) for w in walks_u):
                 continue
             for direction in (-1.0, 1.0):  # the caller takes the first, the helper the second
-                parts.post(("walk", i, direction),
-                                lambda d=direction, q=q0: walk_from(q, d))
+                parts.post(("walk", i, direction), lambda d=direction, q=q0: walk_from(q, d))
             (down, why_down, n_down), (up, why_up, n_up) = (
                 parts.result(("walk", i, d)) for d in (-1.0, 1.0))
             nfev += n_down + n_up
