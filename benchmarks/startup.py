@@ -7,8 +7,9 @@ Each command runs ``--repeats`` (5) times in a fresh process (the installed ``sa
 from a temporary folder; the median wall time is printed. For ``samara steady`` the solve and
 the stability report their own time in the JSON (``wall_s``, ``stability.wall_s``): the rest of
 the process's wall time is its start (the interpreter, the imports, loading the compiled kernels
-from the cache) and its exit. A first run before the timings writes numba's cache if a source
-changed, and is not counted. Target: a process starts in under a second (the start of ``samara
+from the cache) and its exit. First, one run with an empty cache of its own times the first
+command after an install, which compiles the kernels; then a run writes the user's cache if a
+source changed, and is not counted. Target: a process starts in under a second (the start of ``samara
 steady``, and the whole of the commands that do little work). The imports behind the start are
 then timed one at a time, each in a fresh interpreter.
 """
@@ -45,9 +46,12 @@ def _samara() -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "samara_mj.cli"]
 
 
-def _run(argv: list[str], cwd: str) -> tuple[float, str]:
+def _run(argv: list[str], cwd: str, cache: str | None = None) -> tuple[float, str]:
+    """(wall s, stdout) of one command in a fresh process; cache: its numba cache folder."""
+    env = None if cache is None else {**os.environ, "NUMBA_CACHE_DIR": cache}
     t = time.perf_counter()
-    proc = subprocess.run(_samara() + argv, cwd=cwd, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(_samara() + argv, cwd=cwd, capture_output=True, text=True, timeout=600,
+                          env=env)
     return time.perf_counter() - t, proc.stdout
 
 
@@ -60,6 +64,10 @@ def main() -> int:
         a.repeats = 1
     print(machine_line())
     with tempfile.TemporaryDirectory() as tmp:
+        # the first command after an install: an empty kernel cache of its own (not the user's)
+        cold = _run(["steady", "model-5lb"], tmp, cache=str(Path(tmp) / "cache"))[0]
+        print(f"first command after an install (an empty cache: it compiles the kernels) "
+              f"samara steady {cold:6.1f} s")
         _run(["steady", "model-5lb"], tmp)  # the cache written if a source changed: not timed
         print(f"a fresh process per run, median of {a.repeats}")
         worst_start = 0.0
