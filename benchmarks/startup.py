@@ -9,9 +9,9 @@ the stability report their own time in the JSON (``wall_s``, ``stability.wall_s`
 the process's wall time is its start (the interpreter, the imports, loading the compiled kernels
 from the cache) and its exit. First, one run with an empty cache of its own times the first
 command after an install, which compiles the kernels; then a run writes the user's cache if a
-source changed, and is not counted. Target: a process starts in under a second (the start of ``samara
-steady``, and the whole of the commands that do little work). The imports behind the start are
-then timed one at a time, each in a fresh interpreter.
+source changed, and is not counted. Target: a process starts in under a second (the start of
+``samara steady``, and the whole of the commands that do little work). The imports behind the
+start are then timed one at a time, each in a fresh interpreter.
 """
 from __future__ import annotations
 

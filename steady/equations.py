@@ -19,7 +19,7 @@ import numpy as np
 
 from samara_mj.core import aero, cords, geometry
 from samara_mj.core.layout import O, O_SIZE, P, slots
-from samara_mj.core.lunar import lunar_state_into, lunar_state_parts
+from samara_mj.core.lunar import lunar_state_parts
 from samara_mj.core.mat3 import mtv_parts
 from samara_mj.core.params import Params
 
@@ -694,10 +694,6 @@ def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale,
     npts = 0
     q = np.empty(11)
     Jt = np.empty_like(J)
-    vec = np.empty((8, 3))
-    rot = np.empty((2, 3, 3))
-    cl = np.empty(12)
-    ten = np.empty(4)
     back = np.empty((2, u.size))  # the predictor's points before u (none at a start)
     nback = 0
     up = np.empty(u.size)
@@ -729,8 +725,8 @@ def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale,
             return WALK_KINK, k, npts, u, J, t, h, slack, nfev
         J[:] = Jt
         _family_q(un, fscale, q)
-        spin = lunar_state_into(q, masses[S.M1], masses[S.M2], vec, rot)
-        cords.cord_loads(roots, tips, rest, masses[S.K], vec[0], rot[0], vec[3], rot[1], cl, ten)
+        x1, _, _, x2, _, _, _, _, R1, R2, spin = lunar_state_parts(q, masses[S.M1], masses[S.M2])
+        _, ten = cords.cord_loads_parts(roots, tips, rest, masses[S.K], x1, R1, x2, R2)
         Q[npts] = q
         SPIN[npts] = spin
         G3[npts] = g[2]
@@ -770,7 +766,7 @@ class PaperSystem:
     tips: np.ndarray
     rest: np.ndarray
     residual_scale: np.ndarray  # (11,) N or N m per unit of scaled residual
-    memory: np.ndarray = None  # (new_memory): the last in-flow, where the next solve starts
+    memory: np.ndarray = None  # (new_memory): the last in-flow and the kernel's scratch
 
     def fresh(self) -> "PaperSystem":
         """This system with a memory of its own (a part of a search that another thread may

@@ -468,7 +468,7 @@ class _Parts:
         return self._wait(lambda: _seed(self.trials, i))
 
     def result(self, key):
-        """What the walk `key` returned."""
+        """What the part `key` returned (a walk, or the polish of a walk's roots)."""
         return self._wait(lambda: self.results.get(key))
 
     def close(self) -> None:

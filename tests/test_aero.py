@@ -294,7 +294,7 @@ def test_a_pass_again_at_a_nearby_inflow_turns_the_flow_angles_as_atan2_gives_th
     rng = np.random.default_rng(7)
     table, _ = tables.samara_section("tn3361")
     n = 24
-    base = np.zeros((aero._SCRATCH_ROWS, n))
+    base = np.zeros((aero.SCRATCH_ROWS, n))
     base[aero._VT0] = rng.uniform(-5.0, 40.0, n)  # some strips with Vt < 0
     base[aero._VN0] = rng.uniform(-10.0, 10.0, n)
     base[aero._ALPHA0] = rng.uniform(-0.3, 0.3, n)

@@ -58,7 +58,8 @@ _TWO_PI = 2.0 * math.pi
 _INV_DEG = 1.0 / _DEG
 # rows of the per-strip scratch of one evaluation
 _VT0, _VN0, _ALPHA0, _VT, _VN, _V, _ALPHA, _CL, _CD, _CM, _FLOW = range(11)
-_SCRATCH_ROWS = 11
+#: rows of the scratch of :func:`aero_loads_into`: (SCRATCH_ROWS, strips)
+SCRATCH_ROWS = 11
 #: a pass again at a nearby in-flow turns each strip's flow angle by the small angle between its
 #: old and new velocity, atan(d) = d - d^3/3 + d^5/5 (the next term below 1e-19 of d for
 #: |d| <= this); past it, or off the forward half-plane (Vt <= 0, where atan2 may wrap), atan2
@@ -244,15 +245,11 @@ def solve_inflow(vd, sc, w_t, w_n, t_x, t_n, table, k, rho, area, w_guess, ancho
     return w, iters, True
 
 
-#: the scratch of :func:`aero_loads_into`: (SCRATCH_ROWS, strips)
-SCRATCH_ROWS = _SCRATCH_ROWS
-
-
 @numba.njit(cache=True, error_model="numpy")
 def aero_loads(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out):
     """Aerodynamic loads on both bodies: :func:`aero_loads_into` with a scratch of its own."""
     aero_loads_into(prm, table, x1, R1, v1, w1, x2, R2, v2, w2, wind, w_guess, out,
-                    np.empty((_SCRATCH_ROWS, int(prm[P.STRIPS]))), False)
+                    np.empty((SCRATCH_ROWS, int(prm[P.STRIPS]))), False)
 
 
 @numba.njit(cache=True, error_model="numpy")

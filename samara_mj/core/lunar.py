@@ -36,20 +36,10 @@ def rot_zxz_rows(psi, theta, phi):
             (st * sp, st * cp, ct))
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def rot_zxz_into(psi, theta, phi, R):
-    """Rz(psi) Rx(theta) Rz(phi) written into R (3, 3), angles in rad (no allocation)."""
-    rows = rot_zxz_rows(psi, theta, phi)
-    for i in range(3):
-        R[i, 0], R[i, 1], R[i, 2] = rows[i]
-
-
 @numba.njit(cache=True, error_model="numpy")
 def rot_zxz(psi, theta, phi):
     """Rotation matrix (3, 3) Rz(psi) Rx(theta) Rz(phi), angles in rad."""
-    R = np.empty((3, 3))
-    rot_zxz_into(psi, theta, phi, R)
-    return R
+    return np.array(rot_zxz_rows(psi, theta, phi))
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -71,11 +61,9 @@ def lunar_state(q, m1, m2):
     angular velocities in world axes; a the centripetal accelerations of both c.m.) and the spin
     rate psi_1-dot (rad/s).
     """
-    vec = np.empty((8, 3))
-    rot = np.empty((2, 3, 3))
-    spin = lunar_state_into(q, m1, m2, vec, rot)
-    return (vec[0].copy(), rot[0].copy(), vec[1].copy(), vec[2].copy(), vec[3].copy(),
-            rot[1].copy(), vec[4].copy(), vec[5].copy(), vec[6].copy(), vec[7].copy(), spin)
+    x1, v1, w1, x2, v2, w2, a1, a2, R1, R2, spin = lunar_state_parts(q, m1, m2)
+    return (np.array(x1), np.array(R1), np.array(v1), np.array(w1), np.array(x2), np.array(R2),
+            np.array(v2), np.array(w2), np.array(a1), np.array(a2), spin)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -104,19 +92,6 @@ def lunar_state_parts(q, m1, m2):
     a1 = (-spin * spin * r10, -spin * spin * r11, 0.0)
     a2 = (-spin * spin * r20, -spin * spin * r21, 0.0)
     return x1, v1, w1, x2, v2, w2, a1, a2, R1, R2, spin
-
-
-@numba.njit(cache=True, error_model="numpy")
-def lunar_state_into(q, m1, m2, vec, rot):
-    """:func:`lunar_state_parts` written into arrays: x1, v1, w1, x2, v2, w2, a1, a2 into the
-    rows of vec (8, 3) and R1, R2 into rot (2, 3, 3); returns the spin rate, rad/s."""
-    x1, v1, w1, x2, v2, w2, a1, a2, R1, R2, spin = lunar_state_parts(q, m1, m2)
-    for j in range(3):
-        vec[0, j], vec[1, j], vec[2, j], vec[3, j] = x1[j], v1[j], w1[j], x2[j]
-        vec[4, j], vec[5, j], vec[6, j], vec[7, j] = v2[j], w2[j], a1[j], a2[j]
-        for i in range(3):
-            rot[0, i, j], rot[1, i, j] = R1[i][j], R2[i][j]
-    return spin
 
 
 def spin_of(q: np.ndarray) -> float:
