@@ -12,9 +12,11 @@
 """
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +27,7 @@ from samara_mj.core import units
 from samara_mj.core.config import config_value
 from samara_mj.core.status import Status
 from samara_mj.steady import steady_state
+from samara_mj.steady.solve import TOLERANCE
 from samara_mj.studies.design import design, design_by_matrix, lift_capacity
 from samara_mj.studies.design.common import Targets, base_params
 from samara_mj.studies.figures import FIGURES
@@ -208,13 +211,74 @@ def test_checked_in_figures_are_what_samara_figures_makes_now(tmp_path, capsys):
     assert len([f for f in written if f.endswith(".png")]) == len(FIGURES) == 9
     committed = REPO / "docs" / "figures"
     for spec in FIGURES:
-        # the CSV, message column included, is exactly what the command writes
-        assert (tmp_path / f"{spec.stem}.csv").read_text() == \
-            (committed / f"{spec.stem}.csv").read_text(), f"{spec.stem}.csv is stale"
+        # the CSV, comment lines, header, text and counts exactly, the numbers to round-off
+        now_csv = (tmp_path / f"{spec.stem}.csv").read_text().splitlines()
+        then_csv = (committed / f"{spec.stem}.csv").read_text().splitlines()
+        assert len(now_csv) == len(then_csv), f"{spec.stem}.csv is stale"
+        table = [line for line in then_csv if not line.startswith("#")]
+        header = next(csv.reader(table[:1]))
+        for a, b in zip(now_csv, then_csv):
+            if a.startswith("#") or b.startswith("#") or a == table[0]:
+                assert a == b, f"{spec.stem}.csv is stale"
+                continue
+            for key, x, y in zip(header, *csv.reader([a, b]), strict=True):
+                _same_to_roundoff(_cell(x), _cell(y), f"{spec.stem}.csv {key}", key)
         now = json.loads((tmp_path / f"{spec.stem}.json").read_text())
         then = json.loads((committed / f"{spec.stem}.json").read_text())
-        assert without_timing(now["points"]) == without_timing(then["points"]), spec.stem
+        _same_to_roundoff(without_timing(now["points"]), without_timing(then["points"]),
+                          spec.stem)
     assert (tmp_path / "index.html").read_text() == (committed / "index.html").read_text()
+
+
+#: The figures are the same bit for bit on one machine; on another CPU, with the same library
+#: versions, the compiled kernels, libm and BLAS round differently. Measured between the machine
+#: that wrote the checked-in copies and an AMD EPYC one: the steady states agree to 3e-11
+#: relative, and the stability's return-map multipliers to 3e-5 (a finite difference over 19
+#: revolutions of RK4 lifts round-off to there). Every text, count, flag and label must be the
+#: same; the numbers to ~30x those differences.
+STATE_RTOL, STATE_ATOL = 1e-9, 1e-9  # relative; absolute floor, paper units
+MULTIPLIER_ATOL = 1e-3  # |mu| and arg mu (rad) of a return-map multiplier
+#: stability numbers that follow from a multiplier and the revolution period (compared there);
+#: near neutral, a decay time swings far on a small change of |mu|
+DERIVED = {"rate_1_s", "decay_time_s", "growth_time_s", "frequency_hz", "period_s"}
+NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?")
+
+
+def _cell(text: str):
+    """A CSV cell as the JSON holds it: a number where it reads as one, else the text."""
+    try:
+        return float(text) if text not in ("true", "false", "") else text
+    except ValueError:
+        return text
+
+
+def _same_to_roundoff(now, then, where: str, key: str = "") -> None:
+    """now == then with the tolerances above, recursively over dicts and lists."""
+    if isinstance(then, dict):
+        assert isinstance(now, dict) and set(now) == set(then), f"{where}: keys differ"
+        for k in then:
+            _same_to_roundoff(now[k], then[k], f"{where}/{k}", k)
+    elif isinstance(then, list):
+        assert isinstance(now, list) and len(now) == len(then), f"{where}: lengths differ"
+        for i, (a, b) in enumerate(zip(now, then)):
+            _same_to_roundoff(a, b, f"{where}[{i}]", key)
+    elif isinstance(then, float) and isinstance(now, float):
+        if key in DERIVED:
+            return
+        if key == "residual_norm":  # the Newton's last residual, at its tolerance: noise
+            assert (now <= TOLERANCE) == (then <= TOLERANCE), where
+        elif "multiplier" in key:
+            d = abs(now - then)
+            if key.endswith("arg_rad"):
+                d = min(d, 2.0 * math.pi - d)
+            assert d <= MULTIPLIER_ATOL, f"{where}: {now!r} != {then!r}"
+        else:
+            assert now == pytest.approx(then, rel=STATE_RTOL, abs=STATE_ATOL), where
+    elif isinstance(then, str) and key == "message" and "/stability" in where:
+        # the stability's message quotes its decay and growth times (DERIVED)
+        assert NUMBER.sub("#", now) == NUMBER.sub("#", then), f"{where}: {now!r} != {then!r}"
+    else:
+        assert now == then and type(now) is type(then), f"{where}: {now!r} != {then!r}"
 
 
 # --- design -----------------------------------------------------------------------------------
