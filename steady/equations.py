@@ -601,13 +601,22 @@ def family_jacobian(u, fscale, rows, prm, table, masses, roots, tips, rest, scal
     return J
 
 
-@numba.njit(cache=True, error_model="numpy")
-def walk_distance(u, walk_u):
-    """How far the point u (11,) lies from the polyline through a walk's points walk_u (n, 11),
-    all in the family's coordinates: the least, over its segments, of the largest coordinate
-    difference from the segment's nearest point (inf for fewer than two points)."""
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def walk_distance(u, walk_u, starts, within):
+    """How far the point u (11,) lies from the walks through the points walk_u (n, 11), a walk
+    starting at each point where starts (n,) is True, all in the family's coordinates: the least,
+    over the walks' segments, of the largest coordinate difference from the segment's nearest
+    point, where that is below `within`; else a value of at least `within` (inf where no segment
+    comes that near: those whose ends both lie farther than `within` in ln spin, coordinate 2,
+    are passed over)."""
     best = math.inf
     for k in range(walk_u.shape[0] - 1):
+        if starts[k + 1]:
+            continue
+        a2 = u[2] - walk_u[k, 2]
+        b2 = u[2] - walk_u[k + 1, 2]
+        if (a2 > within and b2 > within) or (a2 < -within and b2 < -within):
+            continue
         num = 0.0
         den = 0.0
         for i in range(u.size):
@@ -667,11 +676,53 @@ def family_remember(back, nback, u):
 
 #: why family_walk stopped
 WALK_STEPS, WALK_COLLAPSED, WALK_RANGE, WALK_SINGULAR, WALK_KINK, WALK_SLACK = 0, 1, 2, 3, 4, 5
+WALK_SLACK_FALLING, WALK_JOINED = 6, 7
+
+
+#: a walk's stretch (float (4,), :func:`new_stretch`): points in a row with a slack cord, the
+#: spin (rad/s) of the last taut point (the first point's while none has been taut), whether a
+#: point has been taut, points in a row on the walks done before
+STRETCH_SLACK, STRETCH_SPIN, STRETCH_TAUT, STRETCH_JOINED = 0, 1, 2, 3
+
+
+@numba.njit(cache=True, nogil=True)
+def new_stretch(taut, spin, stretch):
+    """stretch (4,) written for a walk that starts at a point with spin (rad/s), taut or not."""
+    stretch[STRETCH_SLACK] = 0.0
+    stretch[STRETCH_SPIN] = spin
+    stretch[STRETCH_TAUT] = 1.0 if taut else 0.0
+    stretch[STRETCH_JOINED] = 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def stretch_end(stretch, taut, spin, near, limits):
+    """Update a walk's stretch (4,) with its new point (taut or not, spin rad/s, near: on a walk
+    done before) and say why the walk ends there (WALK_*), or -1. limits (4,) int: WALK_SLACK
+    after limits[0] points in a row with a slack cord; WALK_SLACK_FALLING after limits[1] where
+    the spin has fallen below that of the last taut point (the cords' pull falls with the spin),
+    limits[2] where no point has been taut yet (below the first point's); WALK_JOINED after
+    limits[3] in a row on the walks done before."""
+    if taut:
+        stretch[STRETCH_SLACK] = 0.0
+        stretch[STRETCH_SPIN] = spin
+        stretch[STRETCH_TAUT] = 1.0
+    else:
+        stretch[STRETCH_SLACK] += 1.0
+    slack = stretch[STRETCH_SLACK]
+    if slack >= limits[0]:
+        return WALK_SLACK
+    falling = limits[1] if stretch[STRETCH_TAUT] != 0.0 else limits[2]
+    if slack >= falling and spin < stretch[STRETCH_SPIN]:
+        return WALK_SLACK_FALLING
+    stretch[STRETCH_JOINED] = stretch[STRETCH_JOINED] + 1.0 if near else 0.0
+    if stretch[STRETCH_JOINED] >= limits[3]:
+        return WALK_JOINED
+    return -1
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale, rows, tol,
-                max_iter, step_min, step_max, prm, table, masses, roots, tips, rest, scale, memory,
+def family_walk(u, J, t, h, steps, stretch, limits, walked, walked_starts, join_distance,
+                spin_lo, spin_hi, fscale, rows, tol, max_iter, step_min, step_max, prm, table, masses, roots, tips, rest, scale, memory,
                 Q, SPIN, G3, TAUT, COLLAPSED):
     """Steps of the pseudo-arclength continuation of the held-spin family, compiled (the loop of
     samara_mj.steady.solve.trace): from the point u (11,) with its family Jacobian J
@@ -683,13 +734,14 @@ def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale,
     a corrector of at most 5 iterations, stays after 6-7 and shrinks by 0.7 after more (with a
     fresh Jacobian there). Writes each point to Q (steps, 11) q, SPIN (steps,) its spin rate
     (rad/s), G3 (steps,) the scaled spin torque, TAUT and COLLAPSED (steps,) (all four cords
-    taut; both edge cords slack); stops on a collapse, outside [spin_lo, spin_hi] (rad/s), after
-    slack_steps points in a row with a slack cord (slack: those before this call), where the
-    tangent is singular, or where no step down to step_min corrects (a kink: the caller crosses
-    it).
+    taut; both edge cords slack); stops on a collapse, outside [spin_lo, spin_hi] (rad/s), where
+    :func:`stretch_end` says (a stretch with a slack cord, or one on the walks done before:
+    within join_distance of walked (m, 11), walked_starts (m,), :func:`walk_distance`; stretch
+    (4,), updated in place, carries it from call to call), where the tangent is singular, or
+    where no step down to step_min corrects (a kink: the caller crosses it).
 
-    Returns (why (WALK_*), steps taken, points written, u, J, t, h, slack, evaluations): u, J,
-    t, h where the walk stands (for a kink: the last point and the step it failed at)."""
+    Returns (why (WALK_*), steps taken, points written, u, J, t, h, evaluations): u, J, t, h
+    where the walk stands (for a kink: the last point and the step it failed at)."""
     nfev = 0
     npts = 0
     q = np.empty(11)
@@ -716,13 +768,13 @@ def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale,
                 nfev += 12
                 ok, tn = null_vector(J, t)
                 if not ok:
-                    return WALK_SINGULAR, k, npts, u, J, t, h, slack, nfev
+                    return WALK_SINGULAR, k, npts, u, J, t, h, nfev
                 t = tn
                 fresh = True
                 continue
             h *= 0.5
         if it < 0:
-            return WALK_KINK, k, npts, u, J, t, h, slack, nfev
+            return WALK_KINK, k, npts, u, J, t, h, nfev
         J[:] = Jt
         _family_q(un, fscale, q)
         x1, _, _, x2, _, _, _, _, R1, R2, spin = lunar_state_parts(q, masses[S.M1], masses[S.M2])
@@ -734,24 +786,25 @@ def family_walk(u, J, t, h, steps, slack, slack_steps, spin_lo, spin_hi, fscale,
         COLLAPSED[npts] = ten[0] <= 0.0 and ten[1] <= 0.0
         npts += 1
         if COLLAPSED[npts - 1]:
-            return WALK_COLLAPSED, k + 1, npts, un, J, t, h, slack, nfev
+            return WALK_COLLAPSED, k + 1, npts, un, J, t, h, nfev
         if not spin_lo <= spin <= spin_hi:
-            return WALK_RANGE, k + 1, npts, un, J, t, h, slack, nfev
-        slack = 0 if TAUT[npts - 1] else slack + 1
-        if slack >= slack_steps:
-            return WALK_SLACK, k + 1, npts, un, J, t, h, slack, nfev
+            return WALK_RANGE, k + 1, npts, un, J, t, h, nfev
+        near = walk_distance(un, walked, walked_starts, join_distance) < join_distance
+        why = stretch_end(stretch, TAUT[npts - 1], spin, near, limits)
+        if why >= 0:
+            return why, k + 1, npts, un, J, t, h, nfev
         if it > 7:  # the updated Jacobian has drifted: a fresh one
             J = family_jacobian(un, fscale, rows, prm, table, masses, roots, tips, rest, scale,
                                 memory)
             nfev += 12
         ok, tn = null_vector(J, t)
         if not ok:
-            return WALK_SINGULAR, k + 1, npts, un, J, t, h, slack, nfev
+            return WALK_SINGULAR, k + 1, npts, un, J, t, h, nfev
         t = tn
         nback = family_remember(back, nback, u)
         u = un
         h = min(step_max, h * (1.5 if it <= 5 else 1.0 if it <= 7 else 0.7))
-    return WALK_STEPS, steps, npts, u, J, t, h, slack, nfev
+    return WALK_STEPS, steps, npts, u, J, t, h, nfev
 
 
 @dataclass(frozen=True)
@@ -798,24 +851,24 @@ class PaperSystem:
                               self.masses, self.roots, self.tips, self.rest, self.residual_scale,
                               self.memory)
 
-    def walk(self, u, J, t, h, steps, slack, slack_steps, spin_range, fscale, rows, tol, max_iter,
-             step_min, step_max):
-        """Continuation steps of the held-spin family (compiled; see :func:`family_walk`):
-        (why, steps taken, points (q (n, 11), spin (n,), g3 (n,), taut (n,), collapsed (n,)), u,
-        J, t, h, slack, evaluations)."""
+    def walk(self, u, J, t, h, steps, stretch, limits, walked, walked_starts, join_distance,
+             spin_range, fscale, rows, tol, max_iter, step_min, step_max):
+        """Continuation steps of the held-spin family (compiled; see :func:`family_walk`;
+        stretch (4,) is updated in place): (why, steps taken, points (q (n, 11), spin (n,),
+        g3 (n,), taut (n,), collapsed (n,)), u, J, t, h, evaluations)."""
         Q = np.empty((steps, 11))
         spin = np.empty(steps)
         G3 = np.empty(steps)
         taut = np.empty(steps, dtype=np.bool_)
         collapsed = np.empty(steps, dtype=np.bool_)
-        why, k, n, u, J, t, h, slack, nfev = family_walk(
+        why, k, n, u, J, t, h, nfev = family_walk(
             np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(J, dtype=float),
-            np.ascontiguousarray(t, dtype=float), float(h), int(steps), int(slack),
-            int(slack_steps), float(spin_range[0]),
+            np.ascontiguousarray(t, dtype=float), float(h), int(steps), stretch, limits, walked,
+            walked_starts, float(join_distance), float(spin_range[0]),
             float(spin_range[1]), fscale, rows, float(tol), int(max_iter), float(step_min),
             float(step_max), self.P, self.table, self.masses, self.roots, self.tips, self.rest,
             self.residual_scale, self.memory, Q, spin, G3, taut, collapsed)
-        return why, k, (Q[:n], spin[:n], G3[:n], taut[:n], collapsed[:n]), u, J, t, h, slack, nfev
+        return why, k, (Q[:n], spin[:n], G3[:n], taut[:n], collapsed[:n]), u, J, t, h, nfev
 
     def sub_residual(self, z, q0, cols, zscale, rows):
         """Rows `rows` of :meth:`residual` at q0 with q0[cols] = z * zscale, 1e6 in every row

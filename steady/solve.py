@@ -14,7 +14,8 @@ Cold solve: the branch search.
    torque G3) is followed both ways by pseudo-arclength continuation (quadratic predictor,
    Newton corrector), through folds, over the spin range, until the wing no longer holds
    together (its edge cords slack, or no step corrects), it has stayed slack for SLACK_STEPS
-   points, or the range ends. (Compiled for the paper's system, the same steps.)
+   points (fewer where the spin has fallen meanwhile), it joins a family walked before, or the
+   range ends. (Compiled for the paper's system, the same steps.)
 3. Every sign change of the spin torque along the family is a steady state: the full
    11-unknown Newton polishes it to round-off.
 
@@ -47,8 +48,9 @@ from samara_mj.core.params import Params
 from samara_mj.core.status import Status
 from samara_mj.core.threads import default_threads
 
-from .equations import (WALK_COLLAPSED, WALK_KINK, WALK_RANGE, WALK_SINGULAR, WALK_SLACK,
-                        WALK_STEPS, family_predict, family_remember, new_memory, null_vector,
+from .equations import (WALK_COLLAPSED, WALK_JOINED, WALK_KINK, WALK_RANGE, WALK_SINGULAR,
+                        WALK_SLACK, WALK_SLACK_FALLING, WALK_STEPS, family_predict,
+                        family_remember, new_memory, new_stretch, null_vector, stretch_end,
                         walk_distance)
 from .newton import damped_newton
 
@@ -72,6 +74,20 @@ MAX_STEPS = 160
 #: taut, and no golden family comes back taut after so long a stretch (docs/model.md, section 5;
 #: tests/test_golden.py)
 SLACK_STEPS = 60
+#: ... and after this many where the spin has fallen below that of the walk's last taut point:
+#: walked without a stop, no golden family comes back taut from a slack stretch whose spin fell
+#: at all; every stretch that does is one of rising spin (the cords' pull grows with the spin).
+#: A walk that has not been taut yet (from a slack trial equilibrium) is given more: stopped at
+#: 12 as well, it leaves more of its family unwalked, and a trial equilibrium that lies there
+#: starts a walk of its own, which must wait for the walk it joins (design-a: ~2.5 ms more)
+SLACK_STEPS_FALLING, SLACK_STEPS_FALLING_UNTAUT = 12, 30
+#: a point lies on a family already walked within this largest coordinate offset (the family's
+#: coordinates, ~ relative) from its polyline; a seed there starts no walk, and a walk ends after
+#: JOIN_POINTS points in a row there (what lies beyond has been walked)
+JOIN_DISTANCE, JOIN_POINTS = 0.02, 3
+#: the stops of stretch_end (samara_mj.steady.equations)
+STRETCH_LIMITS = np.array([SLACK_STEPS, SLACK_STEPS_FALLING, SLACK_STEPS_FALLING_UNTAUT,
+                           JOIN_POINTS], dtype=np.int64)
 #: corrector: iterations at most (Newton with Broyden's updates), and the scaled residual that
 #: ends them
 CORRECTOR_ITERATIONS, CORRECTOR_TOL = 10, 1e-8
@@ -483,10 +499,24 @@ class _Parts:
             self.helper.join()
 
 
-def _on_walk(fam: "_Family", q: np.ndarray, walk_u: np.ndarray) -> bool:
-    """Whether q lies on a family already walked, its points walk_u (n, 11) in the family's
-    coordinates (between two of them, to 2 %; compiled: it runs once a trial spin a walk)."""
-    return walk_distance(fam.u(q), walk_u) < 0.02
+@dataclass(frozen=True)
+class Walked:
+    """The points of the walks done, u (m, 11) in the family's coordinates, and starts (m,)
+    True at each walk's first point."""
+
+    u: np.ndarray = field(default_factory=lambda: np.empty((0, 11)))
+    starts: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.bool_))
+
+    def add(self, u: np.ndarray) -> "Walked":
+        """These walks and one more, its points u (n, 11)."""
+        first = np.zeros(len(u), dtype=np.bool_)
+        first[:1] = True
+        return Walked(np.concatenate([self.u, u]), np.concatenate([self.starts, first]))
+
+    def near(self, u: np.ndarray) -> bool:
+        """Whether the point u (11,) lies on a walk done (between two of its points, to
+        JOIN_DISTANCE; compiled)."""
+        return walk_distance(u, self.u, self.starts, JOIN_DISTANCE) < JOIN_DISTANCE
 
 
 # --- the held-spin family, by pseudo-arclength continuation ------------------------------------
@@ -641,44 +671,59 @@ def _across_kink(fam: _Family, u: np.ndarray, t: np.ndarray):
 
 
 #: why a walk ended, by the code of the compiled walk (samara_mj.steady.equations.WALK_*)
-WALK_ENDS = {WALK_STEPS: "the step limit",
+WALK_ENDS = {WALK_STEPS: "the step limit", WALK_JOINED: "it joins a family walked before",
              WALK_COLLAPSED: "the wing collapses (its edge cords go slack)",
              WALK_RANGE: "the end of the spin range", WALK_SINGULAR: "singular",
-             WALK_SLACK: f"the wing stays slack ({SLACK_STEPS} points in a row with a slack cord)"}
+             WALK_SLACK: f"the wing stays slack ({SLACK_STEPS} points in a row with a slack cord)",
+             WALK_SLACK_FALLING: "the wing stays slack as the spin falls "
+                                 f"({SLACK_STEPS_FALLING} points in a row with a slack cord, "
+                                 f"{SLACK_STEPS_FALLING_UNTAUT} before any point is taut)"}
 FAILS = "the wing no longer holds together (the continuation fails)"
 
 
-def _stop(pt: FamilyPoint, spin_range, slack: int) -> tuple[str | None, int]:
-    """Why a walk ends at its new point pt (None: it goes on), and its count of points in a row
-    with a slack cord, slack before pt."""
+def _stop(pt: FamilyPoint, u, spin_range, stretch: np.ndarray, walked: Walked) -> str | None:
+    """Why a walk ends at its new point pt, u (11,) in the family's coordinates (None: it goes
+    on); its stretch (4,) is updated in place
+    (:func:`samara_mj.steady.equations.stretch_end`)."""
     if pt.collapsed:
-        return WALK_ENDS[WALK_COLLAPSED], slack
+        return WALK_ENDS[WALK_COLLAPSED]
     if not spin_range[0] <= pt.spin <= spin_range[1]:
-        return WALK_ENDS[WALK_RANGE], slack
-    slack = 0 if pt.taut else slack + 1
-    return (WALK_ENDS[WALK_SLACK] if slack >= SLACK_STEPS else None), slack
+        return WALK_ENDS[WALK_RANGE]
+    why = stretch_end(stretch, pt.taut, pt.spin, walked.near(u), STRETCH_LIMITS)
+    return WALK_ENDS[why] if why >= 0 else None
 
 
-def _accept(fam: _Family, pts: list, un, g, J, t, spin_range, slack: int, fresh: bool):
+def _first_stretch(pt: FamilyPoint) -> np.ndarray:
+    """The stretch (4,) of a walk that starts at pt (see :func:`_stop`)."""
+    stretch = np.empty(4)
+    new_stretch(pt.taut, pt.spin, stretch)
+    return stretch
+
+
+def _accept(fam: _Family, pts: list, un, g, J, t, spin_range, stretch, walked: Walked,
+            fresh: bool):
     """Add the point un (its full residual g) to the walk pts; (why the walk ends there or None,
-    slack count, Jacobian, tangent): a fresh Jacobian where `fresh`, the tangent from J along t."""
+    Jacobian, tangent): a fresh Jacobian where `fresh`, the tangent from J along t; its stretch
+    (4,) is updated in place (see :func:`_stop`)."""
     pt = fam.point(un, g)
     pts.append(pt)
-    why, slack = _stop(pt, spin_range, slack)
+    why = _stop(pt, un, spin_range, stretch, walked)
     if why is not None:
-        return why, slack, J, t
+        return why, J, t
     if fresh:
         J, _ = fam.jac(un, g[fam.rows])
     t_new = _tangent(J, t)
     if t_new is None:
-        return WALK_ENDS[WALK_SINGULAR], slack, J, t
-    return None, slack, J, t_new
+        return WALK_ENDS[WALK_SINGULAR], J, t
+    return None, J, t_new
 
 
-def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[float, float]
-          ) -> tuple[list[FamilyPoint], str]:
-    """Follow the family from q0 in the direction of rising (+1) or falling (-1) omega_z1;
-    returns the points (q0 first) and why it stopped."""
+def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[float, float],
+          walked: Walked | None = None) -> tuple[list[FamilyPoint], str]:
+    """Follow the family from q0 in the direction of rising (+1) or falling (-1) omega_z1,
+    until it ends or joins one of the walks done before, `walked`; returns the points (q0 first)
+    and why it stopped."""
+    walked = Walked() if walked is None else walked
     u = fam.u(q0)
     g = fam.full(u)
     pts = [fam.point(u, g)]
@@ -689,8 +734,8 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
     if t is None:
         return pts, "singular at the start"
     if hasattr(fam.system, "walk"):
-        return _trace_compiled(fam, u, J, t, pts, spin_range)
-    h, slack = STEP_FIRST, 0
+        return _trace_compiled(fam, u, J, t, pts, spin_range, walked)
+    h, stretch = STEP_FIRST, _first_stretch(pts[0])
     back, nback = np.empty((2, u.size)), 0  # the predictor's points before u
     up = np.empty(u.size)
     for _ in range(MAX_STEPS):
@@ -720,7 +765,7 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
             kinked = True
         un, g, J, iterations = step
         # after more than 7 corrector iterations the updated Jacobian has drifted: a fresh one
-        why, slack, J, t = _accept(fam, pts, un, g, J, t, spin_range, slack, iterations > 7)
+        why, J, t = _accept(fam, pts, un, g, J, t, spin_range, stretch, walked, iterations > 7)
         if why is not None:
             return pts, why
         # the family's curve does not run on through a kink: the predictor's history starts past it
@@ -730,14 +775,15 @@ def trace(fam: _Family, q0: np.ndarray, direction: float, spin_range: tuple[floa
     return pts, WALK_ENDS[WALK_STEPS]
 
 
-def _trace_compiled(fam: _Family, u, J, t, pts: list, spin_range
+def _trace_compiled(fam: _Family, u, J, t, pts: list, spin_range, walked: Walked
                     ) -> tuple[list[FamilyPoint], str]:
     """The loop of :func:`trace` in the system's compiled walk; back here only to cross a kink
     (the trust-region solve of :func:`_across_kink`), with the same steps and ends."""
-    h, left, slack = STEP_FIRST, MAX_STEPS, 0
+    h, left, stretch = STEP_FIRST, MAX_STEPS, _first_stretch(pts[0])
     while True:
-        why, k, (Q, spins, G3, taut, collapsed), u, J, t, h, slack, nfev = fam.system.walk(
-            u, J, t, h, left, slack, SLACK_STEPS, spin_range, fam.scale, fam.rows, CORRECTOR_TOL,
+        why, k, (Q, spins, G3, taut, collapsed), u, J, t, h, nfev = fam.system.walk(
+            u, J, t, h, left, stretch, STRETCH_LIMITS, walked.u, walked.starts, JOIN_DISTANCE,
+            spin_range, fam.scale, fam.rows, CORRECTOR_TOL,
             CORRECTOR_ITERATIONS, STEP_MIN, STEP_MAX)
         fam.nfev += nfev
         left -= k
@@ -751,7 +797,7 @@ def _trace_compiled(fam: _Family, u, J, t, pts: list, spin_range
         if resumed is None:
             return pts, FAILS
         un, g, J, _ = resumed
-        why, slack, J, t = _accept(fam, pts, un, g, J, t, spin_range, slack, False)
+        why, J, t = _accept(fam, pts, un, g, J, t, spin_range, stretch, walked, False)
         if why is not None:
             return pts, why
         u = un
@@ -785,14 +831,14 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
     spin_range = tuple(r * guess_sink / p.rotor_radius for r in TIP_SPEED_RATIO_RANGE)
     nfev = 0
     walks: list[list[FamilyPoint]] = []
-    walks_u: list[np.ndarray] = []  # each walk's points in the family's coordinates
+    walked = Walked()  # the walks' points in the family's coordinates
     ends: list[tuple[str, str]] = []
 
     fresh = getattr(system, "fresh", lambda: system)  # a copy with its own in-flow memory
 
-    def walk_from(q0, direction):
+    def walk_from(q0, direction, walked):
         family = _Family(p, fresh())
-        points, why = trace(family, q0, direction, spin_range)
+        points, why = trace(family, q0, direction, spin_range, walked)
         return points, why, family.nfev
 
     def polish_walk(walk, sub):
@@ -817,15 +863,16 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
         for i in range(len(SEED_SPINS)):
             q0, n = parts.seed(i)
             nfev += n
-            if q0 is None or any(_on_walk(fam, q0, w) for w in walks_u):
+            if q0 is None or walked.near(fam.u(q0)):
                 continue
             for direction in (-1.0, 1.0):  # the caller takes the first, the helper the second
-                parts.post(("walk", i, direction), lambda d=direction, q=q0: walk_from(q, d))
+                parts.post(("walk", i, direction),
+                           lambda d=direction, q=q0, w=walked: walk_from(q, d, w))
             (down, why_down, n_down), (up, why_up, n_up) = (
                 parts.result(("walk", i, d)) for d in (-1.0, 1.0))
             nfev += n_down + n_up
             walks.append(down[::-1] + up[1:])
-            walks_u.append(fam.u_of_points(walks[-1]))
+            walked = walked.add(fam.u_of_points(walks[-1]))
             ends.append((why_down, why_up))
             if threaded:  # its roots are polished by a thread that is free, beside the search
                 parts.post(("polish", len(walks) - 1),

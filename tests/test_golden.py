@@ -35,30 +35,35 @@ def test_the_tolerances_are_the_ones_declared():
 @pytest.mark.parametrize("label, name, overrides", CASES, ids=[c[0] for c in CASES])
 def test_no_golden_family_comes_back_taut_after_the_slack_stretch_a_walk_stops_at(
         label, name, overrides, monkeypatch):
-    # the walks run here without the limit (to the step limit, as they did before it): every
-    # stretch of points with a slack cord that a walk crosses to taut cords again is shorter
-    # than SLACK_STEPS, so stopping there loses no point where a steady state could lie
+    # the walks run here without the slack stops (to the step limit, as they did before them):
+    # past the point where a stop would end a walk (SLACK_STEPS points in a row with a slack cord;
+    # SLACK_STEPS_FALLING where the spin has fallen since the last taut point), no point of any
+    # walk is taut again, so stopping there loses no point where a steady state could lie
+    import numpy as np
+
     from samara_mj.core.config import load_params
     from samara_mj.steady import equations, solve
 
-    limit = solve.SLACK_STEPS
-    monkeypatch.setattr(solve, "SLACK_STEPS", solve.MAX_STEPS + 1)
+    limits = solve.STRETCH_LIMITS.copy()
+    limits[3] = solve.MAX_STEPS + 1  # these walks are alone: nothing to join
+    monkeypatch.setattr(solve, "STRETCH_LIMITS",
+                        np.full(4, solve.MAX_STEPS + 1, dtype=np.int64))
     p = load_params(name, list(overrides))
     system = equations.build(p)
     _, sink = solve.first_guess_rates(p)
     spins = tuple(r * sink / p.rotor_radius for r in solve.TIP_SPEED_RATIO_RANGE)
-    walked = 0
+    walked, stopped = 0, 0
     for q0, _ in solve.equilibria(p, system):
         if q0 is None:
             continue
         for direction in (-1.0, 1.0):
             points, _ = solve.trace(solve._Family(p, system), q0, direction, spins)
             walked += len(points)
-            slack = 0
-            for pt in points:
-                if pt.taut:
-                    assert slack < limit, (label, direction, slack)
-                    slack = 0
-                else:
-                    slack += 1
-    assert walked > 100
+            stretch = np.empty(4)
+            equations.new_stretch(points[0].taut, points[0].spin, stretch)
+            for k, pt in enumerate(points[1:], start=1):
+                if equations.stretch_end(stretch, pt.taut, pt.spin, False, limits) >= 0:
+                    stopped += 1
+                    assert not any(later.taut for later in points[k + 1:]), (label, direction, k)
+                    break
+    assert walked > 100 and stopped > 0

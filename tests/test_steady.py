@@ -292,13 +292,48 @@ def test_the_compiled_walk_takes_the_python_walks_steps(name, direction):
 
 
 def test_a_walk_ends_where_the_wing_has_stayed_slack():
-    # model-5lb's family below its stalled state runs on with a slack diagonal, never taut
-    # again: the walk stops SLACK_STEPS points into it rather than at the step limit
-    from samara_mj.steady.solve import SLACK_STEPS
+    # model-5lb's family below its stalled state runs on with a slack diagonal as the spin
+    # falls, never taut again: the walk stops SLACK_STEPS_FALLING points into it rather than at
+    # the step limit
+    from samara_mj.steady.solve import SLACK_STEPS_FALLING as N
 
     (points, why, _), _ = _walk_both("model-5lb", -1.0, {"walk"})
-    assert "stays slack" in why
-    assert not any(pt.taut for pt in points[-SLACK_STEPS:]) and points[-SLACK_STEPS - 1].taut
+    assert "stays slack as the spin falls" in why
+    assert not any(pt.taut for pt in points[-N:]) and points[-N - 1].taut
+    assert points[-1].spin < points[-N - 1].spin
+
+
+def test_a_walk_that_meets_a_family_walked_before_ends_there():
+    # model-1.5lb's trial equilibrium at 0.6 of the first-guess spin lies on its family beyond
+    # where the first walk stopped (slack, the spin falling): walked up, it meets the first walk
+    # and ends JOIN_POINTS points into it, the compiled walk and Python's point for point
+    from samara_mj.steady import solve
+
+    p = params("model-1.5lb")
+    system = equations.build(p)
+    _, sink = solve.first_guess_rates(p)
+    spins = tuple(r * sink / p.rotor_radius for r in solve.TIP_SPEED_RATIO_RANGE)
+    seeds = [q for q, _ in solve.equilibria(p, system) if q is not None]
+    fam = solve._Family(p, system)
+    down, _ = solve.trace(fam, seeds[0], -1.0, spins)
+    up, _ = solve.trace(fam, seeds[0], 1.0, spins)
+    walked = solve.Walked().add(fam.u_of_points(down[::-1] + up[1:]))
+    q0 = next(q for q in seeds[1:] if not walked.near(fam.u(q)))
+    walks = []
+    for s in (system, _Uncompiled(system, {"walk"})):
+        system.memory[equations.INFLOW] = math.nan
+        f = solve._Family(p, s)
+        walks.append((*solve.trace(f, q0, 1.0, spins, walked), f.nfev))
+    (a, why_a, n_a), (b, why_b, n_b) = walks
+    assert why_a == why_b == "it joins a family walked before" and n_a == n_b
+    assert len(a) == len(b) <= 20
+    assert all(walked.near(fam.u(pt.q)) for pt in a[-solve.JOIN_POINTS:])
+    assert not walked.near(fam.u(a[-solve.JOIN_POINTS - 1].q))
+    for x, y in zip(a, b):
+        assert np.array_equal(x.q, y.q) and (x.g3, x.taut) == (y.g3, y.taut)
+    # walked alone, the same walk runs on along the family walked before
+    alone, why = solve.trace(solve._Family(p, system), q0, 1.0, spins)
+    assert len(alone) > 2 * len(a) and why != why_a
 
 
 @pytest.mark.parametrize("name", ["model-5lb", "model-17lb"])
@@ -346,24 +381,73 @@ def test_the_branch_search_is_the_same_with_or_without_its_helper_thread(monkeyp
 
 
 def test_walk_distance_is_the_largest_coordinate_offset_from_the_nearest_segment():
-    # whether a trial's equilibrium lies on a family already walked: a point on a segment is at
-    # 0, one beside it at its offset, one beyond the ends at its distance from the end point
+    # whether a point lies on a family already walked: a point on a segment is at 0, one beside
+    # it at its offset, one beyond the ends at its distance from the end point; no segment joins
+    # the last point of one walk to the first of the next; segments farther than `within` in the
+    # spin coordinate (u2) are passed over
     from samara_mj.steady.equations import walk_distance
 
     walk = np.zeros((3, 11))
     walk[1, 0], walk[2, 0], walk[2, 1] = 1.0, 1.0, 2.0  # along u0, then along u1
+    one = np.array([True, False, False])
     u = np.zeros(11)
     u[0] = 0.25
-    assert walk_distance(u, walk) == 0.0
+    assert walk_distance(u, walk, one, 1.0) == 0.0
     u[3] = 0.015  # beside the first segment: the largest coordinate difference
-    assert walk_distance(u, walk) == pytest.approx(0.015, rel=1e-12)
+    assert walk_distance(u, walk, one, 1.0) == pytest.approx(0.015, rel=1e-12)
     v = np.zeros(11)
     v[0], v[1] = 1.0 + 0.03, 1.2  # beside the second segment, 0.03 off along u0
-    assert walk_distance(v, walk) == pytest.approx(0.03, rel=1e-12)
+    assert walk_distance(v, walk, one, 1.0) == pytest.approx(0.03, rel=1e-12)
     w = np.zeros(11)
     w[0] = -0.5  # before the first point: clipped to it
-    assert walk_distance(w, walk) == pytest.approx(0.5, rel=1e-12)
-    assert walk_distance(u, walk[:1]) == math.inf  # no segment
+    assert walk_distance(w, walk, one, 1.0) == pytest.approx(0.5, rel=1e-12)
+    assert walk_distance(u, walk[:1], one[:1], 1.0) == math.inf  # no segment
+    # two walks, (0 -> 1 along u0) and (1 -> 1 + 2 u1): no segment between them
+    two = np.array([True, False, True, False])
+    walks = np.zeros((4, 11))
+    walks[1, 0], walks[2, 0], walks[3, 0], walks[3, 1] = 1.0, 1.0, 1.0, 2.0
+    assert walk_distance(v, walks, two, 1.0) == pytest.approx(0.03, rel=1e-12)
+    walks[2, 0] = 5.0  # the second walk now starts far off: v is near neither walk
+    assert walk_distance(v, walks, two, 1.0) > 0.5
+    # the spin coordinate: a point 0.5 beyond both ends of every segment in u2
+    x = np.zeros(11)
+    x[2] = 0.5
+    assert walk_distance(x, walk, one, 0.1) == math.inf  # passed over
+    assert walk_distance(x, walk, one, 1.0) == pytest.approx(0.5, rel=1e-12)
+
+
+def test_a_walks_stretch_ends_it_by_the_counts_it_is_given():
+    # stretch_end: points in a row with a slack cord end a walk after limits[0]; after limits[1]
+    # where the spin has fallen below the last taut point's (limits[2] before any point is
+    # taut); points in a row on a walk done before end it after limits[3]
+    from samara_mj.steady.equations import (WALK_JOINED, WALK_SLACK, WALK_SLACK_FALLING,
+                                            new_stretch, stretch_end)
+
+    limits = np.array([6, 2, 4, 3], dtype=np.int64)
+    s = np.empty(4)
+
+    def run(start_taut, points):
+        new_stretch(start_taut, 10.0, s)
+        for k, (taut, spin, near) in enumerate(points):
+            why = stretch_end(s, taut, spin, near, limits)
+            if why >= 0:
+                return why, k
+        return -1, len(points)
+
+    slack_rising = [(False, 10.0 + k, False) for k in range(8)]
+    assert run(True, slack_rising) == (WALK_SLACK, 5)  # the 6th slack point
+    slack_falling = [(False, 10.0 - k, False) for k in range(1, 8)]
+    assert run(True, slack_falling) == (WALK_SLACK_FALLING, 1)  # the 2nd
+    assert run(False, slack_falling) == (WALK_SLACK_FALLING, 3)  # the 4th: never taut
+    # a taut point resets the count and the spin it is measured from
+    assert run(True, [(False, 9.0, False), (True, 5.0, False), (False, 6.0, False),
+                      (False, 4.0, False)]) == (WALK_SLACK_FALLING, 3)
+    # the spin must have fallen below the last taut point's, not merely fall
+    assert run(True, [(False, 12.0, False), (False, 11.0, False), (False, 10.5, False)]) == \
+        (-1, 3)
+    near = [(True, 10.0, True), (True, 10.0, True), (True, 10.0, False), (True, 10.0, True),
+            (True, 10.0, True), (True, 10.0, True)]
+    assert run(True, near) == (WALK_JOINED, 5)  # three in a row, the count broken once
 
 
 def test_the_compiled_geometric_start_is_start_from():
