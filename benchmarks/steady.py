@@ -21,10 +21,12 @@ import statistics
 import sys
 import time
 
+import numpy as np
+
 from samara_mj.core import units
 from samara_mj.core.config import BUILTIN_NAMES, config_value, load_params, update_params
 from samara_mj.core.threads import default_threads
-from samara_mj.steady import paper, steady_state
+from samara_mj.steady import paper, solve, steady_state
 from samara_mj.steady.solve import x_scale
 
 from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
@@ -60,6 +62,30 @@ def _residual_s(r, repeats: int = 2000) -> float:
     for _ in range(repeats):
         system.jacobian(r.q, steps, None, central=False)
     return (time.perf_counter() - t) / (12 * repeats)
+
+
+def _stops_line(overrides: list[str]) -> str:
+    """What the walks' stops save (docs/model.md, section 5): each built-in's branch search with
+    them and with them off (every walk on to its step limit, the spin range or a collapse), its
+    evaluations both ways, and whether the steady states found are the same (1e-9)."""
+    counts, same = [], True
+    kept = solve.STRETCH_LIMITS
+    for name in BUILTIN_NAMES:
+        p = load_params(name, TRIAL_WING.get(name, []) + overrides)
+        found = []
+        for limits in (kept, np.full(4, solve.MAX_STEPS + 1, dtype=np.int64)):
+            solve.STRETCH_LIMITS = limits
+            try:
+                found.append(solve.branch_search(p, paper.system(p)))
+            finally:
+                solve.STRETCH_LIMITS = kept
+        a, b = found
+        counts.append(f"{name} {a.nfev}/{b.nfev}")
+        same &= len(a.roots) == len(b.roots) and all(
+            np.allclose(x, y, rtol=1e-9, atol=1e-12) for x, y in zip(a.roots, b.roots))
+    return (f"the walks' stops (slack cords, the spin falling, a family walked before): "
+            f"evaluations of the branch search with them / without: {', '.join(counts)}; "
+            f"the same steady states both ways: {'yes' if same else 'NO'}")
 
 
 def main(argv=None) -> int:
@@ -151,6 +177,7 @@ def main(argv=None) -> int:
           f"evaluation (median over the built-ins; the search compiled, {helper}); at that rate "
           f"{COLD_TARGET_S * 1e3:g} ms is {COLD_TARGET_S / wall:.0f} evaluations, and the "
           f"searches take {min(evals)}-{max(evals)}")
+    print(_stops_line(a.overrides))
     for name, wing in TRIAL_WING.items():
         print(f"{name} has no wing in its file: solved with the trial wing {', '.join(wing)}")
     for f in failed:
