@@ -30,6 +30,7 @@ from samara_mj.sim.batch import DropCase, default_threads, run_batch
 from samara_mj.sim.detect import SPREAD_CONE, SPREAD_SPIN
 from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.steady import steady_branches, steady_state
+from samara_mj.steady.stability import NEUTRAL_RATE
 from samara_mj.studies import dispersion as ds
 
 DOCS = Path(__file__).resolve().parent
@@ -215,10 +216,22 @@ def drop_sections() -> list[str]:
         else:
             dtext, ttext = str(d.status), "-"
         sink, spin, cone = _descent(a)
-        mode = a.stability.least_damped.describe() if a.stability is not None else "-"
+        mode = "-"
+        if a.stability is not None:
+            least = a.stability.least_damped
+            mode = f"{least.describe()} (1 - abs mu {1.0 - abs(least.multiplier):.1e} a revolution)"
         out.append(f"| {name} | {sink:.2f}, {spin:.2f}, {cone:.2f} | {newton:.1e} | {ttext} | "
                    f"{dtext} | {mode} |")
     out.append("")
+    out.append("The least damped mode comes from the return map over whole revolutions, by finite "
+               "differences (`steady/stability.py`): its multiplier mu is resolved to about 3e-5 "
+               "(the difference between two CPUs' runs of the same code, "
+               "`tests/test_sweep_design.py`). A mode whose 1 - abs mu a revolution is near that "
+               "is neutral within the resolution: its decay time (thousands of seconds) is good to "
+               "its order of magnitude only, and it could as well grow as slowly; the verdict does "
+               "not turn on it, since a growth slower than an e-fold in "
+               f"{1 / NEUTRAL_RATE:.0f} s counts as neutral (`NEUTRAL_RATE`, a state with one "
+               "is stable, marked marginal).\n")
     for name, d in notes:
         out.append(f"{name}: the drop is not in lunar rotation by the drop's tolerances after "
                    f"{d.sim_time:.0f} s; its message: \"{d.message}\". Its last window's "
