@@ -109,8 +109,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args_list = list(sys.argv[1:] if argv is None else argv)
         args = build_parser().parse_args(args_list)
         if args.compiles and not numba_cache.is_warm():  # before the command loads its kernels
-            _write_err("samara: compiling the aerodynamic kernels once (about 40 s on two "
-                       "cores; later runs load them from the cache)\n")
+            _write_err("samara: compiling the aerodynamic kernels once (about a minute on "
+                       "two cores; later runs load them from the cache)\n")
         return int(parsers.run(args))
     except (ConfigError, BadInput) as err:
         _write_err(f"samara: error: {err}\n")
