@@ -679,40 +679,60 @@ WALK_STEPS, WALK_COLLAPSED, WALK_RANGE, WALK_SINGULAR, WALK_KINK, WALK_SLACK = 0
 WALK_SLACK_FALLING, WALK_JOINED = 6, 7
 
 
-#: a walk's stretch (float (4,), :func:`new_stretch`): points in a row with a slack cord, the
+#: a walk's stretch (float (5,), :func:`new_stretch`): points in a row with a slack cord, the
 #: spin (rad/s) of the last taut point (the first point's while none has been taut), whether a
-#: point has been taut, points in a row on the walks done before
-STRETCH_SLACK, STRETCH_SPIN, STRETCH_TAUT, STRETCH_JOINED = 0, 1, 2, 3
+#: point has been taut, points in a row on the walks done before, and the slack's deepest depth
+#: in the slack stretch so far (the least relative cord stretch, :func:`slack_depth`; NaN while
+#: the cords are taut)
+STRETCH_SLACK, STRETCH_SPIN, STRETCH_TAUT, STRETCH_JOINED, STRETCH_DEPTH = 0, 1, 2, 3, 4
+STRETCH_SIZE = 5
 
 
 @numba.njit(cache=True, nogil=True)
-def new_stretch(taut, spin, stretch):
-    """stretch (4,) written for a walk that starts at a point with spin (rad/s), taut or not."""
+def slack_depth(q, masses, roots, tips, rest):
+    """The least relative stretch of the four cords at the state q (11,): negative where one is
+    slack, and then how deep the slackest is (:func:`samara_mj.core.cords.least_stretch`)."""
+    x1, _, _, x2, _, _, _, _, R1, R2, _ = lunar_state_parts(q, masses[S.M1], masses[S.M2])
+    return cords.least_stretch(roots, tips, rest, x1, R1, x2, R2)
+
+
+@numba.njit(cache=True, nogil=True)
+def new_stretch(taut, spin, depth, stretch):
+    """stretch (5,) written for a walk that starts at a point with spin (rad/s), taut or not
+    (slack to depth, :func:`slack_depth`)."""
     stretch[STRETCH_SLACK] = 0.0
     stretch[STRETCH_SPIN] = spin
     stretch[STRETCH_TAUT] = 1.0 if taut else 0.0
     stretch[STRETCH_JOINED] = 0.0
+    stretch[STRETCH_DEPTH] = math.nan if taut else depth
 
 
 @numba.njit(cache=True, nogil=True)
-def stretch_end(stretch, taut, spin, near, limits):
-    """Update a walk's stretch (4,) with its new point (taut or not, spin rad/s, near: on a walk
-    done before) and say why the walk ends there (WALK_*), or -1. limits (4,) int: WALK_SLACK
-    after limits[0] points in a row with a slack cord; WALK_SLACK_FALLING after limits[1] where
-    the spin has fallen below that of the last taut point (the cords' pull falls with the spin),
-    limits[2] where no point has been taut yet (below the first point's); WALK_JOINED after
-    limits[3] in a row on the walks done before."""
+def stretch_end(stretch, taut, spin, depth, near, limits):
+    """Update a walk's stretch (5,) with its new point (taut or not, spin rad/s, the slack's
+    depth, near: on a walk done before) and say why the walk ends there (WALK_*), or -1. A slack
+    stretch ends a walk only at a point where the slack is the deepest of the stretch so far: one
+    that is closing on taut again (from a slack start, or past its deepest point) runs on, as the
+    stretches do that turn taut again when walked on (limits (4,)
+    int: WALK_SLACK after limits[0] points in a row with a slack cord; WALK_SLACK_FALLING after
+    limits[1] where the spin has fallen below that of the last taut point (the cords' pull falls
+    with the spin), limits[2] where no point has been taut yet (below the first point's);
+    WALK_JOINED after limits[3] in a row on the walks done before)."""
     if taut:
         stretch[STRETCH_SLACK] = 0.0
         stretch[STRETCH_SPIN] = spin
         stretch[STRETCH_TAUT] = 1.0
+        stretch[STRETCH_DEPTH] = math.nan
     else:
+        if not depth > stretch[STRETCH_DEPTH]:  # (NaN: the stretch's first point)
+            stretch[STRETCH_DEPTH] = depth
         stretch[STRETCH_SLACK] += 1.0
     slack = stretch[STRETCH_SLACK]
-    if slack >= limits[0]:
+    deeper = depth <= stretch[STRETCH_DEPTH]  # at its deepest yet (False while taut: NaN)
+    if slack >= limits[0] and deeper:
         return WALK_SLACK
     falling = limits[1] if stretch[STRETCH_TAUT] != 0.0 else limits[2]
-    if slack >= falling and spin < stretch[STRETCH_SPIN]:
+    if slack >= falling and spin < stretch[STRETCH_SPIN] and deeper:
         return WALK_SLACK_FALLING
     stretch[STRETCH_JOINED] = stretch[STRETCH_JOINED] + 1.0 if near else 0.0
     if stretch[STRETCH_JOINED] >= limits[3]:
@@ -722,8 +742,8 @@ def stretch_end(stretch, taut, spin, near, limits):
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def family_walk(u, J, t, h, steps, stretch, limits, walked, walked_starts, join_distance,
-                spin_lo, spin_hi, fscale, rows, tol, max_iter, step_min, step_max, prm, table, masses, roots, tips, rest, scale, memory,
-                Q, SPIN, G3, TAUT, COLLAPSED):
+                spin_lo, spin_hi, fscale, rows, tol, max_iter, step_min, step_max, prm, table,
+                masses, roots, tips, rest, scale, memory, Q, SPIN, G3, TAUT, COLLAPSED, DEPTH):
     """Steps of the pseudo-arclength continuation of the held-spin family, compiled (the loop of
     samara_mj.steady.solve.trace): from the point u (11,) with its family Jacobian J
     (len(rows), 11) and unit tangent t (11,), at most `steps` steps starting at step length h.
@@ -734,10 +754,11 @@ def family_walk(u, J, t, h, steps, stretch, limits, walked, walked_starts, join_
     a corrector of at most 5 iterations, stays after 6-7 and shrinks by 0.7 after more (with a
     fresh Jacobian there). Writes each point to Q (steps, 11) q, SPIN (steps,) its spin rate
     (rad/s), G3 (steps,) the scaled spin torque, TAUT and COLLAPSED (steps,) (all four cords
-    taut; both edge cords slack); stops on a collapse, outside [spin_lo, spin_hi] (rad/s), where
-    :func:`stretch_end` says (a stretch with a slack cord, or one on the walks done before:
-    within join_distance of walked (m, 11), walked_starts (m,), :func:`walk_distance`; stretch
-    (4,), updated in place, carries it from call to call), where the tangent is singular, or
+    taut; both edge cords slack), DEPTH (steps,) the slack's depth (:func:`slack_depth`); stops
+    on a collapse, outside [spin_lo, spin_hi] (rad/s), where :func:`stretch_end` says (a stretch
+    with a slack cord, or one on the walks done before: within join_distance of walked (m, 11),
+    walked_starts (m,), :func:`walk_distance`; stretch (5,), updated in place, carries it from
+    call to call), where the tangent is singular, or
     where no step down to step_min corrects (a kink: the caller crosses it).
 
     Returns (why (WALK_*), steps taken, points written, u, J, t, h, evaluations): u, J, t, h
@@ -784,13 +805,14 @@ def family_walk(u, J, t, h, steps, stretch, limits, walked, walked_starts, join_
         G3[npts] = g[2]
         TAUT[npts] = ten[0] > 0.0 and ten[1] > 0.0 and ten[2] > 0.0 and ten[3] > 0.0
         COLLAPSED[npts] = ten[0] <= 0.0 and ten[1] <= 0.0
+        DEPTH[npts] = slack_depth(q, masses, roots, tips, rest)
         npts += 1
         if COLLAPSED[npts - 1]:
             return WALK_COLLAPSED, k + 1, npts, un, J, t, h, nfev
         if not spin_lo <= spin <= spin_hi:
             return WALK_RANGE, k + 1, npts, un, J, t, h, nfev
         near = walk_distance(un, walked, walked_starts, join_distance) < join_distance
-        why = stretch_end(stretch, TAUT[npts - 1], spin, near, limits)
+        why = stretch_end(stretch, TAUT[npts - 1], spin, DEPTH[npts - 1], near, limits)
         if why >= 0:
             return why, k + 1, npts, un, J, t, h, nfev
         if it > 7:  # the updated Jacobian has drifted: a fresh one
@@ -854,21 +876,23 @@ class PaperSystem:
     def walk(self, u, J, t, h, steps, stretch, limits, walked, walked_starts, join_distance,
              spin_range, fscale, rows, tol, max_iter, step_min, step_max):
         """Continuation steps of the held-spin family (compiled; see :func:`family_walk`;
-        stretch (4,) is updated in place): (why, steps taken, points (q (n, 11), spin (n,),
-        g3 (n,), taut (n,), collapsed (n,)), u, J, t, h, evaluations)."""
+        stretch (5,) is updated in place): (why, steps taken, points (q (n, 11), spin (n,),
+        g3 (n,), taut (n,), collapsed (n,), depth (n,)), u, J, t, h, evaluations)."""
         Q = np.empty((steps, 11))
         spin = np.empty(steps)
         G3 = np.empty(steps)
         taut = np.empty(steps, dtype=np.bool_)
         collapsed = np.empty(steps, dtype=np.bool_)
+        depth = np.empty(steps)
         why, k, n, u, J, t, h, nfev = family_walk(
             np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(J, dtype=float),
             np.ascontiguousarray(t, dtype=float), float(h), int(steps), stretch, limits, walked,
             walked_starts, float(join_distance), float(spin_range[0]),
             float(spin_range[1]), fscale, rows, float(tol), int(max_iter), float(step_min),
             float(step_max), self.P, self.table, self.masses, self.roots, self.tips, self.rest,
-            self.residual_scale, self.memory, Q, spin, G3, taut, collapsed)
-        return why, k, (Q[:n], spin[:n], G3[:n], taut[:n], collapsed[:n]), u, J, t, h, nfev
+            self.residual_scale, self.memory, Q, spin, G3, taut, collapsed, depth)
+        return (why, k, (Q[:n], spin[:n], G3[:n], taut[:n], collapsed[:n], depth[:n]), u, J, t,
+                h, nfev)
 
     def sub_residual(self, z, q0, cols, zscale, rows):
         """Rows `rows` of :meth:`residual` at q0 with q0[cols] = z * zscale, 1e6 in every row
@@ -915,9 +939,9 @@ class PaperSystem:
                            self.residual_scale, self.memory, float(aero_scale))
 
 
-def build(p: Params) -> PaperSystem:
-    """Pack a configuration for the paper's residual."""
-    P, table = aero.pack(p)
+def pack_bodies(p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The two bodies and their cords as the residual takes them: masses (S_SIZE,) (masses,
+    inertias, gravity, cord stiffness), root sites, tip sites, rest lengths (:func:`cords.pack`)."""
     roots, tips, rest = cords.pack(p)
     masses = np.zeros(S_SIZE)
     masses[S.M1], masses[S.M2] = p.body_mass, p.tip_mass
@@ -925,6 +949,13 @@ def build(p: Params) -> PaperSystem:
     masses[S.I2:S.I2 + 3] = geometry.tip_mass_inertia(p)
     masses[S.G] = p.gravity
     masses[S.K] = p.cord_stiffness
+    return masses, roots, tips, rest
+
+
+def build(p: Params) -> PaperSystem:
+    """Pack a configuration for the paper's residual."""
+    P, table = aero.pack(p)
+    masses, roots, tips, rest = pack_bodies(p)
     scale = np.full(11, p.weight)
     scale[MOMENT_ROWS] = p.weight * p.rotor_radius
     return PaperSystem(p, P, table, masses, roots, tips, rest, scale, new_memory(p))

@@ -50,8 +50,8 @@ from samara_mj.core.threads import default_threads
 
 from .equations import (WALK_COLLAPSED, WALK_JOINED, WALK_KINK, WALK_RANGE, WALK_SINGULAR,
                         WALK_SLACK, WALK_SLACK_FALLING, WALK_STEPS, family_predict,
-                        family_remember, new_memory, new_stretch, null_vector, stretch_end,
-                        walk_distance)
+                        STRETCH_SIZE, family_remember, new_memory, new_stretch, null_vector,
+                        pack_bodies, slack_depth, stretch_end, walk_distance)
 from .newton import damped_newton
 
 ResidualFn = Callable[[np.ndarray], np.ndarray]
@@ -70,14 +70,16 @@ TIP_SPEED_RATIO_RANGE = (0.15, 15.0)
 STEP_FIRST, STEP_MIN, STEP_MAX = 0.05, 1e-3, 0.25
 #: at most this many continuation steps each way
 MAX_STEPS = 160
-#: a walk ends after this many points in a row with a slack cord: a steady state needs all four
-#: taut, and no golden family comes back taut after so long a stretch (docs/model.md, section 5;
-#: tests/test_golden.py)
+#: a walk ends after this many points in a row with a slack cord (a steady state needs all four
+#: taut), at a point where the slack is the deepest of the stretch yet: a stretch closing on taut
+#: (from a slack start, or past its deepest point) runs on, as those do that turn taut again.
+#: These stops are rules of thumb: walked without them, no family of the golden cases turns taut
+#: again past them (tests/test_golden.py), and on 24 wings drawn around the built-ins the search
+#: finds the same steady states with them (tests/test_steady.py; docs/model.md, section 5)
 SLACK_STEPS = 60
-#: ... and after this many where the spin has fallen below that of the walk's last taut point:
-#: walked without a stop, no golden family comes back taut from a slack stretch whose spin fell
-#: at all; every stretch that does is one of rising spin (the cords' pull grows with the spin).
-#: A walk that has not been taut yet (from a slack trial equilibrium) is given more: stopped at
+#: ... and after this many where the spin has fallen below that of the walk's last taut point
+#: (the cords' pull falls with the spin: in those walks, no such stretch turns taut again). A
+#: walk that has not been taut yet (from a slack trial equilibrium) is given more: stopped at
 #: 12 as well, it leaves more of its family unwalked, and a trial equilibrium that lies there
 #: starts a walk of its own, which must wait for the walk it joins (design-a: ~2.5 ms more)
 SLACK_STEPS_FALLING, SLACK_STEPS_FALLING_UNTAUT = 12, 30
@@ -523,14 +525,16 @@ class Walked:
 @dataclass(frozen=True)
 class FamilyPoint:
     """A point of the held-spin family: q (11,), spin (rad/s), the scaled spin torque G3,
-    whether all four cords are taut, and whether both edge cords are slack (the wing has
-    collapsed; a diagonal alone going slack is a kink the family passes through)."""
+    whether all four cords are taut, whether both edge cords are slack (the wing has collapsed;
+    a diagonal alone going slack is a kink the family passes through), and the slack's depth
+    (the least relative cord stretch: negative where a cord is slack)."""
 
     q: np.ndarray
     spin: float
     g3: float
     taut: bool
     collapsed: bool = False
+    depth: float = math.nan
 
 
 def family_scale(p: Params) -> np.ndarray:
@@ -551,6 +555,7 @@ class _Family:
         self.scale = family_scale(p)
         self.rows = NO_SPIN
         self.nfev = 0
+        self.bodies = pack_bodies(p)  # what a point's slack depth is computed from
 
     def q(self, u):
         q = u * self.scale
@@ -583,7 +588,8 @@ class _Family:
         g = self.full(u) if g is None else g
         _, _, tensions = self.evaluate(q)
         return FamilyPoint(q, spin_of(q), float(g[2]), bool(np.all(tensions > 0.0)),
-                           bool(tensions[0] <= 0.0 and tensions[1] <= 0.0))
+                           bool(tensions[0] <= 0.0 and tensions[1] <= 0.0),
+                           float(slack_depth(q, *self.bodies)))
 
     def jac(self, u, f0=None):
         """DF (10, 11) by forward differences, and F(u) (10,)."""
@@ -683,20 +689,20 @@ FAILS = "the wing no longer holds together (the continuation fails)"
 
 def _stop(pt: FamilyPoint, u, spin_range, stretch: np.ndarray, walked: Walked) -> str | None:
     """Why a walk ends at its new point pt, u (11,) in the family's coordinates (None: it goes
-    on); its stretch (4,) is updated in place
+    on); its stretch (5,) is updated in place
     (:func:`samara_mj.steady.equations.stretch_end`)."""
     if pt.collapsed:
         return WALK_ENDS[WALK_COLLAPSED]
     if not spin_range[0] <= pt.spin <= spin_range[1]:
         return WALK_ENDS[WALK_RANGE]
-    why = stretch_end(stretch, pt.taut, pt.spin, walked.near(u), STRETCH_LIMITS)
+    why = stretch_end(stretch, pt.taut, pt.spin, pt.depth, walked.near(u), STRETCH_LIMITS)
     return WALK_ENDS[why] if why >= 0 else None
 
 
 def _first_stretch(pt: FamilyPoint) -> np.ndarray:
-    """The stretch (4,) of a walk that starts at pt (see :func:`_stop`)."""
-    stretch = np.empty(4)
-    new_stretch(pt.taut, pt.spin, stretch)
+    """The stretch (5,) of a walk that starts at pt (see :func:`_stop`)."""
+    stretch = np.empty(STRETCH_SIZE)
+    new_stretch(pt.taut, pt.spin, pt.depth, stretch)
     return stretch
 
 
@@ -704,7 +710,7 @@ def _accept(fam: _Family, pts: list, un, g, J, t, spin_range, stretch, walked: W
             fresh: bool):
     """Add the point un (its full residual g) to the walk pts; (why the walk ends there or None,
     Jacobian, tangent): a fresh Jacobian where `fresh`, the tangent from J along t; its stretch
-    (4,) is updated in place (see :func:`_stop`)."""
+    (5,) is updated in place (see :func:`_stop`)."""
     pt = fam.point(un, g)
     pts.append(pt)
     why = _stop(pt, un, spin_range, stretch, walked)
@@ -781,14 +787,14 @@ def _trace_compiled(fam: _Family, u, J, t, pts: list, spin_range, walked: Walked
     (the trust-region solve of :func:`_across_kink`), with the same steps and ends."""
     h, left, stretch = STEP_FIRST, MAX_STEPS, _first_stretch(pts[0])
     while True:
-        why, k, (Q, spins, G3, taut, collapsed), u, J, t, h, nfev = fam.system.walk(
+        why, k, (Q, spins, G3, taut, collapsed, depth), u, J, t, h, nfev = fam.system.walk(
             u, J, t, h, left, stretch, STRETCH_LIMITS, walked.u, walked.starts, JOIN_DISTANCE,
             spin_range, fam.scale, fam.rows, CORRECTOR_TOL,
             CORRECTOR_ITERATIONS, STEP_MIN, STEP_MAX)
         fam.nfev += nfev
         left -= k
-        pts.extend(FamilyPoint(q, float(w), float(g3), bool(a), bool(c))
-                   for q, w, g3, a, c in zip(Q, spins, G3, taut, collapsed))
+        pts.extend(FamilyPoint(q, float(w), float(g3), bool(a), bool(c), float(s))
+                   for q, w, g3, a, c, s in zip(Q, spins, G3, taut, collapsed, depth))
         if why != WALK_KINK:
             return pts, WALK_ENDS[why]
         # a kink the corrector did not cross: as trace does, settle the structure beyond it

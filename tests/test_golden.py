@@ -37,8 +37,9 @@ def test_no_golden_family_comes_back_taut_after_the_slack_stretch_a_walk_stops_a
         label, name, overrides, monkeypatch):
     # the walks run here without the slack stops (to the step limit, as they did before them):
     # past the point where a stop would end a walk (SLACK_STEPS points in a row with a slack cord;
-    # SLACK_STEPS_FALLING where the spin has fallen since the last taut point), no point of any
-    # walk is taut again, so stopping there loses no point where a steady state could lie
+    # SLACK_STEPS_FALLING where the spin has fallen since the last taut point; either only at a
+    # point where the slack is the deepest of its stretch yet), no point of any walk is taut again, so
+    # stopping there loses no point where a steady state could lie
     import numpy as np
 
     from samara_mj.core.config import load_params
@@ -59,10 +60,11 @@ def test_no_golden_family_comes_back_taut_after_the_slack_stretch_a_walk_stops_a
         for direction in (-1.0, 1.0):
             points, _ = solve.trace(solve._Family(p, system), q0, direction, spins)
             walked += len(points)
-            stretch = np.empty(4)
-            equations.new_stretch(points[0].taut, points[0].spin, stretch)
+            stretch = np.empty(equations.STRETCH_SIZE)
+            equations.new_stretch(points[0].taut, points[0].spin, points[0].depth, stretch)
             for k, pt in enumerate(points[1:], start=1):
-                if equations.stretch_end(stretch, pt.taut, pt.spin, False, limits) >= 0:
+                if equations.stretch_end(stretch, pt.taut, pt.spin, pt.depth, False,
+                                         limits) >= 0:
                     stopped += 1
                     assert not any(later.taut for later in points[k + 1:]), (label, direction, k)
                     break

@@ -419,34 +419,47 @@ def test_walk_distance_is_the_largest_coordinate_offset_from_the_nearest_segment
 def test_a_walks_stretch_ends_it_by_the_counts_it_is_given():
     # stretch_end: points in a row with a slack cord end a walk after limits[0]; after limits[1]
     # where the spin has fallen below the last taut point's (limits[2] before any point is
-    # taut); points in a row on a walk done before end it after limits[3]
-    from samara_mj.steady.equations import (WALK_JOINED, WALK_SLACK, WALK_SLACK_FALLING,
-                                            new_stretch, stretch_end)
+    # taut); either only at a point where the slack is the deepest of its stretch yet; points in
+    # a row on a walk done before end it after limits[3]
+    from samara_mj.steady.equations import (STRETCH_SIZE, WALK_JOINED, WALK_SLACK,
+                                            WALK_SLACK_FALLING, new_stretch, stretch_end)
 
     limits = np.array([6, 2, 4, 3], dtype=np.int64)
-    s = np.empty(4)
+    s = np.empty(STRETCH_SIZE)
 
-    def run(start_taut, points):
-        new_stretch(start_taut, 10.0, s)
-        for k, (taut, spin, near) in enumerate(points):
-            why = stretch_end(s, taut, spin, near, limits)
+    def run(start_taut, points, start_depth=-0.01):
+        new_stretch(start_taut, 10.0, 0.0 if start_taut else start_depth, s)
+        for k, (taut, spin, depth, near) in enumerate(points):
+            why = stretch_end(s, taut, spin, depth, near, limits)
             if why >= 0:
                 return why, k
         return -1, len(points)
 
-    slack_rising = [(False, 10.0 + k, False) for k in range(8)]
+    deepening = [-1e-4 * (k + 1) for k in range(8)]  # slack, deeper at every point
+    slack_rising = [(False, 10.0 + k, deepening[k], False) for k in range(8)]
     assert run(True, slack_rising) == (WALK_SLACK, 5)  # the 6th slack point
-    slack_falling = [(False, 10.0 - k, False) for k in range(1, 8)]
+    slack_falling = [(False, 10.0 - k, deepening[k], False) for k in range(1, 8)]
     assert run(True, slack_falling) == (WALK_SLACK_FALLING, 1)  # the 2nd
-    assert run(False, slack_falling) == (WALK_SLACK_FALLING, 3)  # the 4th: never taut
+    # never taut: the 4th, the depth measured from the first point's
+    assert run(False, [(False, 10.0 - k, -0.01 - 1e-4 * k, False) for k in range(1, 8)]) == \
+        (WALK_SLACK_FALLING, 3)
     # a taut point resets the count and the spin it is measured from
-    assert run(True, [(False, 9.0, False), (True, 5.0, False), (False, 6.0, False),
-                      (False, 4.0, False)]) == (WALK_SLACK_FALLING, 3)
+    assert run(True, [(False, 9.0, -1e-4, False), (True, 5.0, 0.0, False),
+                      (False, 6.0, -1e-4, False), (False, 4.0, -2e-4, False)]) == \
+        (WALK_SLACK_FALLING, 3)
     # the spin must have fallen below the last taut point's, not merely fall
-    assert run(True, [(False, 12.0, False), (False, 11.0, False), (False, 10.5, False)]) == \
-        (-1, 3)
-    near = [(True, 10.0, True), (True, 10.0, True), (True, 10.0, False), (True, 10.0, True),
-            (True, 10.0, True), (True, 10.0, True)]
+    assert run(True, [(False, 12.0, -1e-4, False), (False, 11.0, -2e-4, False),
+                      (False, 10.5, -3e-4, False)]) == (-1, 3)
+    # slack that only closes on taut (from a slack start, shallower at every point) runs on,
+    # falling or not, however long
+    closing = [(False, 10.0 - 0.1 * k, -0.01 + 1e-4 * k, False) for k in range(1, 40)]
+    assert run(False, closing) == (-1, 39)
+    # ... and a stretch past its deepest point runs on until it is deeper again
+    depths = [-1e-3, -8e-4, -6e-4, -4e-4, -2e-4, -3e-4, -5e-4, -1.2e-3]
+    back = [(False, 10.0 + k, d, False) for k, d in enumerate(depths)]
+    assert run(True, back) == (WALK_SLACK, 7)
+    near = [(True, 10.0, 0.0, True), (True, 10.0, 0.0, True), (True, 10.0, 0.0, False),
+            (True, 10.0, 0.0, True), (True, 10.0, 0.0, True), (True, 10.0, 0.0, True)]
     assert run(True, near) == (WALK_JOINED, 5)  # three in a row, the count broken once
 
 
@@ -507,3 +520,55 @@ def test_the_walks_predictor_follows_the_curve_through_its_last_points():
         assert np.array_equal(up, u + step * t)
     nback = equations.family_remember(back, 2, u)  # the oldest point drops out
     assert nback == 2 and np.array_equal(back, [on(0.1), on(0.2)])
+
+
+def test_the_walks_stops_lose_no_steady_state_of_varied_wings(monkeypatch):
+    # the slack, falling-spin and join stops only cut walks short where nothing more is found:
+    # on 24 wings drawn around the built-ins (span +-20 %, tip mass +-30 %, c.g. 10-45 % of the
+    # chord; seeded), the branch search finds the same steady states with the stops as with
+    # every walk run on to its step limit, the range or a collapse (1e-9); every taut point the
+    # walks run on reach lies on the stopped walks (to JOIN_DISTANCE); and the stops save
+    # evaluations overall
+    from samara_mj.core.config import BUILTIN_NAMES, config_value, load_params
+    from samara_mj.steady import paper, solve
+
+    trial = {"design-a": ["wing.span_in=10", "wing.tip_mass_lbm=0.15", "wing.tip_cg_pct_chord=20"],
+             "design-b": ["wing.span_in=11", "wing.tip_mass_lbm=0.2", "wing.tip_cg_pct_chord=20"]}
+    trace = solve.trace
+    halves: list = []
+
+    def recorded(fam, q0, direction, spin_range, walked=None):
+        points, why = trace(fam, q0, direction, spin_range, walked)
+        halves.append(points)
+        return points, why
+
+    monkeypatch.setattr(solve, "trace", recorded)
+    rng = np.random.default_rng(7)
+    found, with_stops, without = 0, 0, 0
+    for k in range(24):
+        name = BUILTIN_NAMES[k % len(BUILTIN_NAMES)]
+        base = load_params(name, trial.get(name, []))
+        p = load_params(name, trial.get(name, []) + [
+            f"wing.span_in={config_value(base, 'wing.span_in') * rng.uniform(0.8, 1.2):.3f}",
+            f"wing.tip_mass_lbm={config_value(base, 'wing.tip_mass_lbm') * rng.uniform(0.7, 1.3):.4f}",
+            f"wing.tip_cg_pct_chord={rng.uniform(10.0, 45.0):.1f}"])
+        fam = solve._Family(p, paper.system(p))
+        halves.clear()
+        a = solve.branch_search(p, paper.system(p))
+        stopped = solve.Walked()
+        for points in halves:
+            stopped = stopped.add(fam.u_of_points(points))
+        halves.clear()
+        with monkeypatch.context() as m:
+            m.setattr(solve, "STRETCH_LIMITS", np.full(4, solve.MAX_STEPS + 1, dtype=np.int64))
+            b = solve.branch_search(p, paper.system(p))
+        assert len(a.roots) == len(b.roots), (name, k)
+        for x, y in zip(a.roots, b.roots):
+            assert np.allclose(x, y, rtol=1e-9, atol=1e-12), (name, k)
+        for points in halves:
+            for pt in points:
+                assert not pt.taut or stopped.near(fam.u(pt.q)), (name, k, pt.spin)
+        found += len(a.roots)
+        with_stops += a.nfev
+        without += b.nfev
+    assert found >= 12 and with_stops < 0.85 * without

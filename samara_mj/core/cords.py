@@ -22,15 +22,22 @@ def pack(p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _pull(root_sites, tip_sites, rest, stiffness, x1, R1, x2, R2, i):
-    """Cord i of :func:`cord_loads_parts`: (its tension N, its force on the root (3-tuple, world,
-    N; 0 when slack), and the root's and the tip's attachment from their c.m. (world, m))."""
+def _span(root_sites, tip_sites, x1, R1, x2, R2, i):
+    """Cord i from its root to its tip attachment: (the span (3-tuple, world, m), the root's and
+    the tip's attachment from their c.m. (world, m))."""
     a, b = CORD_ROOT[i], CORD_TIP[i]
     ra = mv_parts(R1, root_sites[a, 0], root_sites[a, 1], root_sites[a, 2])
     rb = mv_parts(R2, tip_sites[b, 0], tip_sites[b, 1], tip_sites[b, 2])
-    d0 = (x2[0] + rb[0]) - (x1[0] + ra[0])
-    d1 = (x2[1] + rb[1]) - (x1[1] + ra[1])
-    d2 = (x2[2] + rb[2]) - (x1[2] + ra[2])
+    d = ((x2[0] + rb[0]) - (x1[0] + ra[0]), (x2[1] + rb[1]) - (x1[1] + ra[1]),
+         (x2[2] + rb[2]) - (x1[2] + ra[2]))
+    return d, ra, rb
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _pull(root_sites, tip_sites, rest, stiffness, x1, R1, x2, R2, i):
+    """Cord i of :func:`cord_loads_parts`: (its tension N, its force on the root (3-tuple, world,
+    N; 0 when slack), and the root's and the tip's attachment from their c.m. (world, m))."""
+    (d0, d1, d2), ra, rb = _span(root_sites, tip_sites, x1, R1, x2, R2, i)
     length = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
     stretch = length - rest[i]
     t = stiffness * stretch if stretch > 0.0 else 0.0
@@ -50,6 +57,17 @@ def _add_pull(acc, t, f, ra, rb):
             acc[6] - f0, acc[7] - f1, acc[8] - f2,
             acc[9] - (rb[1] * f2 - rb[2] * f1), acc[10] - (rb[2] * f0 - rb[0] * f2),
             acc[11] - (rb[0] * f1 - rb[1] * f0))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def least_stretch(root_sites, tip_sites, rest, x1, R1, x2, R2):
+    """The least relative stretch, (length - rest) / rest, of the four cords: negative where one
+    is slack, and then how deep the slackest is (the arguments as :func:`cord_loads_parts`')."""
+    least = math.inf
+    for i in range(4):
+        (d0, d1, d2), _, _ = _span(root_sites, tip_sites, x1, R1, x2, R2, i)
+        least = min(least, (math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2) - rest[i]) / rest[i])
+    return least
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
