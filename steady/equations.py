@@ -758,8 +758,8 @@ def family_walk(u, J, t, h, steps, stretch, limits, walked, walked_starts, join_
     on a collapse, outside [spin_lo, spin_hi] (rad/s), where :func:`stretch_end` says (a stretch
     with a slack cord, or one on the walks done before: within join_distance of walked (m, 11),
     walked_starts (m,), :func:`walk_distance`; stretch (5,), updated in place, carries it from
-    call to call), where the tangent is singular, or
-    where no step down to step_min corrects (a kink: the caller crosses it).
+    call to call), where the tangent is singular, or where no step down to step_min corrects (a
+    kink: the caller crosses it).
 
     Returns (why (WALK_*), steps taken, points written, u, J, t, h, evaluations): u, J, t, h
     where the walk stands (for a kink: the last point and the step it failed at)."""
@@ -805,7 +805,7 @@ def family_walk(u, J, t, h, steps, stretch, limits, walked, walked_starts, join_
         G3[npts] = g[2]
         TAUT[npts] = ten[0] > 0.0 and ten[1] > 0.0 and ten[2] > 0.0 and ten[3] > 0.0
         COLLAPSED[npts] = ten[0] <= 0.0 and ten[1] <= 0.0
-        DEPTH[npts] = slack_depth(q, masses, roots, tips, rest)
+        DEPTH[npts] = cords.least_stretch(roots, tips, rest, x1, R1, x2, R2)  # (slack_depth)
         npts += 1
         if COLLAPSED[npts - 1]:
             return WALK_COLLAPSED, k + 1, npts, un, J, t, h, nfev

@@ -48,9 +48,9 @@ from samara_mj.core.params import Params
 from samara_mj.core.status import Status
 from samara_mj.core.threads import default_threads
 
-from .equations import (WALK_COLLAPSED, WALK_JOINED, WALK_KINK, WALK_RANGE, WALK_SINGULAR,
-                        WALK_SLACK, WALK_SLACK_FALLING, WALK_STEPS, family_predict,
-                        STRETCH_SIZE, family_remember, new_memory, new_stretch, null_vector,
+from .equations import (STRETCH_SIZE, WALK_COLLAPSED, WALK_JOINED, WALK_KINK, WALK_RANGE,
+                        WALK_SINGULAR, WALK_SLACK, WALK_SLACK_FALLING, WALK_STEPS,
+                        family_predict, family_remember, new_memory, new_stretch, null_vector,
                         pack_bodies, slack_depth, stretch_end, walk_distance)
 from .newton import damped_newton
 
