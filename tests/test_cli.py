@@ -295,6 +295,65 @@ def test_console_script_steady_json():
     assert d["converged"] is True
 
 
+# --- the program's exit (cli.run) -------------------------------------------------------------
+
+_RUN = ("import atexit, json, os, sys, threading, time\nfrom samara_mj.cli import run\n{setup}\n"
+        "sys.argv = ['samara'] + {argv!r}\nrun()\n")
+
+
+def _program(tmp_path, argv, setup="", env=None) -> subprocess.CompletedProcess:
+    """cli.run() as the program, in a fresh interpreter, after the lines `setup`."""
+    return subprocess.run([sys.executable, "-c", _RUN.format(setup=setup, argv=list(argv))],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                          env={**os.environ, **(env or {})})
+
+
+_SEEN = ("atexit.register(lambda: open('seen', 'w').write(json.dumps("
+         "[os.environ.get('MUJOCO_GL'), 'glfw' in sys.modules])))")
+
+
+@pytest.mark.slow  # fresh interpreters
+def test_the_program_runs_the_exit_handlers_and_keeps_what_it_printed(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    proc = subprocess.run([sys.executable, "-c", _RUN.format(setup=_SEEN, argv=["defaults",
+                          "--json"])], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=600, env=env)
+    assert proc.returncode == EXIT_OK and proc.stderr == ""
+    assert "keys" in json.loads(proc.stdout)  # all of it: flushed before the process ended
+    # an exit handler registered before the command ran, ran after it
+    assert json.loads((tmp_path / "seen").read_text()) == ["disable", False]
+    # a command that draws nothing never loads MuJoCo's OpenGL context (GLFW)
+    (tmp_path / "seen").unlink()
+    proc = subprocess.run([sys.executable, "-c", _RUN.format(setup=_SEEN, argv=["mjcf",
+                          "model-5lb", "-o", "m.xml"])], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600, env=env)
+    assert proc.returncode == EXIT_OK, proc.stderr
+    assert json.loads((tmp_path / "seen").read_text()) == ["disable", False]
+    assert (tmp_path / "m.xml").read_text().startswith("<mujoco")
+    # the user's own choice of OpenGL backend stands
+    proc = _program(tmp_path, ["defaults"], setup=_SEEN, env={"MUJOCO_GL": "egl"})
+    assert proc.returncode == EXIT_OK
+    assert json.loads((tmp_path / "seen").read_text())[0] == "egl"
+
+
+@pytest.mark.slow  # fresh interpreters
+def test_the_program_exits_with_each_commands_code(tmp_path):
+    proc = _program(tmp_path, ["--version"])  # argparse's own exit
+    assert proc.returncode == EXIT_OK and proc.stdout.startswith("samara_mj ")
+    proc = _program(tmp_path, ["steady", "model-5lb", "--method", "nope"])
+    assert proc.returncode == EXIT_BAD_INPUT and proc.stdout == ""
+    assert len(proc.stderr.strip().splitlines()) == 1 and "nope" in proc.stderr
+
+
+@pytest.mark.slow  # fresh interpreters
+def test_the_program_waits_for_a_thread_that_still_runs(tmp_path):
+    late = ("threading.Thread(target=lambda: (time.sleep(0.5), "
+            "open('late', 'w').write('done'))).start()")
+    proc = _program(tmp_path, ["defaults", "--json"], setup=late)
+    assert proc.returncode == EXIT_OK and "keys" in json.loads(proc.stdout)
+    assert (tmp_path / "late").read_text() == "done"
+
+
 # --- what a command loads ----------------------------------------------------------------------
 
 _LOADED = ("import json, sys\nfrom samara_mj.cli import main\ncode = main({argv!r})\n"

@@ -8,11 +8,13 @@ one JSON object on stdout. Set SAMARA_DEBUG=1 to see the traceback of an interna
 from __future__ import annotations
 
 import argparse
+import atexit
 import errno
 import os
 import signal
 import sys
-from typing import Sequence
+import threading
+from typing import NoReturn, Sequence
 
 from samara_mj import __version__
 from samara_mj.core import numba_cache
@@ -86,8 +88,13 @@ def _debug() -> bool:
     return os.environ.get("SAMARA_DEBUG", "").strip().lower() in ("1", "true", "yes", "on")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+def main(argv: Sequence[str] | None = None, *, process: bool = False) -> int:
+    """Run the command line; returns the exit code.
+
+    process : True when main() is the program (:func:`run`), not a call from Python: a command
+        that draws nothing then tells MuJoCo, unless MUJOCO_GL says otherwise, to skip its
+        OpenGL context (loading GLFW is ~40 ms of a start).
+    """
     if sys.stdout is None or sys.stderr is None:  # started with stdout (or stderr) closed
         if sys.stderr is not None:
             _write_err("samara: error: standard output is closed; nothing can be printed\n")
@@ -108,6 +115,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args_list = list(sys.argv[1:] if argv is None else argv)
         args = build_parser().parse_args(args_list)
+        if process and args.command != "view":
+            os.environ.setdefault("MUJOCO_GL", "disable")
         if args.compiles and not numba_cache.is_warm():  # before the command loads its kernels
             _write_err("samara: compiling the aerodynamic kernels once (about a minute on "
                        "two cores; later runs load them from the cache)\n")
@@ -154,4 +163,32 @@ def main(argv: Sequence[str] | None = None) -> int:
                 pass
 
 
-__all__ = ["Terminated", "build_parser", "main"]
+def run() -> NoReturn:
+    """The ``samara`` program: :func:`main`, then an exit without the interpreter's teardown.
+
+    Freeing every module and object at exit (numba's compiled libraries among them) takes ~0.1 s
+    of a ~1 s command. Once main() has returned, the exit handlers have run and both streams are
+    flushed, nothing is left to keep, so the process ends there; while another thread still runs
+    it exits the usual way, which waits for it.
+    """
+    try:
+        code = main(process=True)
+    except SystemExit as stop:  # argparse: --help, --version, a usage error (already printed)
+        code = stop.code
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):
+        _write_err(f"{code}\n")
+        code = EXIT_FAILED
+    if threading.active_count() > 1:
+        sys.exit(code)
+    atexit._run_exitfuncs()  # what the interpreter's exit would run first (logging, rerun)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):  # a closed pipe: nothing more to say
+            code = code or EXIT_FAILED
+    os._exit(code)
+
+
+__all__ = ["Terminated", "build_parser", "main", "run"]

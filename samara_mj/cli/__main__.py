@@ -1,6 +1,4 @@
 """``python -m samara_mj.cli``: the same as the ``samara`` command."""
-import sys
+from . import run
 
-from . import main
-
-sys.exit(main())
+run()
