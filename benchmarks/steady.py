@@ -25,6 +25,7 @@ import numpy as np
 
 from samara_mj.core import units
 from samara_mj.core.config import BUILTIN_NAMES, config_value, load_params, update_params
+from samara_mj.core.lunar import body_euler
 from samara_mj.core.threads import default_threads
 from samara_mj.steady import paper, solve, steady_state
 from samara_mj.steady.solve import x_scale
@@ -64,28 +65,51 @@ def _residual_s(r, repeats: int = 2000) -> float:
     return (time.perf_counter() - t) / (12 * repeats)
 
 
-def _stops_line(overrides: list[str]) -> str:
-    """What the walks' stops save (docs/model.md, section 5): each built-in's branch search with
-    them and with them off (every walk on to its step limit, the spin range or a collapse), its
-    evaluations both ways, and whether the steady states found are the same (1e-9)."""
+def _both_ways(overrides: list[str], name: str, other) -> tuple[str, bool]:
+    """Each built-in's branch search as it is and with the module global `name` of
+    samara_mj.steady.solve set to `other`: ("config nfev/nfev, ...", whether the steady states
+    found are the same both ways, in sink, spin and cone to 1e-9, as the golden table pins them)."""
     counts, same = [], True
-    kept = solve.STRETCH_LIMITS
-    for name in BUILTIN_NAMES:
-        p = load_params(name, TRIAL_WING.get(name, []) + overrides)
+    kept = getattr(solve, name)
+    for config in BUILTIN_NAMES:
+        p = load_params(config, TRIAL_WING.get(config, []) + overrides)
         found = []
-        for limits in (kept, np.full(4, solve.MAX_STEPS + 1, dtype=np.int64)):
-            solve.STRETCH_LIMITS = limits
+        for value in (kept, other):
+            setattr(solve, name, value)
             try:
                 found.append(solve.branch_search(p, paper.system(p)))
             finally:
-                solve.STRETCH_LIMITS = kept
+                setattr(solve, name, kept)
         a, b = found
-        counts.append(f"{name} {a.nfev}/{b.nfev}")
+        counts.append(f"{config} {a.nfev}/{b.nfev}")
         same &= len(a.roots) == len(b.roots) and all(
-            np.allclose(x, y, rtol=1e-9, atol=1e-12) for x, y in zip(a.roots, b.roots))
+            np.allclose(_sink_spin_cone(x), _sink_spin_cone(y), rtol=1e-9, atol=0.0)
+            for x, y in zip(a.roots, b.roots))
+    return ", ".join(counts), same
+
+
+def _sink_spin_cone(q: np.ndarray) -> np.ndarray:
+    """(sink m/s, spin rad/s, cone rad) of a root q (11,)."""
+    _, cone, spin = body_euler(np.ascontiguousarray(q[0:3], dtype=float))
+    return np.array([q[3], spin, cone])
+
+
+def _stops_line(overrides: list[str]) -> str:
+    """What the walks' stops save (docs/model.md, section 5): each built-in's branch search with
+    them and with them off (every walk on to its step limit, the spin range or a collapse)."""
+    counts, same = _both_ways(overrides, "STRETCH_LIMITS",
+                              np.full(4, solve.MAX_STEPS + 1, dtype=np.int64))
     return (f"the walks' stops (slack cords, the spin falling, a family walked before): "
-            f"evaluations of the branch search with them / without: {', '.join(counts)}; "
+            f"evaluations of the branch search with them / without: {counts}; "
             f"the same steady states both ways: {'yes' if same else 'NO'}")
+
+
+def _corrector_line(overrides: list[str]) -> str:
+    """What settling the walk's points to CORRECTOR_TOL (1e-6) rather than 1e-8 saves."""
+    counts, same = _both_ways(overrides, "CORRECTOR_TOL", 1e-8)
+    return (f"the walk's points settled to {solve.CORRECTOR_TOL:g} of the weight: evaluations of "
+            f"the branch search / with 1e-8: {counts}; the same steady states both ways: "
+            f"{'yes' if same else 'NO'}")
 
 
 def main(argv=None) -> int:
@@ -178,6 +202,7 @@ def main(argv=None) -> int:
           f"{COLD_TARGET_S * 1e3:g} ms is {COLD_TARGET_S / wall:.0f} evaluations, and the "
           f"searches take {min(evals)}-{max(evals)}")
     print(_stops_line(a.overrides))
+    print(_corrector_line(a.overrides))
     for name, wing in TRIAL_WING.items():
         print(f"{name} has no wing in its file: solved with the trial wing {', '.join(wing)}")
     for f in failed:
