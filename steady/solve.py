@@ -17,7 +17,9 @@ Cold solve: the branch search.
    points (fewer where the spin has fallen meanwhile), it joins a family walked before, or the
    range ends. (Compiled for the paper's system, the same steps.)
 3. Every sign change of the spin torque along the family is a steady state: the full
-   11-unknown Newton polishes it to round-off.
+   11-unknown Newton polishes it to round-off, kept inside its pair of points (a start found
+   there by regula falsi where the Newton leaves it), the pair split around a root that crosses
+   the other way, and held-spin points put into a dip of the spin torque (:func:`polish_walk`).
 
 For the paper's system the trials, the walks each way and the polish of each walk's roots are
 parts that the caller and a helper thread (:class:`_Parts`, where there is a second core) take
@@ -48,7 +50,7 @@ from samara_mj.core.params import Params
 from samara_mj.core.status import Status
 from samara_mj.core.threads import default_threads
 
-from .equations import (STRETCH_SIZE, WALK_COLLAPSED, WALK_JOINED, WALK_KINK, WALK_RANGE,
+from .equations import (INFLOW, STRETCH_SIZE, WALK_COLLAPSED, WALK_JOINED, WALK_KINK, WALK_RANGE,
                         WALK_SINGULAR, WALK_SLACK, WALK_SLACK_FALLING, WALK_STEPS,
                         family_predict, family_remember, new_memory, new_stretch, null_vector,
                         pack_bodies, slack_depth, stretch_end, walk_distance)
@@ -91,8 +93,8 @@ JOIN_DISTANCE, JOIN_POINTS = 0.02, 3
 STRETCH_LIMITS = np.array([SLACK_STEPS, SLACK_STEPS_FALLING, SLACK_STEPS_FALLING_UNTAUT,
                            JOIN_POINTS], dtype=np.int64)
 #: corrector: iterations at most (Newton with Broyden's updates), and the scaled residual that
-#: ends them
-CORRECTOR_ITERATIONS, CORRECTOR_TOL = 10, 1e-8
+#: ends them (a point has only to tell the spin torque's sign; the Newton polishes the roots)
+CORRECTOR_ITERATIONS, CORRECTOR_TOL = 10, 1e-6
 
 
 def x_scale(p: Params) -> np.ndarray:
@@ -586,7 +588,11 @@ class _Family:
     def point(self, u, g=None) -> FamilyPoint:
         q = self.q(u)
         g = self.full(u) if g is None else g
+        memory = getattr(self.system, "memory", None)
+        inflow = None if memory is None else memory[INFLOW]
         _, _, tensions = self.evaluate(q)
+        if memory is not None:  # the walk's in-flow goes on from its corrector's, as compiled
+            memory[INFLOW] = inflow
         return FamilyPoint(q, spin_of(q), float(g[2]), bool(np.all(tensions > 0.0)),
                            bool(tensions[0] <= 0.0 and tensions[1] <= 0.0),
                            float(slack_depth(q, *self.bodies)))
@@ -812,6 +818,150 @@ def _trace_compiled(fam: _Family, u, J, t, pts: list, spin_range, walked: Walked
             return pts, WALK_ENDS[WALK_STEPS]
 
 
+#: a point where the spin torque comes closer to zero than DIP_RATIO of both its neighbours'
+#: without changing sign is a dip: a close pair of steady states may lie inside it, between the
+#: walk's points; DIP_POINTS held-spin points, evenly spaced in spin, look inside
+DIP_RATIO, DIP_POINTS = 0.5, 8
+#: regula-falsi steps over held-spin points that confine a root to the walk's bracket, where
+#: the Newton from the bracket's interpolated start leaves it
+BRACKET_STEPS = 8
+
+
+def _held_point(fam: _Family, q: np.ndarray, spin: float) -> FamilyPoint | None:
+    """The family's point at `spin` (rad/s): every residual but the spin torque settled by the
+    trust-region solve from q (11,) with that spin; None where it does not settle."""
+    r = _powell(fam.system, with_spin(q, spin), fam.p, NO_SPIN, NO_SPIN, maxfev=600)
+    fam.nfev += r.nfev
+    if not (r.converged and r.x[2] > 0.0):
+        return None
+    return fam.point(fam.u(r.x))
+
+
+def _bracket_pairs(points) -> list[tuple[FamilyPoint, FamilyPoint]]:
+    """The consecutive pairs of points, one taut, between which the spin torque changes sign."""
+    return [(a, b) for a, b in zip(points[:-1], points[1:])
+            if (a.g3 > 0.0) != (b.g3 > 0.0) and (a.taut or b.taut)]
+
+
+def _dip_pairs(fam: _Family, walk) -> list[tuple[FamilyPoint, FamilyPoint]]:
+    """Brackets inside the walk's dips: held-spin points between each dip's neighbours, and the
+    sign changes among them."""
+    pairs = []
+    for a, b, c in zip(walk[:-2], walk[1:-1], walk[2:]):
+        if ((a.g3 > 0.0) != (b.g3 > 0.0) or (b.g3 > 0.0) != (c.g3 > 0.0)
+                or not (a.taut or b.taut or c.taut)
+                or abs(b.g3) >= DIP_RATIO * min(abs(a.g3), abs(c.g3))):
+            continue
+        inside = [a]
+        for k in range(1, DIP_POINTS + 1):
+            spin = a.spin + k / (DIP_POINTS + 1) * (c.spin - a.spin)
+            near, far = (a, b) if (spin - b.spin) * (a.spin - b.spin) > 0.0 else (b, c)
+            w = (spin - near.spin) / (far.spin - near.spin)
+            pt = _held_point(fam, near.q + w * (far.q - near.q), spin)
+            if pt is not None:
+                inside.append(pt)
+        pairs.extend(_bracket_pairs(sorted(inside + [b, c], key=lambda pt: pt.spin
+                                           * math.copysign(1.0, c.spin - a.spin))))
+    return pairs
+
+
+def _confined(fam: _Family, a: FamilyPoint, b: FamilyPoint) -> FamilyPoint | None:
+    """A start for the Newton inside the bracket a, b (the spin torque of opposite signs): the
+    held-spin point of the least spin torque after BRACKET_STEPS steps of regula falsi (the
+    Illinois rule) on the spin; None where a held-spin point does not settle."""
+    lo, hi, glo, ghi, kept = a, b, a.g3, b.g3, 0
+    best = None
+    for _ in range(BRACKET_STEPS):
+        w = glo / (glo - ghi)
+        pt = _held_point(fam, lo.q + w * (hi.q - lo.q), lo.spin + w * (hi.spin - lo.spin))
+        if pt is None:
+            break
+        if best is None or abs(pt.g3) < abs(best.g3):
+            best = pt
+        if (pt.g3 > 0.0) == (glo > 0.0):
+            lo, glo = pt, pt.g3
+            ghi, kept = (ghi * 0.5 if kept == 1 else ghi), 1  # hi kept twice: halve its weight
+        else:
+            hi, ghi = pt, pt.g3
+            glo, kept = (glo * 0.5 if kept == -1 else glo), -1
+    return best
+
+
+def _within(q: np.ndarray, a: FamilyPoint, b: FamilyPoint) -> bool:
+    """Whether the spin of q (11,) lies between those of a and b (to 1e-9 of it)."""
+    spin, margin = spin_of(q), 1e-9 * max(a.spin, b.spin)
+    return min(a.spin, b.spin) - margin <= spin <= max(a.spin, b.spin) + margin
+
+
+def _reversed(fam: _Family, q: np.ndarray, a: FamilyPoint, b: FamilyPoint) -> bool:
+    """Whether the spin torque crosses zero at the root q (11,) the other way from the bracket
+    a, b (from a's sign at a's spin to b's at b's): then the bracket holds at least one more
+    root on each side of q. The crossing's direction is that of G3 along the family's tangent
+    at q (one forward-difference Jacobian); False for a system without a compiled one."""
+    if not hasattr(fam.system, "jacobian"):
+        return False
+    u = fam.u(q)
+    dqdu = fam.scale.copy()
+    dqdu[2] = q[2]
+    J = fam.system.jacobian(q, 1e-7 * dqdu, None, central=False) * dqdu
+    fam.nfev += 12
+    t = _tangent(J[fam.rows], np.eye(11)[2])
+    if t is None or not np.all(np.isfinite(J[2])):
+        return False
+    dspin = spin_of(fam.q(u + 1e-6 * t)) - spin_of(fam.q(u - 1e-6 * t))
+    return (float(J[2] @ t) * dspin > 0.0) != ((b.g3 - a.g3) * (b.spin - a.spin) > 0.0)
+
+
+#: how many times a bracket is split around a root that crosses the other way (:func:`_reversed`)
+SPLITS = 2
+
+
+def polish_walk(p: Params, walk, sub, *, tol: float, max_iter: int):
+    """The roots of one walk, polished on `sub`: ([(start, Newton result or None, why not)], the
+    evaluations spent outside those Newtons). One Newton for each pair of points, one taut,
+    between which the spin torque changes sign, and for each such pair inside a dip (a close
+    pair of roots the walk stepped over, :func:`_dip_pairs`). Where the Newton from a pair's
+    interpolated start converges outside the pair (to the next root, say), a start confined to
+    it (:func:`_confined`) is polished as well; what the first one found is kept. Where a root
+    crosses the other way from its pair (:func:`_reversed`: an odd number of further roots on
+    each side), the pair is split there, held-spin points just beside the root closing each
+    part, up to SPLITS times."""
+    fam = _Family(p, sub)
+    found = []
+    pairs = [(a, b, 0) for a, b in _bracket_pairs(walk) + _dip_pairs(fam, walk)]
+    while pairs:
+        a, b, splits = pairs.pop(0)
+        w = a.g3 / (a.g3 - b.g3)
+        qs = a.q + w * (b.q - a.q)
+        try:
+            r = _newton(sub, qs, p, tol=tol, max_iter=max_iter)
+        except FloatingPointError as err:  # the residual is not finite there
+            found.append((qs, None, str(err)))
+            continue
+        found.append((qs, r, ""))
+        if not r.converged:
+            continue
+        if not _within(r.x, a, b):
+            start = _confined(fam, a, b)
+            if start is None:
+                continue
+            try:
+                r = _newton(sub, start.q, p, tol=tol, max_iter=max_iter)
+            except FloatingPointError:
+                continue
+            if not (r.converged and _within(r.x, a, b)):
+                continue
+            found.append((start.q, r, ""))
+        if splits >= SPLITS or not _reversed(fam, r.x, a, b):
+            continue
+        spin = spin_of(r.x)
+        for end in (a, b):  # a held-spin point 0.2 % of the spin from the root, toward each end
+            pt = _held_point(fam, r.x, spin + math.copysign(2e-3 * spin, end.spin - spin))
+            if pt is not None and (pt.g3 > 0.0) != (end.g3 > 0.0) and _within(pt.q, a, b):
+                pairs.append((end, pt, splits + 1))
+    return found, fam.nfev
+
+
 @dataclass(frozen=True)
 class BranchSearch:
     """What the branch search found: the polished steady states (valid ones, lowest spin first),
@@ -847,21 +997,6 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
         points, why = trace(family, q0, direction, spin_range, walked)
         return points, why, family.nfev
 
-    def polish_walk(walk, sub):
-        """The roots of one walk, polished on `sub`: (start, Newton result or None, why not) for
-        each pair of points, one taut, between which the spin torque changes sign."""
-        found = []
-        for a, b in zip(walk[:-1], walk[1:]):
-            if (a.g3 > 0.0) == (b.g3 > 0.0) or not (a.taut or b.taut):
-                continue
-            w = a.g3 / (a.g3 - b.g3)
-            qs = a.q + w * (b.q - a.q)
-            try:
-                found.append((qs, _newton(sub, qs, p, tol=tol, max_iter=max_iter), ""))
-            except FloatingPointError as err:  # the residual is not finite there
-                found.append((qs, None, str(err)))
-        return found
-
     compiled = hasattr(system, "walk") and hasattr(system, "seed_trial")
     threaded = compiled and default_threads() > 1
     parts = _Parts(lambda i, j, stop: _trial(p, system, i, j, stop), threaded=threaded)
@@ -882,10 +1017,12 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
             ends.append((why_down, why_up))
             if threaded:  # its roots are polished by a thread that is free, beside the search
                 parts.post(("polish", len(walks) - 1),
-                           lambda w=walks[-1]: polish_walk(w, fresh()), urgent=False)
+                           lambda w=walks[-1]: polish_walk(p, w, fresh(), tol=tol,
+                                                          max_iter=max_iter),
+                           urgent=False)
         # (each walk's polish on a system of its own, as a part: the same on one core)
         polished = ([parts.result(("polish", k)) for k in range(len(walks))] if threaded else
-                    [polish_walk(w, fresh()) for w in walks])
+                    [polish_walk(p, w, fresh(), tol=tol, max_iter=max_iter) for w in walks])
     finally:
         parts.close()
     if not walks:
@@ -894,7 +1031,8 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
                             f"weight carried at any trial spin ({hz} Hz)")
     roots, rejected = [], []
     iterations: dict[int, int] = {}
-    for qs, r, why in (f for found in polished for f in found):
+    nfev += sum(extra for _, extra in polished)
+    for qs, r, why in (f for found, _ in polished for f in found):
         if r is None:
             rejected.append((qs, Status.STALLED, why))
             continue

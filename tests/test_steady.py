@@ -572,3 +572,85 @@ def test_the_walks_stops_lose_no_steady_state_of_varied_wings(monkeypatch):
         with_stops += a.nfev
         without += b.nfev
     assert found >= 12 and with_stops < 0.85 * without
+
+
+# --- the polish: every root inside its pair of points, and close clusters of roots ---------------
+
+#: a model-17lb wing whose spin torque wiggles across zero four times within 1.1 Hz (the section
+#: data are interpolated linearly): five steady states, four of them at 27.53-28.61 Hz
+CLUSTER = ("model-17lb", ["wing.span_in=16.396", "wing.tip_mass_lbm=0.1784",
+                          "wing.tip_cg_pct_chord=16.3"])
+CLUSTER_HZ = (23.559, 27.526, 28.089, 28.290, 28.606)  # found by this search, Newton to 1e-10
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """(params, system, its roots, a function giving the family's held-spin point at a spin in
+    Hz) of the CLUSTER wing."""
+    from samara_mj.core.config import load_params
+    from samara_mj.steady import paper, solve
+
+    p = load_params(*CLUSTER)
+    system = paper.system(p)
+    roots = solve.branch_search(p, system).roots
+    fam = solve._Family(p, system.fresh())
+    return p, system, roots, lambda hz: solve._held_point(fam, roots[1], 2.0 * math.pi * hz)
+
+
+def _hz(found) -> list[float]:
+    """The spins (Hz) of the converged roots of polish_walk's answer, in order."""
+    from samara_mj.core.lunar import spin_of
+
+    return sorted(spin_of(r.x) / (2.0 * math.pi) for _, r, _ in found if r is not None
+                  and r.converged)
+
+
+def test_a_cluster_of_close_steady_states_is_found(cluster):
+    from samara_mj.core.lunar import spin_of
+
+    _, _, roots, _ = cluster
+    # the walk's points lie 1-2 Hz apart there: the four states at 27.5-28.6 Hz come from the
+    # polish (a dip, a pair split around a root that crosses the other way)
+    assert np.allclose([spin_of(r) / (2.0 * math.pi) for r in roots], CLUSTER_HZ, atol=1e-3)
+
+
+def test_a_root_the_newton_finds_outside_its_pair_is_found_inside_it_too(cluster):
+    from samara_mj.steady import solve
+
+    p, system, _, held = cluster
+    a, b = held(26.0), held(28.0)  # the spin torque changes sign once between: at 27.526 Hz
+    assert a.g3 < 0.0 < b.g3
+    found, nfev = solve.polish_walk(p, [a, b], system.fresh(), tol=TOLERANCE, max_iter=40)
+    # the Newton from the pair's interpolated start converges to the next root, 28.089 Hz;
+    # the start confined to the pair by regula falsi gives the one inside
+    assert np.allclose(_hz(found), [27.526, 28.089], atol=1e-3) and nfev > 0
+    start = solve._confined(solve._Family(p, system.fresh()), a, b)
+    assert a.spin < start.spin < b.spin and abs(start.g3) < 1e-6  # scaled spin torque
+
+
+def test_a_pair_holding_three_roots_is_split_around_the_middle_one(cluster):
+    from samara_mj.steady import solve
+
+    p, system, roots, held = cluster
+    a, b = held(27.4), held(28.5)  # -, +: 27.526 (up), 28.089 (down), 28.290 (up) between
+    fam = solve._Family(p, system.fresh())
+    # the middle root crosses zero the other way from the pair: more roots lie on each side
+    assert solve._reversed(fam, roots[2], a, b) and not solve._reversed(fam, roots[1], a, b)
+    found, _ = solve.polish_walk(p, [a, b], system.fresh(), tol=TOLERANCE, max_iter=40)
+    assert np.allclose(sorted(set(np.round(_hz(found), 3))), [27.526, 28.089, 28.290],
+                       atol=1e-3)
+
+
+def test_a_dip_of_the_spin_torque_is_looked_into(cluster):
+    from samara_mj.steady import solve
+
+    p, system, _, held = cluster
+    walk = [held(26.2), held(28.2), held(30.2)]  # no sign change, the middle one near zero
+    assert all(pt.g3 < 0.0 for pt in walk)
+    assert abs(walk[1].g3) < solve.DIP_RATIO * min(abs(walk[0].g3), abs(walk[2].g3))
+    assert solve._bracket_pairs(walk) == []
+    found, _ = solve.polish_walk(p, walk, system.fresh(), tol=TOLERANCE, max_iter=40)
+    assert np.allclose(sorted(set(np.round(_hz(found), 3))), CLUSTER_HZ[1:], atol=1e-3)
+    # a walk without a dip costs the polish nothing beyond its pairs' Newtons
+    plain = [held(22.0), held(23.0), held(24.5)]
+    assert solve._dip_pairs(solve._Family(p, system.fresh()), plain) == []
