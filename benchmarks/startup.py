@@ -11,7 +11,9 @@ from the cache) and its exit. First, one run with an empty cache of its own time
 command after an install, which compiles the kernels; then a run writes the user's cache if a
 source changed, and is not counted. Target: a process starts in under a second (the start of
 ``samara steady``, and the whole of the commands that do little work). The imports behind the
-start are then timed one at a time, each in a fresh interpreter.
+start are then timed one at a time, each in a fresh interpreter, then ``import mujoco`` as a
+command that draws nothing runs it (MUJOCO_GL=disable: no OpenGL context), and last what the
+interpreter's teardown at exit costs, which the ``samara`` program skips (cli.run).
 """
 from __future__ import annotations
 
@@ -93,11 +95,25 @@ def main() -> int:
     print(f"  longest start {worst_start:.2f} s (target: under {TARGET_S:g} s: {met})")
     print("what the start is made of: one import in a fresh interpreter, median of "
           f"{a.repeats} (each includes what it imports in turn)")
-    for module in IMPORTS:
+    for module, env in [(m, None) for m in IMPORTS] + [("mujoco", {"MUJOCO_GL": "disable"})]:
         code = f"import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)"
         times = [float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                      check=True).stdout) for _ in range(max(1, a.repeats))]
-        print(f"  import {module:<28s} {statistics.median(times):6.2f} s")
+                                      check=True, env={**os.environ, **(env or {})}).stdout)
+                 for _ in range(max(1, a.repeats))]
+        label = module + (" (MUJOCO_GL=disable)" if env else "")
+        print(f"  import {label:<28s} {statistics.median(times):6.2f} s")
+    # what cli.run saves at the end: the interpreter's teardown (freeing every module and object)
+    exits = {}
+    for how, tail in (("teardown", ""), ("os._exit", "; import os; os._exit(0)")):
+        runs = []
+        for _ in range(max(1, a.repeats)):
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-c", f"import samara_mj.steady{tail}"], check=True)
+            runs.append(time.perf_counter() - t)
+        exits[how] = statistics.median(runs)
+    print(f"  teardown after import samara_mj.steady {exits['teardown'] - exits['os._exit']:6.2f} s"
+          f"  (the process {exits['teardown']:.2f} s with the interpreter's teardown, "
+          f"{exits['os._exit']:.2f} s without it, as samara ends: cli.run)")
     return 0
 
 
