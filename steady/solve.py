@@ -1006,7 +1006,9 @@ def branch_search(p: Params, system, *, tol: float = TOLERANCE,
             nfev += n
             if q0 is None or walked.near(fam.u(q0)):
                 continue
-            for direction in (-1.0, 1.0):  # the caller takes the first, the helper the second
+            # the walk up first: it mostly runs on to the range's end, the longer of the two,
+            # and the caller, free at once, takes it; the helper the walk down when it is free
+            for direction in (1.0, -1.0):
                 parts.post(("walk", i, direction),
                            lambda d=direction, q=q0, w=walked: walk_from(q, d, w))
             (down, why_down, n_down), (up, why_up, n_up) = (
