@@ -597,18 +597,24 @@ class _Family:
                            bool(tensions[0] <= 0.0 and tensions[1] <= 0.0),
                            float(slack_depth(q, *self.bodies)))
 
+    def compiled_jac(self, q) -> np.ndarray:
+        """DF (11, 11), every residual, in the family's coordinates at the state q (11,), by
+        forward differences of 1e-7 from the system's compiled Jacobian (dq/du is the scale, and
+        q2 for ln q2)."""
+        dqdu = self.scale.copy()
+        dqdu[2] = q[2]
+        Jq = self.system.jacobian(q, 1e-7 * dqdu, None, central=False)
+        self.nfev += 12
+        return Jq * dqdu
+
     def jac(self, u, f0=None):
         """DF (10, 11) by forward differences, and F(u) (10,)."""
         h = 1e-7
-        if hasattr(self.system, "jacobian"):  # compiled: dq/du is the scale, and q2 for ln q2
-            q = self.q(u)
-            dqdu = self.scale.copy()
-            dqdu[2] = q[2]
-            Jq = self.system.jacobian(q, h * dqdu, None, central=False)
-            self.nfev += 12
+        if hasattr(self.system, "jacobian"):
+            J = self.compiled_jac(self.q(u))[self.rows]
             if f0 is None:
                 f0 = self.full(u)[self.rows]
-            return Jq[self.rows] * dqdu, f0
+            return J, f0
         f0 = self.full(u)[self.rows] if f0 is None else f0
         J = np.empty((self.rows.size, u.size))
         for j in range(u.size):
@@ -664,6 +670,14 @@ def _correct(fam: _Family, up: np.ndarray, t: np.ndarray, J: np.ndarray):
     return None
 
 
+def _held(fam: _Family, q: np.ndarray, spin: float) -> np.ndarray | None:
+    """q (11,) of the family at `spin` (rad/s): every residual but the spin torque settled by the
+    trust-region solve from q (11,) with that spin; None where it does not settle."""
+    r = _powell(fam.system, with_spin(q, spin), fam.p, NO_SPIN, NO_SPIN, maxfev=600)
+    fam.nfev += r.nfev
+    return r.x if r.converged and r.x[2] > 0.0 else None
+
+
 def _across_kink(fam: _Family, u: np.ndarray, t: np.ndarray):
     """The family a little past a kink (a cord engaging or letting go) in the direction the
     tangent t turns the spin: the held-spin structure settled at 1-5 % more (or less) spin from
@@ -671,11 +685,9 @@ def _across_kink(fam: _Family, u: np.ndarray, t: np.ndarray):
     q = fam.q(u)
     sign = 1.0 if t[2] >= 0.0 else -1.0
     for frac in (0.01, 0.03, 0.06):
-        r = _powell(fam.system, with_spin(q, spin_of(q) * (1.0 + sign * frac)), fam.p, NO_SPIN,
-                    NO_SPIN, maxfev=600)
-        fam.nfev += r.nfev
-        if r.converged and r.x[2] > 0.0:
-            un = fam.u(r.x)
+        x = _held(fam, q, spin_of(q) * (1.0 + sign * frac))
+        if x is not None:
+            un = fam.u(x)
             g = fam.full(un)
             J, _ = fam.jac(un, g[fam.rows])
             return un, g, J, 0
@@ -828,13 +840,9 @@ BRACKET_STEPS = 8
 
 
 def _held_point(fam: _Family, q: np.ndarray, spin: float) -> FamilyPoint | None:
-    """The family's point at `spin` (rad/s): every residual but the spin torque settled by the
-    trust-region solve from q (11,) with that spin; None where it does not settle."""
-    r = _powell(fam.system, with_spin(q, spin), fam.p, NO_SPIN, NO_SPIN, maxfev=600)
-    fam.nfev += r.nfev
-    if not (r.converged and r.x[2] > 0.0):
-        return None
-    return fam.point(fam.u(r.x))
+    """The family's point at `spin` (rad/s) settled from q (11,) (:func:`_held`), or None."""
+    x = _held(fam, q, spin)
+    return None if x is None else fam.point(fam.u(x))
 
 
 def _bracket_pairs(points) -> list[tuple[FamilyPoint, FamilyPoint]]:
@@ -901,10 +909,7 @@ def _reversed(fam: _Family, q: np.ndarray, a: FamilyPoint, b: FamilyPoint) -> bo
     if not hasattr(fam.system, "jacobian"):
         return False
     u = fam.u(q)
-    dqdu = fam.scale.copy()
-    dqdu[2] = q[2]
-    J = fam.system.jacobian(q, 1e-7 * dqdu, None, central=False) * dqdu
-    fam.nfev += 12
+    J = fam.compiled_jac(q)
     t = _tangent(J[fam.rows], np.eye(11)[2])
     if t is None or not np.all(np.isfinite(J[2])):
         return False
