@@ -91,7 +91,7 @@ def _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, gravit
     return G, tensions
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity_on, w_guess, G,
                    aero_out, tensions):
     """Raw residuals G (11,), N and N m, for unknowns q (11,).
@@ -111,23 +111,30 @@ def paper_residual(q, prm, table, masses, roots, tips, rest, aero_scale, gravity
         tensions[i] = pulls[i]
 
 
-@numba.njit(cache=True, error_model="numpy")
-def scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale):
-    """The scaled residual G / scale (11,) for unknowns q (11,); memory (:func:`new_memory`)
-    holds the in-flow the solve starts from, updated to this state's (the next state is usually
-    a neighbour), and is the kernel's scratch."""
-    out = np.empty(O_SIZE)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def scaled_residual_into(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale,
+                         out, scaled):
+    """:func:`scaled_residual` written into scaled (11,), with out (O_SIZE,) the kernel's
+    output row: the solvers' loops keep both, instead of two allocations an evaluation."""
     g, _ = _residual_parts(q, prm, table, masses, roots, tips, rest, aero_scale, True,
                            memory[INFLOW], out, memory, True)
     if math.isfinite(out[O.INFLOW]):
         memory[INFLOW] = out[O.INFLOW]
-    scaled = np.empty(11)
     for i in range(11):
         scaled[i] = g[i] / scale[i]
     return scaled
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale):
+    """The scaled residual G / scale (11,) for unknowns q (11,); memory (:func:`new_memory`)
+    holds the in-flow the solve starts from, updated to this state's (the next state is usually
+    a neighbour), and is the kernel's scratch."""
+    return scaled_residual_into(q, prm, table, masses, roots, tips, rest, scale, memory,
+                                aero_scale, np.empty(O_SIZE), np.empty(11))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _lu_solve(A, b, x):
     """x (n,) with A x = b for A (n, n) and b (n,), both overwritten (A is left holding no
     factors: only what the solve reads): Gaussian elimination with partial pivoting, no
@@ -163,7 +170,7 @@ def _lu_solve(A, b, x):
     return True
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def null_vector(J, previous):
     """(ok, t): the unit null vector t (n,) of J (n - 1, n) with t . previous = 1 before it is
     normed (so it points along `previous`); ok False where that system is singular or t is not
@@ -186,14 +193,15 @@ def null_vector(J, previous):
     return True, t / norm
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _sub_eval(z, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale, memory,
-              f):
+              f, out, g):
     """f (len(rows),) = rows `rows` of the scaled residual at q with q[cols] = z * zscale (q is
-    overwritten there); 1e6 in every row where it is not finite (the trust region backs off)."""
+    overwritten there); 1e6 in every row where it is not finite (the trust region backs off).
+    out (O_SIZE,) and g (11,): scratch (:func:`scaled_residual_into`)."""
     for j in range(cols.size):
         q[cols[j]] = z[j] * zscale[j]
-    g = scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, 1.0)
+    scaled_residual_into(q, prm, table, masses, roots, tips, rest, scale, memory, 1.0, out, g)
     finite = True
     for i in range(rows.size):
         f[i] = g[rows[i]]
@@ -203,7 +211,7 @@ def _sub_eval(z, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, s
     return finite
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _norm(x):
     acc = 0.0
     for i in range(x.size):
@@ -211,7 +219,7 @@ def _norm(x):
     return math.sqrt(acc)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _dogleg(J, f, diag, delta, p, A, b, gn, grad):
     """Powell's dogleg step p (n,) for J p = -f inside the trust region |diag p| <= delta: the
     Gauss-Newton step where it fits, else the point of the path from the scaled steepest-descent
@@ -294,7 +302,10 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
     grad = np.empty(n)
     y = np.empty(n)
     diag = np.zeros(n)
-    _sub_eval(z, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale, memory, f)
+    out = np.empty(O_SIZE)
+    g = np.empty(11)
+    _sub_eval(z, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale, memory, f,
+              out, g)
     nfev = 1
     calls = 1  # residuals outside the Jacobians: what maxfev bounds, as in MINPACK
     fnorm = _norm(f)
@@ -311,7 +322,7 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
             zt[j] = z[j] + steps[j]
             memory[INFLOW] = w0
             _sub_eval(zt, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale,
-                      memory, fn)
+                      memory, fn, out, g)
             for i in range(n):
                 J[i, j] = (fn[i] - f[i]) / steps[j]
         memory[INFLOW] = w0
@@ -346,7 +357,7 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
                 delta = min(delta, pnorm)
                 first = False
             _sub_eval(zt, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale,
-                      memory, fn)
+                      memory, fn, out, g)
             nfev += 1
             calls += 1
             fnorm1 = _norm(fn)
@@ -414,7 +425,7 @@ def start_geometry(p: Params) -> np.ndarray:
                      p.cord_stiffness])
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def geometric_start(spin, sink, cone, twist, geo, q):
     """q (11,) written with the geometric start of :func:`samara_mj.core.lunar.start_from` at
     spin (rad/s), sink (m/s), twist (rad) and flap = cone = `cone` (rad), compiled (the branch
@@ -452,9 +463,12 @@ def seed_trial(spin, sink, twist, cones, geo, full, structure, no_spin, maxfev, 
     trial = np.empty(11)
     nfev = 0
     best = math.inf
+    out = np.empty(O_SIZE)
+    g = np.empty(11)
     for c in range(cones.size):  # the cone whose start is nearest the structure's balance
         geometric_start(spin, sink, cones[c], twist, geo, trial)
-        g = scaled_residual(trial, prm, table, masses, roots, tips, rest, scale, memory, 1.0)
+        scaled_residual_into(trial, prm, table, masses, roots, tips, rest, scale, memory, 1.0,
+                             out, g)
         nfev += 1
         norm = 0.0
         for r in range(structure.size):
@@ -480,13 +494,18 @@ def seed_trial(spin, sink, twist, cones, geo, full, structure, no_spin, maxfev, 
     return True, q, nfev
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def fd_jacobian(q, steps, cols, central, prm, table, masses, roots, tips, rest, scale, memory,
                 aero_scale):
     """Finite-difference Jacobian (11, len(cols)) of the scaled residual at q, by columns `cols`
     with steps `steps` (per unknown), central or forward; every perturbed state starts its
     in-flow from the base state's, so the columns do not depend on their order."""
-    base = scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale)
+    out = np.empty(O_SIZE)
+    base = np.empty(11)
+    fp = np.empty(11)
+    fm = np.empty(11)
+    scaled_residual_into(q, prm, table, masses, roots, tips, rest, scale, memory, aero_scale,
+                         out, base)
     w0 = memory[INFLOW]
     J = np.empty((11, cols.size))
     x = q.copy()
@@ -495,12 +514,13 @@ def fd_jacobian(q, steps, cols, central, prm, table, masses, roots, tips, rest, 
         h = steps[c]
         x[c] = q[c] + h
         memory[INFLOW] = w0
-        fp = scaled_residual(x, prm, table, masses, roots, tips, rest, scale, memory, aero_scale)
+        scaled_residual_into(x, prm, table, masses, roots, tips, rest, scale, memory, aero_scale,
+                             out, fp)
         if central:
             x[c] = q[c] - h
             memory[INFLOW] = w0
-            fm = scaled_residual(x, prm, table, masses, roots, tips, rest, scale, memory,
-                                 aero_scale)
+            scaled_residual_into(x, prm, table, masses, roots, tips, rest, scale, memory,
+                                 aero_scale, out, fm)
             for i in range(11):
                 J[i, j] = (fp[i] - fm[i]) / (2.0 * h)
         else:
@@ -511,7 +531,7 @@ def fd_jacobian(q, steps, cols, central, prm, table, masses, roots, tips, rest, 
     return J
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, roots, tips, rest,
                    scale, memory):
     """The continuation's corrector, compiled: Newton with Broyden's updates onto the held-spin
@@ -523,10 +543,13 @@ def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, ro
     n = up.size
     un = up.copy()
     q = np.empty(11)
+    out = np.empty(O_SIZE)
+    gbuf = np.empty(11)
 
-    def resid(u):
+    def resid(u):  # (its scaled residual, in the one buffer: what is returned is the last)
         _family_q(u, fscale, q)
-        return scaled_residual(q, prm, table, masses, roots, tips, rest, scale, memory, 1.0)
+        return scaled_residual_into(q, prm, table, masses, roots, tips, rest, scale, memory, 1.0,
+                                    out, gbuf)
 
     g = resid(un)
     f = np.empty(m)
@@ -576,7 +599,7 @@ def family_correct(up, t, J, fscale, rows, tol, max_iter, prm, table, masses, ro
     return -1, un, g
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _family_q(u, fscale, q):
     """q (11,) of the family coordinates u: q = u fscale, with q[2] = exp(u[2])."""
     for i in range(11):
@@ -584,7 +607,7 @@ def _family_q(u, fscale, q):
     q[2] = math.exp(min(u[2], 700.0))  # beyond, a step has run away: the residual says so
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def family_jacobian(u, fscale, rows, prm, table, masses, roots, tips, rest, scale, memory):
     """DF (len(rows), 11) of the held-spin family in its coordinates u (11,), by forward
     differences of 1e-7 (12 residuals)."""
@@ -636,7 +659,7 @@ def walk_distance(u, walk_u, starts, within):
 PREDICT_REACH = 3.0
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def family_predict(back, nback, u, t, h, up):
     """The continuation's predictor into up (11,), a step of arclength h from the point u (11,):
     along the quadratic through the walk's two points before u, back (2, 11) (the older first;
@@ -666,7 +689,7 @@ def family_predict(back, nback, u, t, h, up):
         up[i] = u[i] + h * t[i]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def family_remember(back, nback, u):
     """Push the point u (11,) into the predictor's history back (2, 11); the new count."""
     back[0] = back[1]
@@ -900,7 +923,7 @@ class PaperSystem:
         f = np.empty(len(rows))
         _sub_eval(np.ascontiguousarray(z, dtype=float), np.array(q0, dtype=float), cols, zscale,
                   rows, self.P, self.table, self.masses, self.roots, self.tips, self.rest,
-                  self.residual_scale, self.memory, f)
+                  self.residual_scale, self.memory, f, np.empty(O_SIZE), np.empty(11))
         return f
 
     def sub_solve(self, z0, q0, cols, zscale, rows, steps, maxfev, xtol, memory=None,
