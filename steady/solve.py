@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -398,10 +399,8 @@ class _Parts:
         self.cond = threading.Condition()
         self.closed = False
         self.error: BaseException | None = None
-        self.helper = None
-        if threaded:
-            self.helper = threading.Thread(target=self._help, name="samara-search", daemon=True)
-            self.helper.start()
+        self.helped = threading.Event()  # set once the helper has left this search
+        self.helper = _Helper.lend(self) if threaded else None
 
     def post(self, key, fn, *, urgent: bool = True) -> None:
         """Post a part that is a function of its own: urgent (a walk) before the trials, or not
@@ -492,15 +491,67 @@ class _Parts:
         return self._wait(lambda: self.results.get(key))
 
     def close(self) -> None:
-        """End the helper: nothing new starts, a trial it has started is stopped, and this
-        returns once its thread has ended (no work of the search outlives it)."""
+        """End the help: nothing new starts, a trial the helper has started is stopped, and this
+        returns once the helper has left the search (no work of the search outlives it)."""
         with self.cond:
             self.closed = True
             for flag in self.running.values():
                 flag[0] = 1
             self.cond.notify_all()
         if self.helper is not None:
-            self.helper.join()
+            self.helped.wait()
+
+
+class _Helper:
+    """The helper thread of the branch searches, one per process, started by the first search
+    that wants it and then kept, idle between searches: a thread's start costs the caller
+    ~0.2 ms here (it waits until the new thread runs), a cold search ~10 ms. A search borrows it
+    (:meth:`lend`) and :meth:`_Parts.close` waits until it has left; while another search in
+    the process has it, a search runs on its caller alone (the same answer, later). Daemon:
+    an idle helper never holds the process open."""
+
+    _lock = threading.Lock()
+    _mine: tuple[int, "_Helper"] | None = None  # (the process that started it, it)
+
+    def __init__(self):
+        self.cond = threading.Condition()
+        self.job: _Parts | None = None
+        self.thread = threading.Thread(target=self._loop, name="samara-search", daemon=True)
+        self.thread.start()
+
+    @classmethod
+    def lend(cls, parts: _Parts) -> "_Helper | None":
+        """This process's helper, now helping `parts`; None while another search has it."""
+        with cls._lock:
+            mine = cls._mine
+            if mine is None or mine[0] != os.getpid() or not mine[1].thread.is_alive():
+                mine = cls._mine = (os.getpid(), cls())  # (a fork's child has no thread)
+            helper = mine[1]
+        with helper.cond:
+            if helper.job is not None:
+                return None
+            helper.job = parts
+            helper.cond.notify()
+        return helper
+
+    @property
+    def idle(self) -> bool:
+        """Whether no search has it."""
+        with self.cond:
+            return self.job is None
+
+    def _loop(self) -> None:
+        while True:
+            with self.cond:
+                while self.job is None:
+                    self.cond.wait()
+                parts = self.job
+            try:
+                parts._help()
+            finally:
+                with self.cond:
+                    self.job = None
+                parts.helped.set()
 
 
 @dataclass(frozen=True)

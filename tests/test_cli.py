@@ -11,6 +11,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -352,6 +353,16 @@ def test_the_program_waits_for_a_thread_that_still_runs(tmp_path):
     proc = _program(tmp_path, ["defaults", "--json"], setup=late)
     assert proc.returncode == EXIT_OK and "keys" in json.loads(proc.stdout)
     assert (tmp_path / "late").read_text() == "done"
+
+
+@pytest.mark.slow  # fresh interpreters
+def test_the_program_does_not_wait_for_a_daemon_thread(tmp_path):
+    # a daemon (the steady search's idle helper is one) is left, as the interpreter leaves it
+    idle = "threading.Thread(target=lambda: time.sleep(60), daemon=True).start()"
+    t0 = time.perf_counter()
+    proc = _program(tmp_path, ["defaults", "--json"], setup=idle)
+    assert proc.returncode == EXIT_OK and "keys" in json.loads(proc.stdout)
+    assert time.perf_counter() - t0 < 30.0  # not the daemon's 60 s
 
 
 # --- what a command loads ----------------------------------------------------------------------

@@ -372,8 +372,11 @@ def test_the_branch_search_is_the_same_with_or_without_its_helper_thread(monkeyp
         monkeypatch.setattr(threads, "_one", one)
         searches.append(branch_search(p, equations.build(p)))
     a, b = searches
-    # and the helper has ended with its search: nothing of it runs on into the next solve
-    assert not any(t.name == "samara-search" for t in threading.enumerate())
+    # and the helper has left its search: it waits, idle, for the next one (one thread a
+    # process), and nothing of this search runs on into the next solve
+    from samara_mj.steady.solve import _Helper
+    assert sum(t.name == "samara-search" for t in threading.enumerate()) == 1
+    assert _Helper._mine is not None and _Helper._mine[1].idle
     assert threads.default_threads() == 1 and a.nfev == b.nfev and a.ends == b.ends
     assert len(a.roots) == len(b.roots) >= 1
     assert all(np.array_equal(x, y) for x, y in zip(a.roots, b.roots))

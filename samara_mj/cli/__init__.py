@@ -168,8 +168,9 @@ def run() -> NoReturn:
 
     Freeing every module and object at exit (numba's compiled libraries among them) takes ~0.1 s
     of a ~1 s command. Once main() has returned, the exit handlers have run and both streams are
-    flushed, nothing is left to keep, so the process ends there; while another thread still runs
-    it exits the usual way, which waits for it.
+    flushed, nothing is left to keep, so the process ends there; while another thread that the
+    interpreter waits for (not a daemon) still runs it exits the usual way, which waits for it.
+    (A daemon, such as the idle helper of the steady solver's search, would be left either way.)
     """
     try:
         code = main(process=True)
@@ -180,7 +181,8 @@ def run() -> NoReturn:
     elif not isinstance(code, int):
         _write_err(f"{code}\n")
         code = EXIT_FAILED
-    if threading.active_count() > 1:
+    main_thread = threading.main_thread()
+    if any(t is not main_thread and not t.daemon and t.is_alive() for t in threading.enumerate()):
         sys.exit(code)
     atexit._run_exitfuncs()  # what the interpreter's exit would run first (logging, rerun)
     for stream in (sys.stdout, sys.stderr):
