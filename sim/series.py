@@ -29,6 +29,7 @@ import math
 from array import array
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from samara_mj.core import geometry, units
@@ -94,9 +95,39 @@ def cord_tensions(lengths: np.ndarray, tendons: np.ndarray, stiffness: np.ndarra
     return stiffness * np.maximum(lengths[..., tendons] - rest, 0.0)
 
 
+@numba.njit(numba.boolean(numba.float64[:, ::1], numba.int64, numba.float64, numba.float64[:],
+                         numba.float64[:], numba.int64, numba.float64[:], numba.float64[:]),
+            cache=True, nogil=True)
+def _copy_row(rows, i, t, motion, userdata, k0, qpos, lengths):
+    """Row i of `rows` (capacity, 4 + O_SIZE + len(qpos) + len(lengths)): t, motion (3,),
+    userdata[k0:k0 + O_SIZE], qpos (nq,; empty when not kept), lengths (ntendon,); False, and
+    nothing written, when a size does not fit the row (the caller then says which). One
+    compiled call for what would be five numpy copies (a drop takes ~10,000 samples)."""
+    if (i < 0 or i >= rows.shape[0] or motion.shape[0] != 3 or k0 < 0
+            or userdata.shape[0] < k0 + O_SIZE
+            or 4 + O_SIZE + qpos.shape[0] + lengths.shape[0] != rows.shape[1]):
+        return False
+    r = rows[i]
+    r[0] = t
+    j = 1
+    for a in range(3):
+        r[j] = motion[a]
+        j += 1
+    for a in range(k0, k0 + O_SIZE):
+        r[j] = userdata[a]
+        j += 1
+    for a in range(qpos.shape[0]):
+        r[j] = qpos[a]
+        j += 1
+    for a in range(lengths.shape[0]):
+        r[j] = lengths[a]
+        j += 1
+    return True
+
+
 class StateBuffer:
-    """A drop's raw per-sample state in preallocated arrays: filled a row per sample (a few
-    array copies, no conversion), read in bulk. Rows from n on are stale.
+    """A drop's raw per-sample state in preallocated arrays: filled a row per sample (one
+    compiled copy, no conversion), read in bulk. Rows from n on are stale.
 
     t : (capacity,) s. motion : (capacity, 3) sink m/s (through the air, positive down), spin
     rad/s, cone rad, as the revolution detection measures them. kernel : (capacity, O_SIZE) the
@@ -104,20 +135,34 @@ class StateBuffer:
     rad, ... SI), taken from ``userdata`` at kernel_offset. qpos : (capacity, nq) MuJoCo's qpos,
     m and unit quaternions (w, x, y, z), or None when not kept (pose=False: a series log draws
     no scene). lengths : (capacity, ntendon) MuJoCo's tendon lengths, m. n : the rows filled.
+    All five are column blocks (views) of one array of rows, filled a row at a time.
     """
 
-    __slots__ = ("t", "motion", "kernel", "qpos", "lengths", "n", "capacity", "_kernel")
+    __slots__ = ("t", "motion", "kernel", "qpos", "lengths", "n", "capacity", "_k0", "_nq",
+                 "_ntendon", "_rows", "_no_pose")
 
     def __init__(self, capacity: int, *, nq: int, ntendon: int, kernel_offset: int = 0,
                  pose: bool = True):
-        self._kernel = slice(int(kernel_offset), int(kernel_offset) + O_SIZE)
-        self.capacity = c = max(1, int(capacity))
-        self.t = np.empty(c)
-        self.motion = np.empty((c, 3))
-        self.kernel = np.empty((c, O_SIZE))
-        self.qpos = np.empty((c, nq)) if pose else None
-        self.lengths = np.empty((c, ntendon))
+        self._k0 = int(kernel_offset)
+        self._nq = int(nq) if pose else 0
+        self._ntendon = int(ntendon)
+        self._no_pose = np.empty(0)
+        self.capacity = max(1, int(capacity))
+        self._allocate(0)
         self.n = 0
+
+    def _allocate(self, keep: int) -> None:
+        """Rows for the capacity, the first `keep` of the old ones copied over; the views."""
+        a, b = 4 + O_SIZE, 4 + O_SIZE + self._nq
+        rows = np.empty((self.capacity, b + self._ntendon))
+        if keep:
+            rows[:keep] = self._rows[:keep]
+        self._rows = rows
+        self.t = rows[:, 0]
+        self.motion = rows[:, 1:4]
+        self.kernel = rows[:, 4:a]
+        self.qpos = rows[:, a:b] if self._nq else None
+        self.lengths = rows[:, b:]
 
     def append(self, t, qpos, ten_length, motion, userdata) -> bool:
         """Copy one sample in; True when the buffer is now full (the caller empties or grows it).
@@ -130,24 +175,32 @@ class StateBuffer:
         middle of a copy leaves no half-written sample behind.
         """
         i = self.n
+        try:
+            done = _copy_row(self._rows, i, t, motion, userdata, self._k0,
+                             qpos if self._nq else self._no_pose, ten_length)
+        except TypeError:  # not float arrays (lists, ints ...)
+            done = False
+        if not done:  # converted and copied by numpy, which names a size that does not fit
+            self._copy_converted(i, t, qpos, ten_length, motion, userdata)
+        self.n = i = i + 1
+        return i == self.capacity
+
+    def _copy_converted(self, i, t, qpos, ten_length, motion, userdata) -> None:
+        kernel = np.asarray(userdata, dtype=float)[self._k0:self._k0 + O_SIZE]
+        if len(kernel) != O_SIZE:
+            raise ValueError(f"userdata holds {len(kernel)} values from kernel_offset "
+                             f"{self._k0}, not the kernel's {O_SIZE}")
         self.t[i] = t
         self.motion[i] = motion
-        self.kernel[i] = userdata[self._kernel]
+        self.kernel[i] = kernel
         if self.qpos is not None:
             self.qpos[i] = qpos
         self.lengths[i] = ten_length
-        self.n = i = i + 1
-        return i == self.capacity
 
     def grow(self) -> None:
         """Double the capacity, keeping the rows filled."""
         self.capacity *= 2
-        for name in ("t", "motion", "kernel", "qpos", "lengths"):
-            old = getattr(self, name)
-            if old is not None:
-                new = np.empty((self.capacity,) + old.shape[1:])
-                new[:self.n] = old[:self.n]
-                setattr(self, name, new)
+        self._allocate(self.n)
 
 
 def sample_columns(motion: np.ndarray, kernel: np.ndarray, tensions: np.ndarray) -> dict[str, np.ndarray]:
