@@ -54,13 +54,16 @@ class RecordingSummary:
 class BlueprintView:
     """One view of a recording's blueprint: cls ("3D", "TimeSeries"), origin, name, contents (the
     entity queries), legend ((corner name, visible) of a plot, or None), eye (the 3D camera's
-    settings by component name, e.g. ``{"position": [...]}``, or None)."""
+    settings by component name, e.g. ``{"position": [...]}``, or None), time_ranges (the visible
+    time ranges set on single entities: entity path -> ((timeline, start, end), ...), each
+    bound ("cursor", ns) relative to the time cursor, ("absolute", ns), or None: unbounded)."""
     cls: str
     origin: str
     name: str
     contents: tuple = ()
     legend: tuple | None = None
     eye: dict | None = None
+    time_ranges: dict = dataclasses.field(default_factory=dict)
 
 
 def _index_ns(col) -> np.ndarray:
@@ -70,6 +73,23 @@ def _index_ns(col) -> np.ndarray:
 def _latest(rb, col):
     vals = [x for x in rb.column(col).to_pylist() if x is not None]
     return vals[-1] if vals else None
+
+
+def _time_ranges(rb) -> tuple:
+    """The last row of a record batch's VisibleTimeRanges:ranges: ((timeline, start, end), ...),
+    each bound ("cursor", ns) relative to the time cursor, ("absolute", ns), or None (unbounded)."""
+    col = rb.column("VisibleTimeRanges:ranges")
+    ranges = col[len(col) - 1].values if len(col) else None
+    if ranges is None:
+        return ()
+    kinds = {1: "cursor", 2: "absolute"}
+
+    def bounds(union):
+        return [(kinds[c], v) if c in kinds else None
+                for c, v in zip(union.type_codes.to_pylist(), union.to_pylist())]
+    span = ranges.field("range")
+    return tuple(zip(ranges.field("timeline").to_pylist(), bounds(span.field("start")),
+                     bounds(span.field("end"))))
 
 
 def _blueprint_layout(reader) -> tuple:
@@ -106,6 +126,10 @@ def _blueprint_layout(reader) -> tuple:
                         v[key] = last[0] if isinstance(last, list) else last
             elif parts[3] == "ViewContents" and "ViewContents:query" in names:
                 v["contents"] = tuple(_latest(rb, "ViewContents:query") or ())
+            elif (parts[3:5] == ["ViewContents", "overrides"]
+                  and "VisibleTimeRanges:ranges" in names):   # .../overrides/<entity>/visualizers
+                entity = "/" + "/".join(parts[5:-1])
+                v.setdefault("time_ranges", {})[entity] = _time_ranges(rb)
             elif parts[3] == "PlotLegend":
                 corner = _latest(rb, "PlotLegend:corner") if "PlotLegend:corner" in names else None
                 vis = _latest(rb, "PlotLegend:visible") if "PlotLegend:visible" in names else None
@@ -133,7 +157,8 @@ def _blueprint_layout(reader) -> tuple:
     order += sorted(k for k in views if k not in order)
     return tuple(BlueprintView(cls=views[k].get("cls", ""), origin=views[k].get("origin", ""),
                                name=views[k].get("name", ""), contents=views[k].get("contents", ()),
-                               legend=views[k].get("legend"), eye=views[k].get("eye"))
+                               legend=views[k].get("legend"), eye=views[k].get("eye"),
+                               time_ranges=views[k].get("time_ranges", {}))
                  for k in order if k in views)
 
 

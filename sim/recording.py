@@ -31,8 +31,8 @@ Entities::
     /world/vehicle/tip          Transform3D per frame relative to /world/vehicle; ./rod its capsule
     /world/vehicle/cords        the four cords, LineStrips3D coloured by tension (relative, m)
     /world/vehicle/wing         the wing surface, a two-triangle Mesh3D (relative, m)
-    /world/trail/<slot>         the descent trail (the centerbody path), in segments
-    /world/scan/<slot>          the sensor's ground scan (boresight hits on z = 0), in segments
+    /world/trail                the descent trail (the centerbody path): a segment a frame
+    /world/scan                 the sensor's ground scan (boresight hits on z = 0): a segment a frame
     /world/sensor_ray           the boresight from the centerbody to the ground (empty when it misses)
     /series/<group>/<key>       Scalars; groups sink, spin, angles, tensions, inflow, other
     /series/strobe/rev_<key>    one point per whole revolution: the means over it (sink ft/s,
@@ -51,9 +51,11 @@ the fastest spin), at least ``display_rate_hz`` (the slow start) and at most ``m
 sample by sample or over a batch of states, and its state carries from batch to batch, so the
 frames do not depend on where the batches end.
 
-The trail and the scan grow: each is a polyline cut into segments of ``_SEGMENT`` display points
-logged on a ring of entity slots, so a frame re-sends only the open segment and the visible line
-is bounded to the last ~``trail_points`` points (the oldest segment is overwritten).
+The trail and the scan grow a segment a frame: each frame logs, on one entity, the segment from
+the frame before's point to its own (none across a break, a frame whose boresight misses the
+ground), and the world view shows each of the two entities over a visible time range, from the
+release (or ``trail_s`` seconds back) to the time cursor, so the whole line up to the cursor is
+drawn without any frame re-sending what came before.
 
 Determinism: the recording id is deterministic (the name unless given), the SDK's wall-clock
 ``log_time`` timeline and the recording start-time property are turned off and the batcher has no
@@ -76,6 +78,7 @@ import warnings
 from datetime import timedelta
 from glob import escape as glob_escape
 
+import numba
 import numpy as np
 import pyarrow as pa
 import rerun as rr
@@ -92,7 +95,7 @@ APPLICATION_ID = "samara_mj"
 TIMELINE = "sim_time"
 RECORDINGS_DIR = "recordings"
 
-_SEGMENT = 100                   # display points per trail/scan segment
+TRAIL, SCAN = "/world/trail", "/world/scan"
 _NS = 1_000_000_000
 _KEY = re.compile(r"^[A-Za-z0-9_]+$")
 
@@ -173,13 +176,15 @@ def default_path(name: str) -> pathlib.Path:
     return pathlib.Path(RECORDINGS_DIR) / f"{safe}.rrd"
 
 
-def blueprint(vehicle_size_m: float | None = None):
+def blueprint(vehicle_size_m: float | None = None, trail_s: float | None = None):
     """The layout: the vehicle view (main, body-centred) over the world view (trail and scan) on
     the left; sink, spin, angles, tensions and in-flow plots stacked on the right.
 
     vehicle_size_m : about how far the wing reaches from the centerbody, m; when given, the
     vehicle view's camera starts at a few times that distance (otherwise the viewer frames what
     the view holds, which is the vehicle alone).
+    trail_s : how many seconds of the trail and the scan the world view shows behind the time
+    cursor, s (None: all of them, from the release).
     """
     eye = None
     if vehicle_size_m is not None and math.isfinite(vehicle_size_m) and vehicle_size_m > 0:
@@ -187,7 +192,12 @@ def blueprint(vehicle_size_m: float | None = None):
         eye = rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=[2.2 * r, -2.2 * r, 1.4 * r],
                                 look_target=[0.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0])
     vehicle = rrb.Spatial3DView(origin=VEHICLE, name="Vehicle, body-centred (m)", eye_controls=eye)
-    world = rrb.Spatial3DView(origin="/world", name="World: trail and scan (m)")
+    back = (rrb.TimeRangeBoundary.infinite() if trail_s is None else
+            rrb.TimeRangeBoundary.cursor_relative(seconds=-float(trail_s)))
+    grown = rrb.VisibleTimeRanges([rrb.VisibleTimeRange(
+        TIMELINE, start=back, end=rrb.TimeRangeBoundary.cursor_relative())])
+    world = rrb.Spatial3DView(origin="/world", name="World: trail and scan (m)",
+                              overrides={TRAIL: grown, SCAN: grown})
     legend = rrb.PlotLegend(corner=rrb.Corner2D.RightBottom, visible=True)
 
     def plot(group):
@@ -396,13 +406,6 @@ def _series_style(key: str, colour: int) -> tuple:
     return tuple(style.as_component_batches())
 
 
-@functools.lru_cache(maxsize=None)
-def _slot_style(rgb: tuple) -> tuple:
-    """The static style of a trail or scan slot: its colour, a thin line."""
-    return tuple(rr.LineStrips3D.from_fields(colors=[rgb], radii=rr.Radius.ui_points(1.5))
-                 .as_component_batches())
-
-
 @functools.cache
 def _scene_styles() -> tuple:
     """(entity, batches) of the static scene logged when a recording opens."""
@@ -416,6 +419,8 @@ def _scene_styles() -> tuple:
             face_rendering=rr.components.MeshFaceRendering.DoubleSided)),
         ("/world/sensor_ray", rr.LineStrips3D.from_fields(colors=[_RAY_RGB],
                                                           radii=rr.Radius.ui_points(1.0))),
+        (TRAIL, rr.LineStrips3D.from_fields(colors=[_TRAIL_RGB], radii=rr.Radius.ui_points(1.5))),
+        (SCAN, rr.LineStrips3D.from_fields(colors=[_SCAN_RGB], radii=rr.Radius.ui_points(1.5))),
     )
     return tuple((entity, tuple(style.as_component_batches())) for entity, style in styles)
 
@@ -447,153 +452,53 @@ class _Times:
         return self.array
 
 
-def _ranges(starts: np.ndarray, lens: np.ndarray) -> np.ndarray:
-    """The indices of the ranges [start, start + len) one after the other (int64)."""
-    total = int(lens.sum())
-    if not total:
-        return np.zeros(0, dtype=np.int64)
-    first = np.cumsum(lens) - lens               # where each range starts in the output
-    return np.repeat(starts - first, lens) + np.arange(total)
+@numba.njit(cache=True, nogil=True)
+def _walk_due(tn, steps, due, none_due):
+    """The frame rule's walk over a batch (:meth:`DropRecorder._due_rows`): the rows of times tn
+    (n,) int ns that are due, each moving the next frame's time `due` (ns; none_due: none yet,
+    the first row is due) on by its frame interval steps[i] (ns), or a whole interval past a
+    late frame. Returns (rows (k,) int64, the next frame's time)."""
+    rows = np.empty(tn.size, dtype=np.int64)
+    k = 0
+    for i in range(tn.size):
+        t = tn[i]
+        if none_due or t >= due:
+            rows[k] = i
+            k += 1
+            step = steps[i]
+            due = t + step if none_due or t >= due + step else due + step
+            none_due = False
+    return rows[:k], due
 
 
-class _RingPolyline:
-    """A growing polyline cut into segments on a ring of entity slots.
+class _Trail:
+    """A line drawn a segment a frame (the trail, the scan): each frame with a point gets the
+    segment from the frame before's point to its own, a frame without one (a break) none, and
+    the next point starts the line afresh. The last point carries from batch to batch, so the
+    segments do not depend on where the batches end."""
 
-    Every frame re-sends the strips of its segment so far (a break in the line closes a strip),
-    on the segment's slot. Completed segments stay visible in the viewer (latest-at) until their
-    slot is reused ``n_slots`` segments later, which bounds the visible line; each segment but
-    the first starts at the last point of the one before, when the line was not broken there.
+    def __init__(self):
+        self.last = np.full(3, np.nan)   # the last frame's point (NaN: none, a break)
 
-    :meth:`add_many` takes a batch of frames at once (vectorized within each segment);
-    :meth:`add` one frame, the same way.
-    """
+    def add_many(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A batch of frames, in order: points (m, 3) (a row with a NaN: no point, a break).
+        Returns which frames have a segment (m,) bool and the segments' end points (s, 2, 3)
+        float32, frame by frame."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        if not len(pts):
+            return np.zeros(0, dtype=bool), np.zeros((0, 2, 3), dtype=np.float32)
+        ok = np.isfinite(pts).all(axis=1)
+        before = np.concatenate([self.last[None], pts[:-1]])
+        has = ok & np.isfinite(before).all(axis=1)
+        segments = np.stack([before[has], pts[has]], axis=1).astype(np.float32)
+        self.last = pts[-1].copy() if ok[-1] else np.full(3, np.nan)
+        return has, segments
 
-    def __init__(self, max_points: int, segment: int = _SEGMENT):
-        self.segment = max(2, int(segment))
-        self.n_slots = max(2, math.ceil(max(1, int(max_points)) / self.segment) + 1)
-        self.count = self.segment          # frames in this segment: full, so the first opens one
-        self.index = -1                    # the segment's number (its slot: index % n_slots)
-        self.buf = np.empty((0, 3), dtype=np.float32)   # this segment's points
-        self.n = 0                         # points in buf
-        self.start = 0                     # where the open strip starts in buf
-        self.closed = np.zeros((0, 2), dtype=np.int64)   # (start, end) of the closed strips
-
-    def add(self, p) -> tuple[int, list[np.ndarray]]:
-        """One frame's point (3,) or None (a break): (slot, the strips (k, 3) to send)."""
+    def add(self, p) -> np.ndarray | None:
+        """One frame's point (3,) or None (a break): its segment (2, 3), or None."""
         row = np.full((1, 3), np.nan) if p is None else np.asarray(p, dtype=float).reshape(1, 3)
-        slot, _, counts, lens, flat = self.add_many(row, np.zeros(1, dtype=np.int64))[0]
-        ends = np.cumsum(lens)
-        return slot, [flat[e - k:e] for e, k in zip(ends.tolist(), lens.tolist())]
-
-    def add_many(self, points: np.ndarray, times: np.ndarray) -> list[tuple]:
-        """A batch of frames, in order: points (m, 3) (a row with a NaN: no point, a break) at
-        times (m,) (any per-frame tag, handed back). Returns one piece per segment touched:
-        (slot, times (k,), strips per frame (k,), strip lengths (r,), the strips' points
-        (sum of lengths, 3) float32, frame by frame)."""
-        points = np.asarray(points, dtype=float).reshape(-1, 3)
-        pieces, i, m = [], 0, len(points)
-        if m and self.count < self.segment:              # first the rest of the open segment
-            i = min(m, self.segment - self.count)
-            pieces.append(self._fill(points[:i], times[:i]))
-        if i < m and np.isfinite(points[i:]).all():       # the usual case: no break at all
-            return pieces + self._fresh_segments(points[i:], times[i:])
-        while i < m:
-            if self.count >= self.segment:
-                self._open_segment()
-            k = min(m - i, self.segment - self.count)
-            pieces.append(self._fill(points[i:i + k], times[i:i + k]))
-            i += k
-        return pieces
-
-    def _fresh_segments(self, points: np.ndarray, times: np.ndarray) -> list[tuple]:
-        """Frames (m, 3), all with a point, from a segment boundary on: every segment at once.
-
-        Without a break each segment's strip is one run: the carried point (the last one of the
-        segment before, if its strip was open) and the segment's points so far. Frame f's strip
-        is ext[first(f) : f + off + 1] of ext = [carried point] + points, off = 1 with the carried
-        point, 0 without."""
-        S, m = self.segment, len(points)
-        carry = self.n > self.start
-        ext = np.empty((m + carry, 3), dtype=np.float32)
-        if carry:
-            ext[0] = self.buf[self.n - 1]
-        ext[carry:] = points
-        f = np.arange(m)
-        q = f // S                                       # the segment of each frame (from 0)
-        first = np.where(q > 0, q * S + carry - 1, 0)   # segments after the first carry a point
-        grown = f + carry + 1 - first                    # the strip's points after each frame
-        has = grown >= 2
-        counts = has.astype(np.int64)
-        lens = grown[has]
-        flat = np.take(ext, _ranges(first[has], lens), axis=0)   # (take: ~5x a fancy index)
-        # one piece per segment: its frames, strips and points
-        n_seg = int(q[-1]) + 1
-        cut_f = np.arange(1, n_seg) * S
-        cut_s = np.cumsum(counts)[cut_f - 1] if n_seg > 1 else np.zeros(0, dtype=np.int64)
-        ends = np.cumsum(lens)
-        cut_p = ends[cut_s - 1] if n_seg > 1 else np.zeros(0, dtype=np.int64)
-        slots = (self.index + 1 + np.arange(n_seg)) % self.n_slots
-        pieces = list(zip(slots.tolist(), np.split(times, cut_f), np.split(counts, cut_f),
-                          np.split(lens, cut_s), np.split(flat, cut_p)))
-        # the open segment is the last one: its points so far, its strip from 0
-        k = m - (n_seg - 1) * S
-        self.buf = np.empty((S + 1, 3), dtype=np.float32)
-        last = ext[first[-1]:m + carry]
-        self.buf[:len(last)] = last
-        self.n, self.start = len(last), 0
-        self.closed = np.zeros((0, 2), dtype=np.int64)
-        self.index += n_seg
-        self.count = k
-        return pieces
-
-    def _open_segment(self) -> None:
-        buf = np.empty((self.segment + 1, 3), dtype=np.float32)
-        carry = self.n > self.start        # the open strip had a point: continue from it
-        if carry:
-            buf[0] = self.buf[self.n - 1]
-        self.buf, self.n, self.start = buf, int(carry), 0
-        self.closed = np.zeros((0, 2), dtype=np.int64)
-        self.index += 1
-        self.count = 0
-
-    def _fill(self, points: np.ndarray, times: np.ndarray) -> tuple:
-        """k frames that all fall in the open segment."""
-        k = len(points)
-        ok = np.isfinite(points).all(axis=1)
-        n0, s0 = self.n, self.start
-        if not len(self.closed) and ok.all():            # the usual case: one strip, growing
-            self.buf[n0:n0 + k] = points
-            grown = np.arange(n0 + 1 - s0, n0 + k + 1 - s0)   # the open strip after each frame
-            counts = (grown >= 2).astype(np.int64)
-            lens = grown[grown >= 2]
-            flat = np.take(self.buf, _ranges(np.full(len(lens), s0), lens), axis=0)
-            self.n += k
-            self.count += k
-            return self.index % self.n_slots, times, counts, lens, flat
-        n = n0 + np.cumsum(ok)                           # points in buf after each frame
-        self.buf[n0:n[-1]] = points[ok]
-        # the open strip's start after each frame: a break moves it past the points so far
-        start = np.maximum.accumulate(np.where(ok, s0, n))
-        # a break closes the strip open before it, if that has two points or more
-        n_before = np.concatenate([[n0], n[:-1]])
-        s_before = np.concatenate([[s0], start[:-1]])
-        closes = ~ok & (n_before - s_before >= 2)
-        closed = np.concatenate([self.closed, np.stack([s_before[closes], n_before[closes]], 1)])
-        n_closed = len(self.closed) + np.cumsum(closes)  # closed strips by each frame
-        has_open = n - start >= 2
-        counts = n_closed + has_open
-        # every frame's strips, frame by frame: its closed ones, then its open one
-        frame = np.repeat(np.arange(k), counts)
-        j = np.arange(len(frame)) - np.repeat(np.cumsum(counts) - counts, counts)
-        is_closed = j < n_closed[frame]
-        cj = np.minimum(j, max(len(closed) - 1, 0))
-        lo = np.where(is_closed, closed[cj, 0] if len(closed) else 0, start[frame])
-        hi = np.where(is_closed, closed[cj, 1] if len(closed) else 0, n[frame])
-        lens = hi - lo
-        flat = np.take(self.buf, _ranges(lo, lens), axis=0)   # a copy: later points cannot change it
-        self.n, self.start, self.closed = int(n[-1]), int(start[-1]), closed
-        self.count += k
-        return self.index % self.n_slots, times, counts, lens, flat
+        has, segments = self.add_many(row)
+        return segments[0] if has[0] else None
 
 
 def _sigint_deferred():
@@ -659,7 +564,8 @@ class DropRecorder:
     vehicle_size_m : how far the wing reaches from the centerbody, m (frames the vehicle view;
         see :func:`blueprint`).
     tension_scale_n : cord tension drawn full red (default: the largest seen so far).
-    trail_points : about how many display points of the trail and the scan stay visible.
+    trail_s : how many seconds of the trail and the scan the world view shows behind the time
+        cursor, s (None: all of them, from the release; see :func:`blueprint`).
     sample_batch : samples buffered before they are sent: the states of :meth:`add_state` (the
         buffer is preallocated at this size, 8192 states ~ 3 MB, 16 s of a drop; their frames go
         with them: each send has a fixed cost, so fewer and larger batches are cheaper) and,
@@ -681,7 +587,7 @@ class DropRecorder:
     def __init__(self, path=None, *, name: str, recording_id: str | None = None,
                  display_rate_hz: float = 30.0, frames_per_revolution: float = 24.0,
                  max_frame_rate_hz: float = 600.0, vehicle_size_m: float | None = None,
-                 tension_scale_n: float | None = None, trail_points: int = 10000,
+                 tension_scale_n: float | None = None, trail_s: float | None = None,
                  sample_batch: int = 8192, frame_batch: int = 120):
         self._rr = rr
         self._closed = True                  # until the stream is open (abort/__del__ safety)
@@ -697,6 +603,9 @@ class DropRecorder:
                              f"{display_rate_hz!r}")
         if tension_scale_n is not None and not (math.isfinite(tension_scale_n) and tension_scale_n > 0):
             raise ValueError(f"tension_scale_n must be positive, not {tension_scale_n!r}")
+        if trail_s is not None and not (isinstance(trail_s, (int, float)) and math.isfinite(trail_s)
+                                        and trail_s > 0):
+            raise ValueError(f"trail_s must be a positive number of seconds or None, not {trail_s!r}")
         self.path = default_path(name) if path is None else pathlib.Path(os.fspath(path))
         if self.path.parent == pathlib.Path(RECORDINGS_DIR) and not self.path.parent.exists():
             try:                            # the default location (however it was spelt) is made
@@ -732,10 +641,9 @@ class DropRecorder:
         self._keys_seen: set[str] = set()               # series keys styled
         self._colour_index = dict(_COLOUR_INDEX)        # series key -> palette index
         self._valid_keys: set[str] = set()
-        self._slots_styled: set[tuple[str, int]] = set()
         self._static_done = False
-        self._trail = _RingPolyline(trail_points)
-        self._scan = _RingPolyline(trail_points)
+        self._trail = _Trail()
+        self._scan = _Trail()
         self.n_frames = 0
         self.path_written: pathlib.Path | None = None
 
@@ -746,7 +654,7 @@ class DropRecorder:
         self._rec.set_log_time_enabled(False)
         self._rec.set_log_tick_enabled(False)
         try:
-            self._rec.save(self._tmp, default_blueprint=blueprint(vehicle_size_m))
+            self._rec.save(self._tmp, default_blueprint=blueprint(vehicle_size_m, trail_s))
         except Exception as e:
             with contextlib.suppress(Exception):
                 self._rec.disconnect()
@@ -815,8 +723,8 @@ class DropRecorder:
         a scene frame: :meth:`frame_due` and the frame interval of :meth:`log_frame`, sample by
         sample, with the rule's state (the next frame's time, the last finite spin, the fastest
         spin) carried from batch to batch. The rates are vectorized (the same arithmetic as
-        :meth:`frame_rate`); only the walk from one due frame to the next is a loop, over Python
-        ints."""
+        :meth:`frame_rate`); only the walk from one due frame to the next is a loop, compiled
+        (:func:`_walk_due`)."""
         w = np.abs(np.asarray(spin, dtype=float))
         ok = np.isfinite(w)
         if not ok.all():                 # a non-finite spin leaves the last finite one in force
@@ -827,15 +735,12 @@ class DropRecorder:
         if len(w):
             self._spin = float(w[-1])
         rate = np.minimum(self._max_rate, np.maximum(self._rate, self._per_rev * w / (2.0 * math.pi)))
-        steps = np.maximum(1, np.rint(_NS / rate)).astype(np.int64).tolist()
-        due, rows = self._next_frame_ns, []
-        for i, t in enumerate(tn.tolist()):
-            if due is None or t >= due:
-                rows.append(i)
-                step = steps[i]
-                due = t + step if due is None or t >= due + step else due + step
-        self._next_frame_ns = due
-        return np.asarray(rows, dtype=np.int64)
+        steps = np.maximum(1, np.rint(_NS / rate)).astype(np.int64)
+        due = self._next_frame_ns
+        rows, due = _walk_due(np.ascontiguousarray(tn, dtype=np.int64), steps,
+                              -1 if due is None else due, due is None)
+        self._next_frame_ns = int(due) if len(tn) or self._next_frame_ns is not None else None
+        return rows
 
     # -- a drop's states ----------------------------------------------------------------------
     def start(self, layout: DropLayout) -> None:
@@ -917,7 +822,7 @@ class DropRecorder:
                 "ends": np.asarray(ends, dtype=np.float32),
                 "colors": _tension_colors(tensions, scale),
                 "corners": np.asarray(corners, dtype=np.float32),
-                "trail": self._trail.add_many(x1, tn), "scan": self._scan.add_many(scan, tn),
+                "trail": self._trail.add_many(x1), "scan": self._scan.add_many(scan),
                 "rays": hit.astype(np.int64), "ray_points": ray}
 
     # -- scene, by hand -----------------------------------------------------------------------
@@ -1084,7 +989,7 @@ class DropRecorder:
             parts.clear()
 
     def _send_frames(self) -> None:
-        """The buffered frames, one send_columns per scene entity (and per trail/scan slot)."""
+        """The buffered frames, one send_columns per scene entity."""
         blocks, rec = self._blocks, self._rec
         if not blocks:
             return
@@ -1105,19 +1010,12 @@ class DropRecorder:
             _column("LineStrips3D:colors", _packed_rgba(cat("colors")), by_four)])
         rec.send_columns(f"{VEHICLE}/wing", indexes=T, columns=[
             _column("Mesh3D:vertex_positions", cat("corners").reshape(4 * n, 3), by_four)])
-        for base, key, rgb in (("/world/trail", "trail", _TRAIL_RGB), ("/world/scan", "scan", _SCAN_RGB)):
-            by_slot: dict[int, list[tuple]] = {}
-            for b in blocks:
-                for piece in b[key]:
-                    by_slot.setdefault(piece[0], []).append(piece)
-            for slot, pieces in by_slot.items():
-                if (base, slot) not in self._slots_styled:
-                    self._slots_styled.add((base, slot))
-                    rec.log(f"{base}/{slot}", _slot_style(rgb), static=True)
-                ts, counts, lens, flat = pieces[0][1:] if len(pieces) == 1 else (
-                    np.concatenate([p[i] for p in pieces]) for i in range(1, 5))
-                rec.send_columns(f"{base}/{slot}", indexes=self._time(ts), columns=[
-                    _column("LineStrips3D:strips", _strips_array(flat, lens), _offsets(counts))])
+        for entity, key in ((TRAIL, "trail"), (SCAN, "scan")):   # only the frames with a segment
+            has = np.concatenate([b[key][0] for b in blocks])
+            segments = np.concatenate([b[key][1] for b in blocks])
+            if len(segments):
+                rec.send_columns(entity, indexes=self._time(tn[has]), columns=[
+                    _column("LineStrips3D:strips", _strips_array(segments))])
         rec.send_columns("/world/sensor_ray", indexes=T, columns=[
             _column("LineStrips3D:strips", _strips_array(cat("ray_points")), _offsets(cat("rays")))])
         self._blocks = []
@@ -1195,5 +1093,9 @@ class DropRecorder:
             print(f"warning: {e}", file=sys.stderr)
 
     def __del__(self):
-        with contextlib.suppress(Exception):
+        if getattr(self, "_closed", True):  # closed, or never opened: nothing to release (and
+            return                          # at the interpreter's exit, no module to call on)
+        try:
             self.abort()
+        except Exception:
+            pass

@@ -26,7 +26,7 @@ import pytest
 from samara_mj.core.layout import O_SIZE
 from samara_mj.sim import recording
 from samara_mj.sim.reader import content_digest, read_recording
-from samara_mj.sim.recording import DropRecorder, _RingPolyline, _quats_xyzw, default_path
+from samara_mj.sim.recording import DropRecorder, _Trail, _quats_xyzw, default_path
 
 DT = 1e-3
 DURATION = 3.0
@@ -35,7 +35,7 @@ SERIES = ("sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg", "flap_angle_deg", 
           "inflow_ft_s") + tuple(f"tension_{c}_lbf" for c in CORDS)
 SCENE = ("/world", "/world/vehicle", "/world/vehicle/centerbody", "/world/vehicle/centerbody/body",
          "/world/vehicle/tip", "/world/vehicle/tip/rod", "/world/vehicle/cords", "/world/vehicle/wing",
-         "/world/trail/0", "/world/scan/0", "/world/sensor_ray")
+         "/world/trail", "/world/scan", "/world/sensor_ray")
 STROBE = ("rev_sink_rate_ft_s", "rev_spin_rate_hz", "rev_cone_angle_deg")
 FT, LBF = 0.3048, 4.4482216152605
 
@@ -209,30 +209,50 @@ def test_scene_read_back(synthetic):
     np.testing.assert_allclose(np.array(ray[0]), [sc["body_pos"], sc["scan_point"]], atol=1e-6)
 
 
-def test_trail_is_continuous_and_bounded():
-    line = _RingPolyline(max_points=250, segment=100)
-    assert line.n_slots == 4
+def test_trail_is_continuous():
+    line = _Trail()
     pts = np.arange(1000 * 3, dtype=np.float32).reshape(1000, 3)
-    latest = {}
-    for i, p in enumerate(pts):
-        slot, strips = line.add(p)
-        latest[slot] = (i, strips)
-    visible = sorted(latest.values(), key=lambda v: v[0])
-    drawn = np.concatenate([s for _, strips in visible for s in strips])
-    # the visible line is the last ~n_slots segments, contiguous and ending at the last point
-    assert len(visible) == 4 and len(drawn) <= 4 * 101
-    np.testing.assert_array_equal(drawn[-1], pts[-1])
-    flat = [tuple(r) for r in drawn]
-    start = int(flat[0][0] // 3)
-    unique = list(dict.fromkeys(flat))
-    np.testing.assert_array_equal(np.array(unique), pts[start:])
+    segments = [line.add(p) for p in pts]
+    # the first point has nothing before it; every later one draws the segment from the one
+    # before: end to end, the segments are the line through every point, in order
+    assert segments[0] is None and all(s is not None for s in segments[1:])
+    drawn = np.stack(segments[1:])                     # (999, 2, 3)
+    np.testing.assert_array_equal(drawn[:, 0], pts[:-1])
+    np.testing.assert_array_equal(drawn[:, 1], pts[1:])
 
 
 def test_scan_breaks_where_the_boresight_misses():
-    line = _RingPolyline(max_points=2000, segment=100)
-    for p in ([0, 0, 0], [1, 0, 0], None, None, [5, 0, 0], [6, 0, 0], [7, 0, 0]):
-        slot, strips = line.add(None if p is None else np.array(p, float))
-    assert [len(s) for s in strips] == [2, 3]
+    line = _Trail()
+    got = [line.add(None if p is None else np.array(p, float))
+           for p in ([0, 0, 0], [1, 0, 0], None, None, [5, 0, 0], [6, 0, 0], [7, 0, 0])]
+    # no segment across the break: the line starts afresh at the first point after it
+    assert [g is not None for g in got] == [False, True, False, False, False, True, True]
+    np.testing.assert_array_equal(got[1], [[0, 0, 0], [1, 0, 0]])
+    np.testing.assert_array_equal(got[5], [[5, 0, 0], [6, 0, 0]])
+
+
+@pytest.mark.parametrize("miss", [0.0, 0.02, 0.4], ids=["unbroken", "few-breaks", "many-breaks"])
+def test_trail_in_batches_is_the_trail_point_by_point(miss):
+    rng = np.random.default_rng(7)
+    for _ in range(30):
+        m = int(rng.integers(1, 500))
+        pts = rng.normal(size=(m, 3)).astype(np.float32).astype(float)
+        gap = rng.random(m) < miss
+        pts[gap] = np.nan
+        ref = _Trail()
+        want = [ref.add(None if gap[i] else pts[i]) for i in range(m)]
+        line, got, i = _Trail(), [], 0
+        while i < m:                      # batches of any size: the last point carries over
+            k = int(rng.integers(1, 80))
+            has, segments = line.add_many(pts[i:i + k])
+            it = iter(segments)
+            got += [next(it) if h else None for h in has]
+            i += k
+        assert len(got) == m
+        for a, b in zip(want, got):
+            assert (a is None) == (b is None)
+            if a is not None:
+                np.testing.assert_array_equal(a, b)
 
 
 def test_quaternions_match_rotations():
@@ -520,9 +540,15 @@ def test_main_view_follows_the_vehicle_and_a_world_view_shows_trail_and_scan(syn
     # the first (largest) view: origin on the entity that moves with the centerbody
     assert (main.cls, main.origin, main.contents) == ("3D", "/world/vehicle", ("$origin/**",))
     assert (world.cls, world.origin) == ("3D", "/world")
-    assert "/world/vehicle" in s.entity_paths and "/world/trail/0" in s.entity_paths
+    assert {"/world/vehicle", "/world/trail", "/world/scan"} <= set(s.entity_paths)
     assert not any(e.startswith("/world/vehicle/trail") or e.startswith("/world/vehicle/scan")
                    for e in s.entity_paths)            # trail and scan stay out of the main view
+    # the world view draws every segment of the trail and the scan logged from the release up
+    # to the time cursor (the line grown so far); its other entities, and the main view, show
+    # their latest value
+    whole = (("sim_time", None, ("cursor", 0)),)        # (timeline, start: unbounded, cursor)
+    assert world.time_ranges == {"/world/trail": whole, "/world/scan": whole}
+    assert main.time_ranges == {}
 
 
 def test_sink_and_spin_on_separate_plots_with_legends_out_of_the_way(synthetic):
@@ -791,57 +817,3 @@ def test_add_state_needs_a_start_and_an_open_recording(tmp_path):
     assert read_recording(tmp_path / "s.rrd").n_frames == 1
 
 
-class _ReferenceRing:
-    """The trail's ring polyline as it was written point by point (the reference for batches)."""
-
-    def __init__(self, max_points, segment):
-        self.segment = segment
-        self.n_slots = max(2, math.ceil(max(1, max_points) / segment) + 1)
-        self.count, self.index, self.n, self.start = segment, -1, 0, 0
-        self.buf = np.empty((0, 3), np.float32)
-
-    def add(self, p):
-        if self.count >= self.segment:
-            buf = np.empty((self.segment + 1, 3), dtype=np.float32)
-            carry = self.n > self.start
-            if carry:
-                buf[0] = self.buf[self.n - 1]
-            self.buf, self.n, self.start, self.closed = buf, int(carry), 0, []
-            self.index += 1
-            self.count = 0
-        if p is None:
-            if self.n - self.start >= 2:
-                self.closed.append(self.buf[self.start:self.n])
-            self.start = self.n
-        else:
-            self.buf[self.n] = p
-            self.n += 1
-        self.count += 1
-        strips = list(self.closed) + ([self.buf[self.start:self.n]] if self.n - self.start >= 2 else [])
-        return self.index % self.n_slots, [s.copy() for s in strips]
-
-
-@pytest.mark.parametrize("miss", [0.0, 0.02, 0.4], ids=["unbroken", "few-breaks", "many-breaks"])
-def test_ring_in_batches_is_the_ring_point_by_point(miss):
-    rng = np.random.default_rng(7)
-    for _ in range(30):
-        m, seg = int(rng.integers(1, 500)), int(rng.integers(2, 30))
-        pts = rng.normal(size=(m, 3)).astype(np.float32).astype(float)
-        gap = rng.random(m) < miss
-        pts[gap] = np.nan
-        ref, ring = _ReferenceRing(200, seg), _RingPolyline(200, seg)
-        want = [ref.add(None if gap[i] else pts[i]) for i in range(m)]
-        got, i = [], 0
-        while i < m:                      # batches of any size, across segment boundaries
-            k = int(rng.integers(1, 80))
-            for slot, times, counts, lens, flat in ring.add_many(pts[i:i + k], np.arange(i, min(m, i + k))):
-                ends, j = np.cumsum(lens), 0
-                for f, c in zip(times, counts):
-                    got.append((slot, [flat[e - n:e] for e, n in zip(ends[j:j + c], lens[j:j + c])]))
-                    j += c
-            i += k
-        assert len(got) == m
-        for (s1, a), (s2, b) in zip(want, got):
-            assert s1 == s2 and len(a) == len(b)
-            for x, y in zip(a, b):
-                np.testing.assert_array_equal(x, y)
