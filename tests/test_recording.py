@@ -817,3 +817,47 @@ def test_add_state_needs_a_start_and_an_open_recording(tmp_path):
     assert read_recording(tmp_path / "s.rrd").n_frames == 1
 
 
+
+
+def test_trail_seconds_bound_the_world_views_trail_and_scan(tmp_path):
+    path = tmp_path / "t.rrd"
+    with DropRecorder(path, name="t", trail_s=5.0) as rec:
+        rec.start(state_layout())
+        for i in range(1, 50):
+            rec.add_state(i * STATE_DT, *state(i * STATE_DT))
+    world = read_recording(path).blueprint[1]
+    back = (("sim_time", ("cursor", -5_000_000_000), ("cursor", 0)),)   # 5 s behind the cursor
+    assert world.time_ranges == {"/world/trail": back, "/world/scan": back}
+    for bad in (0.0, -1.0, math.nan, math.inf, "5"):
+        with pytest.raises(ValueError, match="trail_s"):
+            DropRecorder(tmp_path / "u.rrd", name="u", trail_s=bad)
+
+
+def test_state_buffer_rows_are_the_samples_copied():
+    from samara_mj.core.layout import O_SIZE
+    from samara_mj.sim.series import StateBuffer
+    buf = StateBuffer(3, nq=14, ntendon=4, kernel_offset=5)
+    userdata = np.arange(5 + O_SIZE + 2, dtype=float)
+    qpos, lengths, motion = np.arange(14.0) + 100, np.arange(4.0) + 200, np.array([1.0, 2.0, 3.0])
+    assert not buf.append(0.25, qpos, lengths, motion, userdata)
+    # lists (not float arrays) are taken too, converted by numpy
+    assert not buf.append(0.5, list(qpos + 1), list(lengths + 1), [4, 5, 6], list(userdata))
+    assert buf.n == 2
+    np.testing.assert_array_equal(buf.t[:2], [0.25, 0.5])
+    np.testing.assert_array_equal(buf.motion[:2], [[1, 2, 3], [4, 5, 6]])
+    np.testing.assert_array_equal(buf.kernel[0], userdata[5:5 + O_SIZE])
+    np.testing.assert_array_equal(buf.qpos[1], qpos + 1)
+    np.testing.assert_array_equal(buf.lengths[:2], [lengths, lengths + 1])
+    # sizes that do not fit the row are refused, naming the shapes, and count no sample
+    for bad in ((qpos[:3], lengths, motion, userdata), (qpos, lengths[:3], motion, userdata),
+                (qpos, np.arange(5.0), motion, userdata), (qpos, lengths, motion[:2], userdata)):
+        with pytest.raises(ValueError, match="shape"):
+            buf.append(1.0, *bad)
+    with pytest.raises(ValueError, match="kernel"):
+        buf.append(1.0, qpos, lengths, motion, userdata[:O_SIZE])
+    assert buf.n == 2
+    assert buf.append(0.75, qpos, lengths, motion, userdata)   # full now
+    buf.grow()
+    assert buf.capacity == 6 and buf.n == 3
+    np.testing.assert_array_equal(buf.t[:3], [0.25, 0.5, 0.75])
+    np.testing.assert_array_equal(buf.qpos[2], qpos)
