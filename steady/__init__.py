@@ -38,12 +38,13 @@ def _with_stability(p: Params, r: SteadyResult) -> SteadyResult:
     return dataclasses.replace(r, stability=st)
 
 
-def steady_branches(p: Params, *, method: str = "paper", with_stability: bool = True
-                    ) -> tuple[list[SteadyResult], object]:
+def steady_branches(p: Params, *, method: str = "paper", with_stability: bool = True,
+                    system=None) -> tuple[list[SteadyResult], object]:
     """Every steady state the branch search finds (lowest spin first), each with its stability
-    (unless with_stability is False), and the search record (family walked, why it ended)."""
+    (unless with_stability is False), and the search record (family walked, why it ended).
+    system : the method's packed system of `p`, when the caller has built it already."""
     t0 = time.perf_counter()
-    sys_ = _system(p, method)
+    sys_ = _system(p, method) if system is None else system
     search = branch_search(p, sys_)
     states = []
     for q, its in zip(search.roots, search.iterations):
@@ -80,7 +81,9 @@ def steady_state(p: Params, *, method: str = "paper", start=None, with_stability
                            "no lunar rotation continued from the start (no cold search run)",
                            t0=t0)
     want = True if with_stability is None else with_stability
-    states, search = steady_branches(p, method=method, with_stability=want)
+    # (a system a warm start has used carries its in-flow memory: the search starts afresh)
+    states, search = steady_branches(p, method=method, with_stability=want,
+                                     system=sys_ if start is None else None)
     wall = time.perf_counter() - t0 - sum(s.stability.wall_s for s in states if s.stability)
     if not states:
         why = search.message
