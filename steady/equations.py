@@ -304,8 +304,10 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
     diag = np.zeros(n)
     out = np.empty(O_SIZE)
     g = np.empty(11)
+    dw = np.zeros(n)  # d(in-flow)/dz of the last Jacobian's columns, m/s per unit of z
     _sub_eval(z, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale, memory, f,
               out, g)
+    wz = memory[INFLOW]  # the in-flow at z (the memory holds the last state tried, not z's)
     nfev = 1
     calls = 1  # residuals outside the Jacobians: what maxfev bounds, as in MINPACK
     fnorm = _norm(f)
@@ -315,14 +317,16 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
     nslow2 = 0
     eps = 2.220446049250313e-16
     while True:
-        # a fresh Jacobian; every column's in-flow starts from the base state's
-        w0 = memory[INFLOW]
+        # a fresh Jacobian; every column's in-flow starts from the base state's (z's, not that
+        # of a step just refused: one in-flow pass a column instead of two)
+        w0 = wz
         for j in range(n):
             zt[:] = z
             zt[j] = z[j] + steps[j]
             memory[INFLOW] = w0
             _sub_eval(zt, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale,
                       memory, fn, out, g)
+            dw[j] = (memory[INFLOW] - w0) / steps[j]
             for i in range(n):
                 J[i, j] = (fn[i] - f[i]) / steps[j]
         memory[INFLOW] = w0
@@ -356,6 +360,12 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
             if first:
                 delta = min(delta, pnorm)
                 first = False
+            # the step's in-flow starts from z's, moved along the Jacobian's in-flow slopes (the
+            # root is the same to the in-flow's tolerance from any start; a nearer one is cheaper)
+            guess = wz
+            for j in range(n):
+                guess += dw[j] * p[j]
+            memory[INFLOW] = guess if math.isfinite(guess) else wz
             _sub_eval(zt, q, cols, zscale, rows, prm, table, masses, roots, tips, rest, scale,
                       memory, fn, out, g)
             nfev += 1
@@ -395,6 +405,7 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
                     z[j] = zt[j]
                 f[:] = fn
                 fnorm = fnorm1
+                wz = memory[INFLOW]
             if pnorm > 0.0:
                 for i in range(n):
                     for j in range(n):
@@ -413,6 +424,7 @@ def sub_solve(z0, q0, cols, zscale, rows, steps, maxfev, xtol, prm, table, masse
                 worst = 0.0
                 for i in range(n):
                     worst = max(worst, abs(f[i]))
+                memory[INFLOW] = wz  # the next solve starts from z, the state returned
                 return z, worst, nfev
             if ncfail == 2:
                 break
