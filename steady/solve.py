@@ -502,13 +502,17 @@ class _Parts:
             self.helped.wait()
 
 
+_STOP = object()  # the job that ends the helper's thread (:meth:`_Helper.release`)
+
+
 class _Helper:
     """The helper thread of the branch searches, one per process, started by the first search
     that wants it and then kept, idle between searches: a thread's start costs the caller
     ~0.2 ms here (it waits until the new thread runs), a cold search ~10 ms. A search borrows it
     (:meth:`lend`) and :meth:`_Parts.close` waits until it has left; while another search in
     the process has it, a search runs on its caller alone (the same answer, later). Daemon:
-    an idle helper never holds the process open."""
+    an idle helper never holds the process open; :func:`release_helper` ends it (a process
+    that forks its workers first makes itself one thread again)."""
 
     _lock = threading.Lock()
     _mine: tuple[int, "_Helper"] | None = None  # (the process that started it, it)
@@ -540,18 +544,45 @@ class _Helper:
         with self.cond:
             return self.job is None
 
+    @classmethod
+    def release(cls) -> bool:
+        """End this process's helper thread unless a search has it (False then); the next
+        search that wants one starts it again."""
+        with cls._lock:
+            mine = cls._mine
+            cls._mine = None
+            if mine is None or mine[0] != os.getpid():  # none, or a parent's (no thread here)
+                return True
+            helper = mine[1]
+            with helper.cond:
+                if helper.job is not None:
+                    cls._mine = mine
+                    return False
+                helper.job = _STOP
+                helper.cond.notify()
+        helper.thread.join()
+        return True
+
     def _loop(self) -> None:
         while True:
             with self.cond:
                 while self.job is None:
                     self.cond.wait()
                 parts = self.job
+            if parts is _STOP:
+                return
             try:
                 parts._help()
             finally:
                 with self.cond:
                     self.job = None
                 parts.helped.set()
+
+
+def release_helper() -> bool:
+    """End the branch searches' idle helper thread in this process (before a fork, so that the
+    process is one thread again); False, and nothing ended, while a search is using it."""
+    return _Helper.release()
 
 
 @dataclass(frozen=True)

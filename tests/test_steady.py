@@ -383,6 +383,28 @@ def test_the_branch_search_is_the_same_with_or_without_its_helper_thread(monkeyp
     assert all(np.array_equal(x.q, y.q) for x, y in zip(a.family, b.family))
 
 
+def test_a_process_that_has_searched_still_forks_its_workers(monkeypatch):
+    # the search's idle helper is a second thread: a pool's workers would be spawned (fresh
+    # interpreters, ~1 s each) instead of forked, unless it is ended first; the next search
+    # starts it again
+    from samara_mj.core import threads
+    from samara_mj.steady.solve import _Helper, branch_search, release_helper
+    from samara_mj.studies.parallel import _mp_context
+    import multiprocessing
+
+    monkeypatch.setattr(threads, "_one", False)
+    p = params("model-5lb")
+    first = branch_search(p, equations.build(p))
+    assert any(t.name == "samara-search" for t in threading.enumerate())
+    if "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 2:
+        assert _mp_context().get_start_method() == "fork"
+    assert not any(t.name == "samara-search" for t in threading.enumerate())
+    assert release_helper()  # none left to end
+    again = branch_search(p, equations.build(p))
+    assert _Helper._mine is not None and _Helper._mine[1].idle
+    assert again.nfev == first.nfev and all(np.array_equal(a, b) for a, b in zip(again.roots, first.roots))
+
+
 def test_walk_distance_is_the_largest_coordinate_offset_from_the_nearest_segment():
     # whether a point lies on a family already walked: a point on a segment is at 0, one beside
     # it at its offset, one beyond the ends at its distance from the end point; no segment joins
