@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import statistics
 import sys
+import threading
 import time
 
 import numpy as np
@@ -112,6 +113,20 @@ def _corrector_line(overrides: list[str]) -> str:
             f"{'yes' if same else 'NO'}")
 
 
+def _thread_start_line(repeats: int = 50) -> str:
+    """What starting a thread costs its starter (what the search's kept helper saves)."""
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        th = threading.Thread(target=lambda: None)
+        th.start()
+        times.append(time.perf_counter() - t)
+        th.join()
+        time.sleep(0.002)  # an idle core, as between solves
+    return (f"starting a thread holds its starter {statistics.median(times) * 1e3:.2f} ms (median "
+            f"of {repeats}): the search's helper is kept for the process instead")
+
+
 def main(argv=None) -> int:
     ap = parser(__doc__)
     ap.add_argument("--cold", type=int, default=5, help="repeats of the cold solve (median)")
@@ -203,6 +218,7 @@ def main(argv=None) -> int:
           f"searches take {min(evals)}-{max(evals)}")
     print(_stops_line(a.overrides))
     print(_corrector_line(a.overrides))
+    print(_thread_start_line())
     for name, wing in TRIAL_WING.items():
         print(f"{name} has no wing in its file: solved with the trial wing {', '.join(wing)}")
     for f in failed:
