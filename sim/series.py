@@ -29,7 +29,6 @@ import math
 from array import array
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from samara_mj.core import geometry, units
@@ -95,39 +94,10 @@ def cord_tensions(lengths: np.ndarray, tendons: np.ndarray, stiffness: np.ndarra
     return stiffness * np.maximum(lengths[..., tendons] - rest, 0.0)
 
 
-@numba.njit(numba.boolean(numba.float64[:, ::1], numba.int64, numba.float64, numba.float64[:],
-                         numba.float64[:], numba.int64, numba.float64[:], numba.float64[:]),
-            cache=True, nogil=True)
-def _copy_row(rows, i, t, motion, userdata, k0, qpos, lengths):
-    """Row i of `rows` (capacity, 4 + O_SIZE + len(qpos) + len(lengths)): t, motion (3,),
-    userdata[k0:k0 + O_SIZE], qpos (nq,; empty when not kept), lengths (ntendon,); False, and
-    nothing written, when a size does not fit the row (the caller then says which). One
-    compiled call for what would be five numpy copies (a drop takes ~10,000 samples)."""
-    if (i < 0 or i >= rows.shape[0] or motion.shape[0] != 3 or k0 < 0
-            or userdata.shape[0] < k0 + O_SIZE
-            or 4 + O_SIZE + qpos.shape[0] + lengths.shape[0] != rows.shape[1]):
-        return False
-    r = rows[i]
-    r[0] = t
-    j = 1
-    for a in range(3):
-        r[j] = motion[a]
-        j += 1
-    for a in range(k0, k0 + O_SIZE):
-        r[j] = userdata[a]
-        j += 1
-    for a in range(qpos.shape[0]):
-        r[j] = qpos[a]
-        j += 1
-    for a in range(lengths.shape[0]):
-        r[j] = lengths[a]
-        j += 1
-    return True
-
-
 class StateBuffer:
     """A drop's raw per-sample state in preallocated arrays: filled a row per sample (one
-    compiled copy, no conversion), read in bulk. Rows from n on are stale.
+    compiled copy, :func:`samara_mj.sim.rows.copy_row`; no conversion), read in bulk. Rows from
+    n on are stale.
 
     t : (capacity,) s. motion : (capacity, 3) sink m/s (through the air, positive down), spin
     rad/s, cone rad, as the revolution detection measures them. kernel : (capacity, O_SIZE) the
@@ -139,7 +109,7 @@ class StateBuffer:
     """
 
     __slots__ = ("t", "motion", "kernel", "qpos", "lengths", "n", "capacity", "_k0", "_nq",
-                 "_ntendon", "_rows", "_no_pose")
+                 "_ntendon", "_rows", "_no_pose", "_copy_row")
 
     def __init__(self, capacity: int, *, nq: int, ntendon: int, kernel_offset: int = 0,
                  pose: bool = True):
@@ -147,6 +117,8 @@ class StateBuffer:
         self._nq = int(nq) if pose else 0
         self._ntendon = int(ntendon)
         self._no_pose = np.empty(0)
+        from .rows import copy_row  # compiled: loaded with the first buffer, not with the module
+        self._copy_row = copy_row
         self.capacity = max(1, int(capacity))
         self._allocate(0)
         self.n = 0
@@ -176,8 +148,8 @@ class StateBuffer:
         """
         i = self.n
         try:
-            done = _copy_row(self._rows, i, t, motion, userdata, self._k0,
-                             qpos if self._nq else self._no_pose, ten_length)
+            done = self._copy_row(self._rows, i, t, motion, userdata, self._k0,
+                                  qpos if self._nq else self._no_pose, ten_length)
         except TypeError:  # not float arrays (lists, ints ...)
             done = False
         if not done:  # converted and copied by numpy, which names a size that does not fit

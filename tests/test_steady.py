@@ -396,9 +396,12 @@ def test_a_process_that_has_searched_still_forks_its_workers(monkeypatch):
     p = params("model-5lb")
     first = branch_search(p, equations.build(p))
     assert any(t.name == "samara-search" for t in threading.enumerate())
-    if "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 2:
-        assert _mp_context().get_start_method() == "fork"
+    others = [t for t in threading.enumerate()
+              if t is not threading.main_thread() and t.name != "samara-search"]
+    method = _mp_context().get_start_method()
     assert not any(t.name == "samara-search" for t in threading.enumerate())
+    if "fork" in multiprocessing.get_all_start_methods() and not others:
+        assert method == "fork"   # (with other threads of the test run alive: spawn, rightly)
     assert release_helper()  # none left to end
     again = branch_search(p, equations.build(p))
     assert _Helper._mine is not None and _Helper._mine[1].idle
