@@ -49,7 +49,7 @@ def test_mujoco_tendons_pull_like_the_paper_cords(p5, s5):
 def test_callback_generalized_forces_equal_the_aerodynamic_loads(p5, s5):
     q = _perturbed(s5)
     system = MujocoSystem(p5)
-    m, d = system.model, system.data
+    d = system.data
     system.forward(q, aero_scale=0.0)
     base = d.qfrc_passive.copy()
     system.forward(q, aero_scale=1.0)

@@ -587,7 +587,6 @@ def _newton_singular(real):
 
 @pytest.mark.parametrize("status", ["max_iterations", "stalled", "singular"])
 def test_a_newton_that_cannot_finish_says_so(capsys, monkeypatch, status):
-    import samara_mj.steady.newton as newton
     import samara_mj.steady.solve as solve
 
     if status == "max_iterations":
