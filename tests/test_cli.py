@@ -365,6 +365,25 @@ def test_the_program_does_not_wait_for_a_daemon_thread(tmp_path):
     assert time.perf_counter() - t0 < 30.0  # not the daemon's 60 s
 
 
+_LATE_SIGNALS = (
+    "import signal, samara_mj.cli as cli\n"
+    "cli.main = lambda process=False: 143  # a run that SIGTERM stopped\n"
+    "def late():  # more signals while the exit handlers (a recording's close) still run\n"
+    "    for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):\n"
+    "        os.kill(os.getpid(), sig)\n"
+    "    time.sleep(0.2)\n"
+    "    open('finished', 'w').write('yes')\n"
+    "atexit.register(late)")
+
+
+@pytest.mark.slow  # fresh interpreters
+def test_signals_after_a_stop_do_not_cut_the_exit_handlers_short(tmp_path):
+    proc = _program(tmp_path, ["defaults"], setup=_LATE_SIGNALS)
+    assert proc.returncode == 143, (proc.returncode, proc.stderr)  # the stop's code, not killed
+    assert proc.stderr == ""  # no "Exception ignored in atexit callback ... KeyboardInterrupt"
+    assert (tmp_path / "finished").read_text() == "yes"
+
+
 # --- what a command loads ----------------------------------------------------------------------
 
 _LOADED = ("import json, sys\nfrom samara_mj.cli import main\ncode = main({argv!r})\n"

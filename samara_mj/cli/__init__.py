@@ -27,6 +27,8 @@ from .common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput, Parser, cannot_write
 
 #: the signals main() turns into Terminated (SIGINT stays Python's KeyboardInterrupt)
 _TERMINATING = tuple(sig for sig in STOP_SIGNALS if sig != signal.SIGINT)
+#: the exit codes of a run stopped by one of them (128 + the signal's number)
+_STOPPED = frozenset(128 + int(sig) for sig in STOP_SIGNALS)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -181,6 +183,8 @@ def run() -> NoReturn:
     elif not isinstance(code, int):
         _write_err(f"{code}\n")
         code = EXIT_FAILED
+    if code in _STOPPED:  # a signal stopped the run: one that follows it (an impatient
+        _calm()           # supervisor) must not cut the exit handlers (rerun's) short
     main_thread = threading.main_thread()
     if any(t is not main_thread and not t.daemon and t.is_alive() for t in threading.enumerate()):
         sys.exit(code)
