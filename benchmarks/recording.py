@@ -79,7 +79,9 @@ def synthetic(sim_s, sample_dt, folder):
     n = int(round(sim_s / sample_dt))
     states = fake_states(n, sample_dt)
     path = Path(folder) / "bench.rrd"
-    DropRecorder(Path(folder) / "warm.rrd", name="warm-up").abort()   # import rerun: not timed
+    warm = DropRecorder(Path(folder) / "warm.rrd", name="warm-up")   # import rerun, and load
+    warm.start(fake_layout())  # the compiled row copy (numba, which a drop has loaded): not timed
+    warm.abort()
     clock = time.perf_counter
     t_open = clock()
     rec = DropRecorder(path, name="bench")
