@@ -344,7 +344,7 @@ def model_page() -> str:
 #: the benchmark scripts whose output performance.md shows, with their arguments
 PERFORMANCE = {"drop": ("drop.py",), "recording": ("recording.py",), "steady": ("steady.py",),
                "sweep": ("sweep.py",), "batch": ("batch.py",), "dispersion": ("dispersion.py",),
-               "startup": ("startup.py",)}
+               "startup": ("startup.py",), "time_step": ("time_step.py",)}
 
 
 def performance_page() -> str:

@@ -26,7 +26,8 @@ def _run(name: str, *args: str, timeout: float) -> subprocess.CompletedProcess:
 
 def test_scripts_found():
     assert {"batch.py", "compare.py", "cord_frequency.py", "dispersion.py", "drop.py",
-            "model_choices.py", "recording.py", "startup.py", "steady.py", "sweep.py"} <= set(SCRIPTS)
+            "model_choices.py", "recording.py", "startup.py", "steady.py", "sweep.py",
+            "time_step.py"} <= set(SCRIPTS)
 
 
 @pytest.mark.slow  # a fresh process (or several): seconds each
