@@ -5,9 +5,8 @@ Run by hand: ``python benchmarks/time_step.py [--configs NAME ...] [--steps DT .
 configuration (default model-5lb and model-1.5lb, whose cords are the stiffest) it drops the wing
 from release at each RK4 step (default 2e-4, the drop's step, then 2.5e-4 and 3e-4 s) until lunar
 rotation, and prints the outcome, the wall time, x real time, and how far the drop's lunar
-rotation lies from the steady Newton's (``steady_state``): sink, spin and cone. The step is kept
-where every drop still agrees with the Newton within AGREEMENT and settles as it does at the
-shortest step.
+rotation lies from the steady Newton's (``steady_state``): sink, spin and cone, and whether sink
+and spin agree with it within AGREEMENT.
 """
 from __future__ import annotations
 
@@ -52,10 +51,10 @@ def main(argv=None) -> int:
             opts = DropOptions(dt=dt) if duration is None else DropOptions(dt=dt, duration=duration)
             r = run_drop(p, opts, progress=False)
             if r.converged:
-                diff = (f"{r.sink_rate / s.sink_rate - 1:+9.1e} "
-                        f"{r.spin_rate / s.spin_rate - 1:+9.1e} "
+                sink, spin = r.sink_rate / s.sink_rate - 1, r.spin_rate / s.spin_rate - 1
+                diff = (f"{sink:+9.1e} {spin:+9.1e} "
                         f"{math.degrees(r.cone_angle - s.cone_angle):+9.4f}")
-                worst = max(abs(r.sink_rate / s.sink_rate - 1), abs(r.spin_rate / s.spin_rate - 1))
+                worst = max(abs(sink), abs(spin))
                 verdict = f"  {'within' if worst <= AGREEMENT else 'NOT within'} {AGREEMENT:g}"
                 settled = f"{r.time_to_steady:9.2f}"
             else:
