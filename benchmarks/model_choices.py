@@ -58,8 +58,9 @@ def cases(name: str) -> list[tuple[str, str, list[str]]]:
     return [("baseline (defaults)", "-", [])] + flips + [
         ("model.root_y_in", f"{_g(0.8 * ry)} (80 %)", [f"model.root_y_in={0.8 * ry!r}"]),
         ("model.root_z_in", f"{_g(0.8 * rz)} (80 %)", [f"model.root_z_in={0.8 * rz!r}"]),
-        ("model.tip_rod_inertia_lb_in2", f"{_g(2 * it)} (x2)",
-         [f"model.tip_rod_inertia_lb_in2={2 * it!r}"]),
+        ("model.tip_rod_inertia_lb_in2", f"{_g(2 * it)} (x2, weight reaching c/2 past each end)",
+         [f"model.tip_rod_inertia_lb_in2={2 * it!r}",
+          f"model.tip_weight_reach_in={cfg['wing']['chord_in'] / 2!r}"]),
         ("model.tip_rod_inertia_lb_in2", f"{_g(0.5 * it)} (x0.5)",
          [f"model.tip_rod_inertia_lb_in2={0.5 * it!r}"]),
         ("model.tip_rod_axial_inertia_lb_in2", f"{_g(10 * ia)} (x10)",

@@ -19,7 +19,7 @@
       <site name="root_te" size="0.001016" pos="0.0254 0.03175 0.033655" rgba="0.9 0.1 0.1 1"/>
     </body>
     <body name="tip" pos="-0.0127 0.21209 0.033655" quat="0.5 0.5 0.5 0.5">
-      <inertial pos="0 0 0" mass="0.0340194" diaginertia="2.1948e-05 2.1948e-05 2.1948e-08"/>
+      <inertial pos="0 0 0" mass="0.0340194" diaginertia="1.6461e-05 1.6461e-05 1.6461e-08"/>
       <joint name="tip_free" type="free"/>
       <geom name="tip_rod" size="0.001524 0.0254" pos="0 0 0.0127" quat="0 1 0 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.45 0.15 1" mass="0"/>
       <site name="tip_le" size="0.001016" pos="0 0 -0.0127" rgba="0.9 0.1 0.1 1"/>

@@ -19,7 +19,7 @@
       <site name="root_te" size="0.002032" pos="0.0508 0.073406 0.062611" rgba="0.9 0.1 0.1 1"/>
     </body>
     <body name="tip" pos="-0.024384 0.429006 0.062611" quat="0.5 0.5 0.5 0.5">
-      <inertial pos="0 0 0" mass="0.0784715" diaginertia="0.000202507 0.000202507 2.02507e-07"/>
+      <inertial pos="0 0 0" mass="0.0784715" diaginertia="0.000155849 0.000155849 1.55849e-07"/>
       <joint name="tip_free" type="free"/>
       <geom name="tip_rod" size="0.003048 0.0508" pos="0 0 0.024384" quat="0 1 0 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.45 0.15 1" mass="0"/>
       <site name="tip_le" size="0.002032" pos="0 0 -0.026416" rgba="0.9 0.1 0.1 1"/>

@@ -19,7 +19,7 @@
       <site name="root_te" size="0.002032" pos="0.0508 0.0635 0.04572" rgba="0.9 0.1 0.1 1"/>
     </body>
     <body name="tip" pos="-0.0254 0.3175 0.04572" quat="0.5 0.5 0.5 0.5">
-      <inertial pos="0 0 0" mass="0.0884505" diaginertia="0.000228259 0.000228259 2.28259e-07"/>
+      <inertial pos="0 0 0" mass="0.0884505" diaginertia="0.000171194 0.000171194 1.71194e-07"/>
       <joint name="tip_free" type="free"/>
       <geom name="tip_rod" size="0.003048 0.0508" pos="0 0 0.0254" quat="0 1 0 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.45 0.15 1" mass="0"/>
       <site name="tip_le" size="0.002032" pos="0 0 -0.0254" rgba="0.9 0.1 0.1 1"/>

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from samara_mj.core import units
 from samara_mj.core.config import (
-    TIP_INERTIA_FACTOR, axis_label, config_value, update_params,
+    axis_label, tip_inertia_bound, config_value, update_params,
     BUILTIN_NAMES,
     DEFAULTS,
     DERIVED,
@@ -157,12 +157,14 @@ def test_builtin_models_load_and_convert(name):
     assert p.root_y == pytest.approx(d / 2 * 0.0254, **r)
     assert p.root_z == pytest.approx(h / 2 * 0.0254, **r)
     kg_m2 = 0.45359237 * 0.0254**2
-    # default: the tip weight as two end masses, k = 3 times a uniform rod's m2 c^2 / 12
-    # (config.TIP_INERTIA_FACTOR, the calibration of docs/validation.md)
-    assert TIP_INERTIA_FACTOR == 3.0
-    assert p.tip_inertia_transverse == pytest.approx(3 * m2 * chord**2 / 12 * kg_m2, rel=1e-14)
+    # default: the tip weight as two point masses at the cord attachments in the ratio that puts
+    # its c.g. at p: m2 p (1 - p) c^2 (config.tip_inertia_bound with no reach)
+    pc = cg / 100
+    assert p.tip_inertia_transverse == pytest.approx(m2 * pc * (1 - pc) * chord**2 * kg_m2,
+                                                     rel=1e-14)
     # default: a thin rod, one thousandth of the transverse inertia (config.DEFAULTS)
-    assert p.tip_inertia_axial == pytest.approx(3 * m2 * chord**2 / 12 / 1000 * kg_m2, rel=1e-14)
+    assert p.tip_inertia_axial == pytest.approx(m2 * pc * (1 - pc) * chord**2 / 1000 * kg_m2,
+                                                rel=1e-14)
     assert p.cord_stiffness == pytest.approx(1e4 * 4.4482216152605 / 0.3048, **r)
     assert p.strips == 24 and isinstance(p.strips, int)
     assert (p.section_table, p.kinematics, p.centre_of_pressure) == ("tn3361", "paper", "table")
@@ -241,13 +243,13 @@ def test_fabric_mass_half_to_tip():
     cfg = load_config("model-5lb", ["model.fabric_mass_lbm=0.02"])
     p = to_params(cfg)
     assert p.tip_mass == pytest.approx((0.1065 + 0.01) * 0.45359237, rel=1e-15)
-    assert cfg["model"]["tip_rod_inertia_lb_in2"] == pytest.approx(3 * 0.1165 * 16 / 12, rel=1e-14)
+    assert cfg["model"]["tip_rod_inertia_lb_in2"] == pytest.approx(0.1165 * 0.1875 * 16, rel=1e-14)
 
 
 def test_derived_defaults_follow_overrides():
     cfg = load_config("model-5lb", ["centerbody.diameter_in=4", "wing.tip_mass_lbm=0.2"])
     assert cfg["model"]["root_y_in"] == 2.0
-    assert cfg["model"]["tip_rod_inertia_lb_in2"] == pytest.approx(3 * 0.2 * 16 / 12, rel=1e-14)
+    assert cfg["model"]["tip_rod_inertia_lb_in2"] == pytest.approx(0.2 * 0.1875 * 16, rel=1e-14)
 
 
 def test_fill_derived_false_recomputes_in_to_params():
@@ -256,7 +258,7 @@ def test_fill_derived_false_recomputes_in_to_params():
     cfg["wing"]["tip_mass_lbm"] = 0.3
     p = to_params(cfg)
     assert p.tip_inertia_transverse == pytest.approx(
-        3 * 0.3 * 16 / 12 * 0.45359237 * 0.0254**2, rel=1e-14)
+        0.3 * 0.1875 * 16 * 0.45359237 * 0.0254**2, rel=1e-14)
 
 
 def test_name_defaults_to_file_stem(tmp_path):
@@ -486,9 +488,9 @@ def test_update_params_equals_loading_with_the_override():
 
 
 def test_update_params_recomputes_derived_values_unless_given():
-    p = load_params("model-5lb", ["model.tip_rod_inertia_lb_in2=0.5"])
+    p = load_params("model-5lb", ["model.tip_rod_inertia_lb_in2=0.25"])
     q = update_params(p, {"wing.tip_mass_lbm": 0.3, "centerbody.diameter_in": 4.0})
-    assert config_value(q, "model.tip_rod_inertia_lb_in2") == pytest.approx(0.5, rel=1e-15)
+    assert config_value(q, "model.tip_rod_inertia_lb_in2") == pytest.approx(0.25, rel=1e-15)
     assert config_value(q, "model.root_y_in") == pytest.approx(2.0, rel=1e-15)
     assert config_value(q, "wing.tip_mass_lbm") == pytest.approx(0.3, rel=1e-15)
 
@@ -507,3 +509,66 @@ def test_axis_labels_are_words_with_units():
     assert axis_label("wing.span_in") == "span, in"
     assert axis_label("wing.tip_cg_pct_chord") == "tip-mass c.g., % chord"
     assert axis_label("wing.tip_mass_lbm") == "tip mass, lbm"
+
+
+# --- the tip weight's inertia: the default and the bound a real weight has ----------------------
+def test_tip_inertia_bound_is_the_two_end_masses():
+    # m (p c + e)((1 - p) c + e): the masses (1 - p) m at -e and p m at c + e, about their c.g.
+    m, p, c, e = 0.3, 0.124, 0.0762, 0.01
+    a, b = -e, c + e
+    wa, wb = (b - p * c) / (b - a), (p * c - a) / (b - a)  # the weights that put the c.g. at p c
+    x = p * c
+    assert wa * a + wb * b == pytest.approx(x, rel=1e-14)
+    by_hand = m * (wa * (a - x) ** 2 + wb * (b - x) ** 2)
+    assert tip_inertia_bound(m, p, c, e) == pytest.approx(by_hand, rel=1e-13)
+    assert tip_inertia_bound(m, p, c) == pytest.approx(m * p * (1 - p) * c * c, rel=1e-15)
+    # at a 50 % c.g. it is three uniform rods (k = 3); at 25 % 2.25, at 12.4 % 1.30
+    for pct, k in ((50.0, 3.0), (25.0, 2.25), (12.4, 12 * 0.124 * 0.876)):
+        assert tip_inertia_bound(m, pct / 100, c) / (m * c * c / 12) == pytest.approx(k, rel=1e-14)
+
+
+@pytest.mark.parametrize("cg", [12.4, 25.0, 36.0])
+def test_default_tip_inertia_follows_mass_and_cg_through_update_params(cg):
+    p = load_params("model-8lb")
+    q = update_params(p, {"wing.tip_cg_pct_chord": cg, "wing.tip_mass_lbm": 0.15})
+    pc = cg / 100
+    want = 0.15 * pc * (1 - pc) * 16.0  # lbm in^2: 4 in chord
+    assert config_value(q, "model.tip_rod_inertia_lb_in2") == pytest.approx(want, rel=1e-13)
+    assert config_value(q, "model.tip_rod_axial_inertia_lb_in2") == pytest.approx(want / 1000,
+                                                                                   rel=1e-13)
+
+
+def test_tip_inertia_above_the_bound_is_refused_naming_it():
+    # model-5lb: 0.1065 lbm at 25 % of 4 in: at most 0.1065 * 0.25 * 0.75 * 16 = 0.3195 lbm in^2
+    with pytest.raises(ConfigError) as e:
+        load_params("model-5lb", ["model.tip_rod_inertia_lb_in2=0.33"])
+    msg = str(e.value)
+    assert e.value.key == "model.tip_rod_inertia_lb_in2" and "\n" not in msg
+    assert "at most 0.3195 lbm in^2" in msg and "model.tip_weight_reach_in" in msg
+    # at the bound it is accepted; with a stated reach the bound is the longer weight's
+    assert load_params("model-5lb", ["model.tip_rod_inertia_lb_in2=0.3195"])
+    with pytest.raises(ConfigError, match=r"at most 0.559125 lbm in\^2 .* held "
+                       r"model.tip_weight_reach_in = 0.5 in beyond each end"):
+        load_params("model-5lb", ["model.tip_rod_inertia_lb_in2=0.6",
+                                  "model.tip_weight_reach_in=0.5"])  # 0.1065 * 1.5 * 3.5
+    assert load_params("model-5lb", ["model.tip_rod_inertia_lb_in2=0.55",
+                                     "model.tip_weight_reach_in=0.5"])
+
+
+def test_an_explicit_inertia_is_checked_again_when_the_cg_moves():
+    p = load_params("model-5lb", ["model.tip_rod_inertia_lb_in2=0.3"])
+    with pytest.raises(ConfigError, match="model.tip_rod_inertia_lb_in2: at most"):
+        update_params(p, {"wing.tip_cg_pct_chord": 10.0})  # bound 0.1065 * 0.09 * 16 = 0.153
+
+
+@pytest.mark.parametrize("cg", ["0", "100"])
+def test_a_cg_at_the_chords_end_says_why_it_has_no_inertia(cg):
+    with pytest.raises(ConfigError) as e:
+        load_params("model-5lb", [f"wing.tip_cg_pct_chord={cg}"])
+    assert e.value.key == "wing.tip_cg_pct_chord" and "is zero" in str(e.value)
+
+
+def test_no_default_is_described_as_a_calibration():
+    for key, d in DEFAULTS.items():
+        assert "calibrat" not in d.reason.lower(), key
+        assert "calibrat" not in str(d.value).lower(), key

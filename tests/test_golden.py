@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from .golden import CASES, PATH, close, row
+from .golden import CASES, NO_SLACK_STOP, PATH, close, row
 
 TABLE = json.loads(PATH.read_text(encoding="utf-8"))
 
@@ -68,4 +68,4 @@ def test_no_golden_family_comes_back_taut_after_the_slack_stretch_a_walk_stops_a
                     stopped += 1
                     assert not any(later.taut for later in points[k + 1:]), (label, direction, k)
                     break
-    assert walked > 100 and stopped > 0
+    assert walked > 100 and (stopped == 0) == (label in NO_SLACK_STOP), (label, stopped)

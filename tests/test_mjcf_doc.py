@@ -109,8 +109,8 @@ def test_the_snippet_of_docs_mjcf_flies_to_lunar_rotation(monkeypatch):
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
         exec(compile(code, str(DOC), "exec"), namespace)
-    spin_hz = steady("model-5lb").spin_rate / (2 * np.pi)      # samara steady: 13.9 Hz
-    assert spin_hz == pytest.approx(13.9, abs=0.05)
+    spin_hz = steady("model-5lb").spin_rate / (2 * np.pi)      # samara steady: 15.4 Hz
+    assert spin_hz == pytest.approx(15.4, abs=0.05)
     assert namespace["spin"] == pytest.approx(spin_hz, rel=0.01)
     # what the page says it prints is what it prints (to the digits shown)
     claimed = re.search(r"It prints `spin ([0-9.]+) Hz, sink ([0-9.]+) ft/s", DOC.read_text())

@@ -597,7 +597,7 @@ def test_frame_rate_follows_the_spin_between_a_floor_and_a_cap(tmp_path):
         assert rec.frame_rate(2 * math.pi * 10.0) == pytest.approx(240.0)
         assert rec.frame_rate(2 * math.pi * 100.0) == 600.0      # the cap
         n, dt = 0, 2e-3                                          # a drop's sample step
-        for i in range(1, 501):                                  # 1 s at 13.9 Hz
+        for i in range(1, 501):                                  # 1 s at 15.4 Hz
             t = i * dt
             if rec.frame_due(t, -2 * math.pi * 13.9):           # the sign does not matter
                 rec.log_frame(t, **scene(t))

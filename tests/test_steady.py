@@ -605,9 +605,12 @@ def test_the_walks_stops_lose_no_steady_state_of_varied_wings(monkeypatch):
 # --- the polish: every root inside its pair of points, and close clusters of roots ---------------
 
 #: a model-17lb wing whose spin torque wiggles across zero four times within 1.1 Hz (the section
-#: data are interpolated linearly): five steady states, four of them at 27.53-28.61 Hz
+#: data are interpolated linearly): five steady states, four of them at 27.53-28.61 Hz. Its tip
+#: weight has 3 m2 c^2 / 12 (0.7136 lbm in^2), more than the 0.389 a weight within the 4 in chord
+#: can have at a 16.3 % c.g.: it reaches 0.42 in beyond each end (0.412 would do)
 CLUSTER = ("model-17lb", ["wing.span_in=16.396", "wing.tip_mass_lbm=0.1784",
-                          "wing.tip_cg_pct_chord=16.3"])
+                          "wing.tip_cg_pct_chord=16.3", "model.tip_rod_inertia_lb_in2=0.7136",
+                          "model.tip_weight_reach_in=0.42"])
 CLUSTER_HZ = (23.559, 27.526, 28.089, 28.290, 28.606)  # found by this search, Newton to 1e-10
 
 

@@ -140,9 +140,12 @@ def test_failed_point_is_marked_not_dropped(monkeypatch, tmp_path):
 
 
 def test_a_jump_to_another_branch_is_flagged_and_its_stability_computed():
-    # design-a with the paper's tip weight: the stalled branch ends near 12.7 in, where the
-    # continuation fails and the cold search lands on the low-alpha branch (spin 27 -> 39 Hz)
-    res = sweep("design-a", ["wing.tip_mass_lbm=0.1", "wing.tip_cg_pct_chord=12.4"],
+    # design-a with the paper's tip weight, given 3 m2 c^2 / 12 (0.225 lbm in^2: it reaches
+    # 0.38 in beyond each end of the 3 in chord; within it, at most 0.0977): the stalled branch
+    # ends near 12.7 in, where the continuation fails and the cold search lands on the low-alpha
+    # branch (spin 27 -> 39 Hz)
+    res = sweep("design-a", ["wing.tip_mass_lbm=0.1", "wing.tip_cg_pct_chord=12.4",
+                             "model.tip_rod_inertia_lb_in2=0.225", "model.tip_weight_reach_in=0.38"],
                 [("wing.span_in", 11.5, 13.5, 5)], workers=1, progress=False,
                 stability="changes")
     jumps = [pt for pt in res.points if pt.jump]

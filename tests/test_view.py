@@ -209,7 +209,7 @@ def test_the_viewer_loop_flies_the_drop_in_real_time():
     assert shown == fake.synced == 150
     assert data.time == pytest.approx(3.0, abs=0.03)
     w = float(data.xmat[1].reshape(3, 3)[2] @ data.qvel[3:6])
-    assert w > w0 and w < 1.1 * steady("model-5lb").spin_rate   # spinning up toward 13.9 Hz
+    assert w > w0 and w < 1.1 * steady("model-5lb").spin_rate   # spinning up toward 15.4 Hz
     # at the ground the drop starts again from release
     data.qpos[2] = data.qpos[9] = -1.0
     with callback.installed():

@@ -45,11 +45,21 @@ MAX_CONFIG_BYTES = 1 << 20
 #: longest configuration name (it names files and recordings)
 MAX_NAME = 400
 
-#: The tip rod's transverse inertia as a multiple k of a uniform rod's m2 c^2 / 12 (k = 1: a
-#: uniform rod one chord long; k = 3: two equal end masses, the most a weight held within the
-#: chord can have). Table 1 gives no tip inertia; k = 3 is a calibration on Table 2 Design A's
-#: computed sink and spin, checked on the paper's other statements in docs/validation.md.
-TIP_INERTIA_FACTOR = 3.0
+#: the relative slack of the tip-inertia bound check (round-off of the unit conversions)
+_BOUND_RTOL = 1e-9
+
+
+def tip_inertia_bound(mass: float, cg_fraction: float, chord: float, reach: float = 0.0) -> float:
+    """The largest transverse inertia about its c.g. that a tip weight can have, kg m^2.
+
+    A weight of `mass` (kg) with its c.g. at `cg_fraction` p of the `chord` (m) from the leading
+    edge, held within [-reach, chord + reach] along the rod (reach, m, beyond each end; 0: within
+    the chord), has the most inertia when all of it sits at the two ends, in the ratio that puts
+    the c.g. at p c: I = m (p c + e) ((1 - p) c + e). With e = 0 that is m p (1 - p) c^2, the
+    tip weight as two point masses at the cord attachments (the default of
+    ``model.tip_rod_inertia_lb_in2``); a uniform rod of one chord has m c^2 / 12 but its c.g. at
+    50 %."""
+    return mass * (cg_fraction * chord + reach) * ((1.0 - cg_fraction) * chord + reach)
 
 #: A positive (or non-negative, non-zero) number key must lie within these magnitudes in its
 #: unit: beyond them the arithmetic overflows (no samara is near either bound).
@@ -58,9 +68,10 @@ MAGNITUDE = (1e-30, 1e30)
 _DERIVED_FROM = {
     "model.root_y_in": ("centerbody.diameter_in",),
     "model.root_z_in": ("centerbody.height_in",),
-    "model.tip_rod_inertia_lb_in2": ("wing.tip_mass_lbm", "wing.chord_in", "model.fabric_mass_lbm"),
-    "model.tip_rod_axial_inertia_lb_in2": ("wing.tip_mass_lbm", "wing.chord_in",
-                                           "model.fabric_mass_lbm"),
+    "model.tip_rod_inertia_lb_in2": ("wing.tip_mass_lbm", "wing.tip_cg_pct_chord",
+                                     "wing.chord_in", "model.fabric_mass_lbm"),
+    "model.tip_rod_axial_inertia_lb_in2": ("wing.tip_mass_lbm", "wing.tip_cg_pct_chord",
+                                           "wing.chord_in", "model.fabric_mass_lbm"),
 }
 
 
@@ -164,15 +175,21 @@ _SCHEMA: tuple[_Key, ...] = (
          reason="root chord on the top face (z1w = H/2)", check="positive", field="root_z",
          si=units.in_to_m),
     _Key("model", "tip_rod_inertia_lb_in2", "number", "lbm in^2",
-         derived=f"{TIP_INERTIA_FACTOR:g} * m2 * chord_in^2 / 12 (m2 with half the fabric)",
-         reason="the tip weight as two equal masses at the rod's ends (the cord attachments);"
-                " calibrated on Table 2 Design A, which Table 1 does not fix (docs/validation.md)",
+         derived="m2 * p * (1 - p) * chord_in^2 (p = tip_cg_pct_chord / 100, m2 with half the"
+                 " fabric)",
+         reason="the tip weight as two point masses at the cord attachments (leading and trailing"
+                " edge) in the ratio that puts its c.g. at p: the most a weight within the chord"
+                " can have; a larger value needs model.tip_weight_reach_in",
          check="positive", field="tip_inertia_transverse", si=units.lb_in2_to_kg_m2),
     _Key("model", "tip_rod_axial_inertia_lb_in2", "number", "lbm in^2",
          derived="tip_rod_inertia_lb_in2 / 1000",
          reason="thin rod: the paper drops the tip's spin about its axis; a larger axial inertia"
                 " couples that conserved spin into the twist and moves the spin ~20 %",
          check="positive", field="tip_inertia_axial", si=units.lb_in2_to_kg_m2),
+    _Key("model", "tip_weight_reach_in", "number", "in", default=0.0,
+         reason="how far the tip weight reaches beyond the chord at each end: 0, within the chord;"
+                " it only bounds an explicit model.tip_rod_inertia_lb_in2",
+         check="nonneg", field="tip_weight_reach", si=units.in_to_m),
     _Key("model", "fabric_mass_lbm", "number", "lbm", default=0.0,
          reason="Table 1 gives none; half of it is added to the tip mass, as the paper",
          check="nonneg", field="fabric_mass", si=units.lbm_to_kg),
@@ -601,12 +618,12 @@ def _derive_root(fields: dict, explicit: frozenset) -> None:
 
 def _derive(fields: dict, explicit: frozenset) -> None:
     """Fill the derived SI fields that were not given (in place): root at D/2, H/2; the tip rod's
-    transverse inertia k m2 c^2 / 12 (m2 with half the fabric: ``fields["tip_mass"]``) and its
-    axial inertia 1/1000 of the transverse one."""
+    transverse inertia m2 p (1 - p) c^2 (:func:`tip_inertia_bound` within the chord; m2 with half
+    the fabric: ``fields["tip_mass"]``) and its axial inertia 1/1000 of the transverse one."""
     _derive_root(fields, explicit)
     if "model.tip_rod_inertia_lb_in2" not in explicit:
-        c = fields["chord"]
-        fields["tip_inertia_transverse"] = TIP_INERTIA_FACTOR * fields["tip_mass"] * c * c / 12.0
+        fields["tip_inertia_transverse"] = tip_inertia_bound(
+            fields["tip_mass"], fields["tip_cg_fraction"], fields["chord"])
     if "model.tip_rod_axial_inertia_lb_in2" not in explicit:
         fields["tip_inertia_axial"] = fields["tip_inertia_transverse"] / 1000.0
 
@@ -624,6 +641,13 @@ def _check_fields(fields: Mapping, explicit: frozenset, source: str | None) -> N
         _derive(full, explicit)
     else:
         _derive_root(full, explicit)
+    if (has_wing and "model.tip_rod_inertia_lb_in2" not in explicit
+            and not full["tip_inertia_transverse"] > 0):
+        key = "wing.tip_cg_pct_chord"
+        raise ConfigError(f"{key}: at {user(key, full['tip_cg_fraction'])} % the default tip inertia "
+                          "m2 p (1 - p) c^2 is zero (all the weight at one end of the chord); put "
+                          "the c.g. inside the chord or give model.tip_rod_inertia_lb_in2 with "
+                          "model.tip_weight_reach_in", key=key, source=source)
     for spec in _SCHEMA:  # a default computed from other keys: name those keys
         if spec.derived is None or spec.table is None or spec.path in explicit:
             continue
@@ -649,6 +673,19 @@ def _check_fields(fields: Mapping, explicit: frozenset, source: str | None) -> N
             raise ConfigError(f"{key}: must be within (0, {what} = {user(key, lim)}] in (the root "
                               f"must be on the body), got {user(key, full[field])}", key=key,
                               source=source)
+    if has_wing and "model.tip_rod_inertia_lb_in2" in explicit:
+        tt, tr = "model.tip_rod_inertia_lb_in2", "model.tip_weight_reach_in"
+        reach = full["tip_weight_reach"]
+        most = tip_inertia_bound(full["tip_mass"], full["tip_cg_fraction"], full["chord"], reach)
+        if full["tip_inertia_transverse"] > most * (1 + _BOUND_RTOL):
+            where = (f"{tr} = {user(tr, reach)} in beyond each end of the chord" if reach > 0
+                     else "within the chord; state how far it reaches beyond with " + tr)
+            raise ConfigError(
+                f"{tt}: at most {user(tt, most)} lbm in^2 for a tip weight of "
+                f"{units.kg_to_lbm(full['tip_mass']):.6g} lbm with its c.g. at "
+                f"{100 * full['tip_cg_fraction']:.6g} % of a {units.m_to_in(full['chord']):.6g} in "
+                f"chord held {where} (all of it at the two ends: m (p c + e) ((1 - p) c + e)), "
+                f"got {user(tt, full['tip_inertia_transverse'])}", key=tt, source=source)
     if "tip_inertia_axial" in full and "tip_inertia_transverse" in full:
         ta, tt = "model.tip_rod_axial_inertia_lb_in2", "model.tip_rod_inertia_lb_in2"
         a, t = full["tip_inertia_axial"], full["tip_inertia_transverse"]
@@ -706,6 +743,7 @@ _LABELS = {
     "centerbody.inertia_z_lb_in2": "centerbody inertia Iz", "model.root_y_in": "wing root y1w",
     "model.root_z_in": "wing root z1w", "model.tip_rod_inertia_lb_in2": "tip-rod inertia",
     "model.tip_rod_axial_inertia_lb_in2": "tip-rod axial inertia",
+    "model.tip_weight_reach_in": "tip weight's reach beyond the chord",
     "model.fabric_mass_lbm": "fabric mass", "model.cord_stiffness_lb_ft": "cord stiffness",
     "model.strips": "strips", "air.density_slug_ft3": "air density",
     "air.gravity_ft_s2": "gravity",

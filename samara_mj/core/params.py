@@ -35,6 +35,8 @@ class Params:
     root_z : wing root position z1w in the centerbody frame, m.
     tip_inertia_transverse : tip rod moment of inertia about its c.m., normal to the rod, kg m^2.
     tip_inertia_axial : tip rod moment of inertia about its own axis, kg m^2.
+    tip_weight_reach : how far the tip weight reaches beyond the chord at each end, m (0: within
+        the chord); it bounds tip_inertia_transverse (:func:`~samara_mj.core.config.tip_inertia_bound`).
     cord_stiffness : stiffness of each of the four cords, N/m.
     strips : number of spanwise strips of the strip theory.
     section_table : "tn3361" or "sheldahl".
@@ -73,6 +75,7 @@ class Params:
     air_density: float = 1.225
     gravity: float = 9.80665
     fabric_mass: float = 0.0
+    tip_weight_reach: float = 0.0
     explicit: frozenset = field(default=frozenset())
 
     @property

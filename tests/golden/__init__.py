@@ -26,7 +26,16 @@ CASES = (
     ("model-1.5lb c.g. 22 %", "model-1.5lb", ("wing.tip_cg_pct_chord=22",)),
     ("design A (Table 2)", "design-a", ("wing.span_in=10.77", "wing.tip_mass_lbm=0.100",
                                         "wing.tip_cg_pct_chord=12.4")),
+    # the same wing with 3 m2 c^2 / 12 (a tip weight reaching 0.38 in beyond each end of the
+    # chord): the paper's stalled branch appears
+    ("design A, k = 3", "design-a", ("wing.span_in=10.77", "wing.tip_mass_lbm=0.100",
+                                     "wing.tip_cg_pct_chord=12.4",
+                                     "model.tip_rod_inertia_lb_in2=0.225",
+                                     "model.tip_weight_reach_in=0.38")),
 )
+#: the cases none of whose walks meets a slack stretch long enough to stop it (the walks of every
+#: other case stop at least once)
+NO_SLACK_STOP = frozenset({"design A (Table 2)"})
 #: tolerances: the steady state is solved to 1e-10 of the weight (relative 1e-9 leaves room for
 #: round-off of a kernel rewritten for speed, nothing more); the multipliers come from finite
 #: differences of whole revolutions, and where two modes are nearly degenerate (model-17lb's
