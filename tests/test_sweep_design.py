@@ -28,7 +28,7 @@ from samara_mj.core.config import config_value
 from samara_mj.core.status import Status
 from samara_mj.steady import steady_state
 from samara_mj.steady.solve import TOLERANCE
-from samara_mj.studies.design import design, design_by_matrix, lift_capacity
+from samara_mj.studies.design import design, design_by_matrix, lift_capacity, torque_free_lift
 from samara_mj.studies.design.common import Targets, base_params
 from samara_mj.studies.figures import FIGURES
 from samara_mj.studies.sweep import (CSV_COLUMNS, read_csv, rows, sweep, without_timing,
@@ -323,12 +323,141 @@ def test_targets_beyond_the_lift_capacity_are_refused_with_the_bound(capsys):
     assert d["span_in"] is None and d["sink_rate_ft_s"] is None
 
 
-def test_lift_capacity_bounds_what_a_steady_state_carries():
-    # a real steady state carries its weight: below the bound at its own sink and spin
+@pytest.mark.parametrize("name", ["model-1.5lb", "model-5lb", "model-8lb", "model-17lb"])
+def test_lift_capacity_bounds_what_a_steady_state_carries(name):
+    # a real steady state carries its weight: below the torque-free maximum at its own sink,
+    # spin and cone, which is below the bound (any cone, every strip at the largest coefficient)
+    p = params(name)
+    s = answer(name)
+    most = lift_capacity(p, s.sink_rate, s.spin_rate, p.span)
+    free = torque_free_lift(p, s.sink_rate, s.spin_rate, s.cone_angle, p.span)
+    assert p.weight < free.total < most.total and most.wing > most.body > 0
+    assert free.body == most.body
+
+
+def test_the_lift_capacity_takes_each_strip_at_its_largest_distance_from_the_spin_axis():
+    # a strip at (y1w + eta, z1w) is r = cos(theta) (y1w + eta) + sin(theta) z1w from the axis
+    # at cone theta, at most sqrt((y1w + eta)^2 + z1w^2): the root's height raises the bound
     p = params("model-5lb")
     s = answer("model-5lb")
-    most, wing, body = lift_capacity(p, Targets(s.sink_rate, s.spin_rate, s.cone_angle), p.span)
-    assert p.weight < most and wing > body > 0
+    most = lift_capacity(p, s.sink_rate, s.spin_rate, p.span)
+    flat = lift_capacity(p.with_(root_z=0.0), s.sink_rate, s.spin_rate, p.span)
+    assert most.wing > flat.wing and most.body == flat.body
+    # by hand for a one-strip wing: q c c_max at the strip's centre
+    from samara_mj.core.tables import samara_section
+
+    table, _ = samara_section(p.section_table)
+    c_max = float(np.max(np.hypot(table[0], table[1])))
+    r2 = (p.root_y + p.span / 2) ** 2 + p.root_z**2
+    one = lift_capacity(p, s.sink_rate, s.spin_rate, p.span, n=1)
+    want = 0.5 * p.air_density * (s.spin_rate**2 * r2 + s.sink_rate**2) * p.chord * c_max * p.span
+    assert one.wing == pytest.approx(want, rel=1e-12)
+    # and every cone gives no more than the bound: the torque-free maximum over cones 0-80 deg
+    for cone in np.radians([0.0, 20.0, 40.0, 60.0, 80.0]):
+        free = torque_free_lift(p, s.sink_rate, s.spin_rate, cone, p.span)
+        assert free.total < most.total, math.degrees(cone)
+
+
+def test_the_torque_free_maximum_is_the_best_of_the_angles_that_turn_the_wing_neither_way():
+    # brute force on a 3-strip wing: every choice of the three strips' angles on a 20 deg grid,
+    # those with a spin torque of either sign mixed to zero torque (two choices, the
+    # mixture linear in both sums), the largest lift; the dual gives the same on that grid
+    import itertools
+
+    from samara_mj.studies.design import capacity
+
+    p = params("model-8lb")
+    s = answer("model-8lb")
+    grid = np.arange(0, 361, 20)
+    table, _ = capacity.samara_section(p.section_table)
+    eta = (np.arange(3) + 0.5) * p.span / 3
+    r = math.cos(s.cone_angle) * (p.root_y + eta) + math.sin(s.cone_angle) * p.root_z
+    ut = s.spin_rate * r
+    phi = np.arctan2(s.sink_rate, ut)[:, None]
+    qcd = (0.5 * p.air_density * (ut**2 + s.sink_rate**2) * p.chord * p.span / 3)[:, None]
+    cl, cd = table[0][grid][None, :], table[1][grid][None, :]
+    lift = qcd * (cl * np.cos(phi) + cd * np.sin(phi))
+    drive = qcd * (cl * np.sin(phi) - cd * np.cos(phi)) * r[:, None]
+    combos = list(itertools.product(range(grid.size), repeat=3))
+    L = np.array([sum(lift[i, a] for i, a in enumerate(c)) for c in combos])
+    T = np.array([sum(drive[i, a] for i, a in enumerate(c)) for c in combos])
+    best = max(L[T == 0.0], default=-np.inf)
+    pos, neg = T > 0, T < 0
+    w = T[pos][:, None] / (T[pos][:, None] - T[neg][None, :])  # weight of the negative one
+    best = max(best, float(np.max((1 - w) * L[pos][:, None] + w * L[neg][None, :])))
+
+    monkey = pytest.MonkeyPatch()
+    monkey.setattr(capacity, "samara_section", lambda name: (table[:, grid], False))
+    try:  # the section table thinned to the same grid
+        free = torque_free_lift(p, s.sink_rate, s.spin_rate, s.cone_angle, p.span, n=3)
+    finally:
+        monkey.undo()
+    assert free.wing == pytest.approx(best, rel=1e-9)
+
+
+def test_design_a_at_the_papers_goals_returns_a_stable_wing_with_its_lift_capacity(capsys):
+    # the paper's Table 2 goals for Design A's body (100 ft/s, 25 Hz, 30 deg): the default tip
+    # inertia (m2 p (1 - p) c^2) gives a stable stalled wing that meets them
+    code, out, err = run(capsys, "design", "design-a", "--sink", "100", "--spin", "25",
+                         "--cone", "30", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["converged"] and d["status"] == "converged" and d["stable"] is True
+    assert abs(d["sink_rate_ft_s"] / 100 - 1) <= 0.005 and abs(d["spin_rate_hz"] / 25 - 1) <= 0.005
+    assert abs(d["cone_angle_deg"] - 30) <= 0.2
+    p = params("design-a", f"wing.span_in={d['span_in']!r}",
+               f"wing.tip_mass_lbm={d['tip_mass_lbm']!r}",
+               f"wing.tip_cg_pct_chord={d['tip_cg_pct_chord']!r}")
+    weight = units.n_to_lbf(p.weight)
+    # the bound at the largest span allowed (40 in) and at the wing's own span, both above
+    assert d["lift_capacity_lbf"] > d["wing_lift_capacity_lbf"] > weight
+    assert d["wing_lift_capacity_lbf"] == pytest.approx(units.n_to_lbf(lift_capacity(
+        p, units.ft_s_to_m_s(100), units.hz_to_rad_s(25), p.span).total), rel=1e-12)
+    code, out, _ = run(capsys, "design", "design-a", "--sink", "100", "--spin", "25",
+                       "--cone", "30")
+    assert code == 0 and "CONVERGED" in out and "lift capacity" in out and "stable" in out
+
+
+def test_where_only_unstable_wings_meet_the_targets_the_nearest_stable_one_is_given(capsys):
+    # Design A's own wing at the default inertia: low-alpha, 51.0 ft/s, 53.18 Hz, 36.28 deg,
+    # unstable (coning); asking for that descent finds only unstable wings
+    code, out, err = run(capsys, "design", "design-a", "--sink", "51.0", "--spin", "53.18",
+                         "--cone", "36.28", "--json")
+    assert code == 1, err
+    d = json.loads(out)
+    assert d["converged"] is False and d["status"] == "unstable" and d["span_in"] is None
+    u, n = d["unstable"], d["nearest"]
+    assert u["stable"] is False and "growth" in u["least_damped"]
+    assert abs(u["sink_miss_pct"]) < 0.5 and abs(u["spin_miss_pct"]) < 0.5
+    assert abs(u["cone_miss_deg"]) < 0.2
+    assert n["stable"] is True and n["sink_rate_ft_s"] is not None
+    # the nearest stable wing is one: a cold solve of it finds the stable state it reports
+    wing = [f"wing.{k}={n[k]!r}" for k in ("span_in", "tip_mass_lbm", "tip_cg_pct_chord")]
+    again = steady_state(params("design-a", *wing))
+    assert again.converged and again.stable
+    assert units.m_s_to_ft_s(again.sink_rate) == pytest.approx(n["sink_rate_ft_s"], rel=1e-6)
+    assert n["sink_miss_pct"] == pytest.approx(100 * (n["sink_rate_ft_s"] / 51.0 - 1), rel=1e-9)
+    assert d["lift_capacity_lbf"] > 0 and d["wing_lift_capacity_lbf"] > 0
+    code, out, _ = run(capsys, "design", "design-a", "--sink", "51.0", "--spin", "53.18",
+                       "--cone", "36.28")
+    assert code == 1 and "nearest stable:" in out and "unstable:" in out
+
+
+def test_the_default_tip_inertia_follows_the_cg_in_design_and_sweep():
+    from samara_mj.core.config import tip_inertia_bound
+    from samara_mj.studies.design.common import Evaluator
+
+    ev = Evaluator(base_params("design-a"), "paper")
+    for cg in (12.4, 25.0, 40.0):
+        p = ev.params({"wing.span_in": 10.0, "wing.tip_mass_lbm": 0.1,
+                       "wing.tip_cg_pct_chord": cg})
+        assert p.tip_inertia_transverse == pytest.approx(
+            tip_inertia_bound(p.tip_mass, cg / 100, p.chord), rel=1e-12)
+    pl = plan("model-5lb", [], [("wing.tip_cg_pct_chord", 15.0, 35.0, 3)])
+    for q in pl.params:
+        assert q.tip_inertia_transverse == pytest.approx(
+            tip_inertia_bound(q.tip_mass, q.tip_cg_fraction, q.chord), rel=1e-12)
+    assert len({q.tip_inertia_transverse for q in pl.params}) == 3
 
 
 @pytest.mark.slow

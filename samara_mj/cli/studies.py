@@ -182,7 +182,9 @@ def design_dict(r) -> dict:
         "targets": r.targets.user() if r.targets else None,
         "fixed": {k.partition(".")[2]: v for k, v in r.fixed.items()},
         "miss": [float(m) for m in r.miss], "active_bounds": list(r.active_bounds),
-        "nearest": r.nearest, "alternatives": list(r.alternatives),
+        "nearest": r.nearest, "unstable": r.unstable, "alternatives": list(r.alternatives),
+        "lift_capacity_lbf": r.lift_capacity_lbf,
+        "wing_lift_capacity_lbf": r.wing_lift_capacity_lbf,
         "steady": achieved, "iterations": r.iterations, "steady_solves": r.steady_solves,
         "wall_s": r.wall_s,
     }
@@ -206,19 +208,42 @@ def design_text(r) -> str:
         lines += [f"  {k:<16}{v:>12.4f}  {u}" for k, v, u in rows]
         lines.append(f"  branch {d['branch']}, "
                      + (d["steady"]["stability"]["message"] if d["steady"]["stability"] else ""))
-    elif r.nearest:
-        n = r.nearest
-        lines.append(f"  nearest: span {n['span_in']:.4g} in, tip mass {n['tip_mass_lbm']:.4g} lbm, "
-                     f"c.g. {n['tip_cg_pct_chord']:.4g} %"
-                     + (f" -> sink {n['sink_rate_ft_s']:.4g} ft/s, spin {n['spin_rate_hz']:.4g} Hz, "
-                        f"cone {n['cone_angle_deg']:.4g} deg" if n["sink_rate_ft_s"] is not None
-                        else ""))
+    else:
+        for label, n in (("nearest" + (" stable" if r.unstable else ""), r.nearest),
+                         ("unstable", r.unstable)):
+            if n:
+                lines.append(f"  {label}: {_wing_words(n)}")
+    if r.lift_capacity_lbf is not None:
+        lines.append(f"  lift capacity at the targets: at most {r.lift_capacity_lbf:.4g} lbf with "
+                     "the largest span allowed"
+                     + (f", {r.wing_lift_capacity_lbf:.4g} lbf with this wing's span"
+                        if r.wing_lift_capacity_lbf is not None else ""))
     for alt in r.alternatives:
         lines.append(f"  also: span {alt['span_in']:.4f} in, tip mass {alt['tip_mass_lbm']:.4f} "
                      f"lbm, c.g. {alt['tip_cg_pct_chord']:.3f} % ({alt['branch']} branch)")
     lines.append(f"  {r.message}; {r.iterations} iterations, {r.steady_solves} steady solves, "
                  f"{r.wall_s:.1f} s")
     return "\n".join(lines)
+
+
+def _wing_words(n: dict) -> str:
+    """A wing of a design answer and the descent it gives (with its misses where known)."""
+    out = (f"span {n['span_in']:.4g} in, tip mass {n['tip_mass_lbm']:.4g} lbm, c.g. "
+           f"{n['tip_cg_pct_chord']:.4g} %")
+    if n["sink_rate_ft_s"] is None:
+        return out
+    miss = n.get("sink_miss_pct") is not None
+    out += (f" -> sink {n['sink_rate_ft_s']:.4g} ft/s"
+            + (f" ({n['sink_miss_pct']:+.1f} %)" if miss else "")
+            + f", spin {n['spin_rate_hz']:.4g} Hz"
+            + (f" ({n['spin_miss_pct']:+.1f} %)" if miss else "")
+            + f", cone {n['cone_angle_deg']:.4g} deg"
+            + (f" ({n['cone_miss_deg']:+.2f} deg)" if miss else "")
+            + (f", {n['branch']} branch, {'stable' if n['stable'] else 'unstable'}"
+               if n.get("branch") else ""))
+    if n.get("least_damped"):
+        out += f" ({n['least_damped']})"
+    return out
 
 
 def cmd_design(args) -> int:

@@ -3,10 +3,12 @@ Newton over the steady solver (:mod:`.newton`) or the paper's matrices of soluti
 (:mod:`.matrix`); what they share is in :mod:`.common`."""
 from __future__ import annotations
 
+from .capacity import Capacity, lift_capacity, torque_free_lift
 from .common import (CONE_ATOL_DEG, DEFAULT_BOUNDS, SINK_SPIN_RTOL, VARIABLES, DesignResult,
-                     Targets, lift_capacity, meets)
+                     Targets, meets)
 from .matrix import design_by_matrix
 from .newton import design
 
-__all__ = ["CONE_ATOL_DEG", "DEFAULT_BOUNDS", "DesignResult", "SINK_SPIN_RTOL", "Targets",
-           "VARIABLES", "design", "design_by_matrix", "lift_capacity", "meets"]
+__all__ = ["CONE_ATOL_DEG", "Capacity", "DEFAULT_BOUNDS", "DesignResult", "SINK_SPIN_RTOL",
+           "Targets", "VARIABLES", "design", "design_by_matrix", "lift_capacity", "meets",
+           "torque_free_lift"]

@@ -18,12 +18,13 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from samara_mj.core import units
-from samara_mj.core.config import (WING_SOLUTION_KEYS, ConfigError, axis_label, load_config,
-                                   to_params, update_params)
+from samara_mj.core.config import (WING_SOLUTION_KEYS, ConfigError, axis_label, config_value,
+                                   load_config, to_params, update_params)
 from samara_mj.core.params import Params
 from samara_mj.core.status import Status
-from samara_mj.core.tables import samara_section, cylinder_coefficients
 from samara_mj.steady import SteadyResult, steady_state
+
+from .capacity import Capacity, lift_capacity
 
 #: the three wing keys the design finds, in this order
 VARIABLES = WING_SOLUTION_KEYS
@@ -227,38 +228,43 @@ class Evaluator:
 
 
 # --- lift capacity -------------------------------------------------------------------------------
-def lift_capacity(p: Params, t: Targets, span: float) -> tuple[float, float, float]:
-    """(the most weight, N, a wing of this span (m) could carry at the target sink and spin; its
-    wing part; the centerbody's drag part): every strip at the section's largest force
-    coefficient in the air speed it sees with no in-flow, plus the centerbody's axial drag."""
-    table, _ = samara_section(p.section_table)
-    c_max = float(np.max(np.hypot(table[0], table[1])))
-    n = 200
-    eta = (np.arange(n) + 0.5) * span / n
-    r = p.root_y + eta
-    v2 = (t.spin * r) ** 2 + t.sink**2
-    wing = float(np.sum(0.5 * p.air_density * v2 * p.chord * c_max * (span / n)))
-    cd_axial, _ = cylinder_coefficients(p.body_height / p.body_diameter)
-    body = 0.5 * p.air_density * t.sink**2 * 0.25 * math.pi * p.body_diameter**2 * cd_axial
-    return wing + body, wing, body
+def _weight(base: Params, mass_lbm: float) -> float:
+    """The vehicle's weight, N, with a tip mass of `mass_lbm` (lbm; the fabric as configured)."""
+    m2 = base.tip_mass - units.lbm_to_kg(config_value(base, "wing.tip_mass_lbm"))
+    return (base.body_mass + m2 + units.lbm_to_kg(mass_lbm)) * base.gravity
 
 
-def capacity_check(base: Params, t: Targets, sp: Space) -> str | None:
-    """None when the targets are within the lift-capacity bound, else a message saying by how
-    much they are not (the largest span and the smallest tip mass allowed)."""
+def allowed_capacity(base: Params, t: Targets, sp: Space) -> tuple[float, float, Capacity]:
+    """(the largest span allowed, in; the vehicle's weight with the smallest tip mass allowed, N;
+    the lift-capacity bound of a wing of that span at the targets)."""
     span_in = sp.fixed.get("wing.span_in", sp.bounds["wing.span_in"][1])
     mass_lbm = sp.fixed.get("wing.tip_mass_lbm", sp.bounds["wing.tip_mass_lbm"][0])
-    p = update_params(base, {"wing.span_in": span_in, "wing.tip_mass_lbm": mass_lbm})
-    most, wing, body = lift_capacity(p, t, p.span)
-    if p.weight <= most:
-        return None
+    return span_in, _weight(base, mass_lbm), lift_capacity(base, t.sink, t.spin,
+                                                           units.in_to_m(span_in))
+
+
+def capacity_check(base: Params, t: Targets, sp: Space) -> tuple[str | None, float]:
+    """(None when the targets are within the lift-capacity bound of the largest span allowed,
+    else a message saying by how much they are not; that bound, lbf)."""
+    span_in, weight, most = allowed_capacity(base, t, sp)
+    if weight <= most.total:
+        return None, units.n_to_lbf(most.total)
     u = t.user()
     return (f"beyond the lift capacity: at {u['sink_rate_ft_s']:g} ft/s and {u['spin_rate_hz']:g} "
             f"Hz a wing of {span_in:g} in (the largest allowed) carries at most "
-            f"{units.n_to_lbf(most):.3g} lbf ({units.n_to_lbf(wing):.3g} lbf with every strip at the "
-            f"section's largest force coefficient and no in-flow, plus {units.n_to_lbf(body):.3g} "
-            f"lbf of centerbody drag), and the vehicle weighs {units.n_to_lbf(p.weight):.3g} lbf "
-            f"(short by {units.n_to_lbf(p.weight - most):.3g} lbf)")
+            f"{units.n_to_lbf(most.total):.3g} lbf ({units.n_to_lbf(most.wing):.3g} lbf with every "
+            "strip at the section's largest force coefficient, at its largest distance from the "
+            f"spin axis and no in-flow, plus {units.n_to_lbf(most.body):.3g} lbf of centerbody "
+            f"drag), and the vehicle weighs {units.n_to_lbf(weight):.3g} lbf "
+            f"(short by {units.n_to_lbf(weight - most.total):.3g} lbf)"), units.n_to_lbf(most.total)
+
+
+def wing_capacity(base: Params, t: Targets, wing: Mapping[str, float] | None) -> float | None:
+    """The lift-capacity bound of a wing's span at the targets, lbf (None without a wing)."""
+    if not wing:
+        return None
+    return units.n_to_lbf(lift_capacity(base, t.sink, t.spin,
+                                        units.in_to_m(wing["wing.span_in"])).total)
 
 
 # --- the result ------------------------------------------------------------------------------
@@ -266,17 +272,22 @@ def capacity_check(base: Params, t: Targets, sp: Space) -> str | None:
 class DesignResult:
     """Outcome of a design (config units for the wing; SI in `achieved`).
 
-    converged : the targets met, checked with a cold steady solve of the wing (the stable state a
-    release reaches). status : CONVERGED, UNREACHABLE (the nearest achievable descent is in
-    ``nearest``), UNSTABLE (met only by an unstable state), OTHER_BRANCH (met by continuation, but
-    a release reaches another state), INACCURATE (a matrix design outside the tolerances), FAILED.
-    wing : {key: value} of the design (None unless converged). achieved : the SteadyResult of the
-    wing's cold check (None unless converged). nearest : for a design that is no answer, the wing
-    and the descent it came nearest to (config and paper units). iterations : Newton iterations
-    or matrix levels; steady_solves : steady solves in all; wall_s. targets : Targets. miss :
-    scaled misses of the wing returned or the nearest. active_bounds : the bounds that stopped an
+    converged : a stable wing meets the targets, checked with a cold steady solve of the wing (the
+    stable state a release reaches). status : CONVERGED, UNREACHABLE (the nearest achievable
+    descent is in ``nearest``), UNSTABLE (only unstable states meet the targets: the nearest
+    stable wing is in ``nearest``, an unstable one that meets them in ``unstable``),
+    OTHER_BRANCH (met by continuation, but a release reaches another state), INACCURATE (a
+    matrix design outside the tolerances), FAILED. wing : {key: value} of the design (None
+    unless converged). achieved : the SteadyResult of the wing's cold check (None unless
+    converged). nearest : for a design that is no answer, the wing and the descent it came
+    nearest to (config and paper units, with its misses). unstable : the unstable wing that
+    meets the targets, with its least damped mode. iterations : Newton iterations or matrix
+    levels; steady_solves : steady solves in all; wall_s. targets : Targets. miss : scaled
+    misses of the wing returned or the nearest. active_bounds : the bounds that stopped an
     unreachable design. fixed : the variables held. alternatives : other wings that also give
-    the targets (config units). lift_capacity_lbf : the bound at the largest span allowed.
+    the targets (config units). lift_capacity_lbf : the lift-capacity bound (lbf) of a wing of
+    the largest span allowed at the targets; wing_lift_capacity_lbf : the same at the span of
+    the wing returned (or of the nearest).
     """
 
     converged: bool
@@ -297,27 +308,36 @@ class DesignResult:
     nearest: dict | None = None
     alternatives: tuple[dict, ...] = ()
     lift_capacity_lbf: float | None = None
+    wing_lift_capacity_lbf: float | None = None
+    unstable: dict | None = None
 
 
-def nearest_dict(wing: Mapping[str, float], r: SteadyResult | None) -> dict[str, Any]:
-    """A wing and the descent it gives, in config and paper units (for ``nearest``)."""
+def nearest_dict(wing: Mapping[str, float], r: SteadyResult | None,
+                 t: Targets | None = None) -> dict[str, Any]:
+    """A wing and the descent it gives, in config and paper units (for ``nearest``); with the
+    targets, how far it is from each (sink and spin in %, the cone in deg)."""
     d: dict[str, Any] = {k.partition(".")[2]: float(v) for k, v in wing.items()}
     ok = r is not None and r.converged
     d.update(sink_rate_ft_s=units.m_s_to_ft_s(r.sink_rate) if ok else None,
              spin_rate_hz=units.rad_s_to_hz(r.spin_rate) if ok else None,
              cone_angle_deg=units.rad_to_deg(r.cone_angle) if ok else None,
              branch=r.branch if ok else None, stable=r.stable if ok else None)
+    if t is not None:
+        d.update(sink_miss_pct=100.0 * (r.sink_rate / t.sink - 1.0) if ok else None,
+                 spin_miss_pct=100.0 * (r.spin_rate / t.spin - 1.0) if ok else None,
+                 cone_miss_deg=units.rad_to_deg(r.cone_angle - t.cone) if ok else None)
     return d
 
 
 def finish(ev: Evaluator, wing: Mapping[str, float], t: Targets, *, name: str, method: str,
            approach: str, iterations: int, t0: float, reference: SteadyResult | None,
-           sp: Space, capacity: float | None) -> DesignResult:
+           sp: Space) -> DesignResult:
     """Check a wing that met the targets (by continuation: `reference`) with a cold steady solve,
-    and build the result."""
+    and build the result (an UNSTABLE one carries the wing under ``unstable``; its nearest
+    stable wing is :func:`stable_fallback`'s)."""
     cold = ev.solve(wing, cold=True)
     common = dict(iterations=iterations, steady_solves=ev.solves, name=name, method=method,
-                  approach=approach, targets=t, fixed=dict(sp.fixed), lift_capacity_lbf=capacity)
+                  approach=approach, targets=t, fixed=dict(sp.fixed))
     if meets(cold, t):
         return DesignResult(True, Status.CONVERGED, "targets met; checked by a cold steady solve "
                             "of the wing (the stable state a release reaches)", dict(wing), cold,
@@ -325,13 +345,14 @@ def finish(ev: Evaluator, wing: Mapping[str, float], t: Targets, *, name: str, m
                             **common)
     if cold is not None and cold.status is Status.UNSTABLE:
         meet = [b for b in cold.branches if meets(b, t)]
-        why = ("the state that gives the targets is unstable: "
-               + (meet[0].stability.least_damped.describe() if meet and meet[0].stability
-                  else cold.message))
-        return DesignResult(False, Status.UNSTABLE, why, None, None,
-                            wall_s=time.perf_counter() - t0,
-                            miss=tuple(scaled_miss(reference, t)),
-                            nearest=nearest_dict(wing, meet[0] if meet else reference), **common)
+        state = meet[0] if meet else reference
+        mode = (state.stability.least_damped.describe()
+                if state is not None and state.stability is not None else cold.message)
+        unstable = nearest_dict(wing, state, t)
+        unstable["least_damped"] = mode
+        return DesignResult(False, Status.UNSTABLE, "the state that gives the targets is "
+                            f"unstable: {mode}", None, None, wall_s=time.perf_counter() - t0,
+                            miss=tuple(scaled_miss(reference, t)), unstable=unstable, **common)
     got = nearest_dict(wing, cold)
     what = (f"sink {got['sink_rate_ft_s']:.4g} ft/s, spin {got['spin_rate_hz']:.4g} Hz, cone "
             f"{got['cone_angle_deg']:.4g} deg" if got["sink_rate_ft_s"] is not None else
@@ -340,7 +361,73 @@ def finish(ev: Evaluator, wing: Mapping[str, float], t: Targets, *, name: str, m
                         f"{reference.branch if reference else '?'} branch, but a release of this "
                         f"wing reaches another state ({what})", None, None,
                         wall_s=time.perf_counter() - t0, miss=tuple(scaled_miss(reference, t)),
-                        nearest=nearest_dict(wing, reference), **common)
+                        nearest=nearest_dict(wing, reference, t), **common)
+
+
+# --- where only unstable wings meet the targets ------------------------------------------------
+#: bisection steps toward the stability boundary on each segment (a 1/64 of its length)
+BOUNDARY_STEPS = 6
+#: stable wings taken as the far ends of the segments
+STABLE_ENDS = 3
+#: wings of the pool tried for a stable one (the coarse matrix has 48)
+POOL_TRIES = 64
+
+
+def stable_fallback(ev: Evaluator, sp: Space, t: Targets, unstable: DesignResult,
+                    pool: Sequence[Mapping[str, float]], *, t0: float) -> DesignResult:
+    """An UNSTABLE design with the nearest stable wing found: from the unstable wing that meets
+    the targets, toward each of the first STABLE_ENDS stable wings of `pool` (config units, best
+    first; a wing is stable when its cold solve finds the stable state a release reaches), the
+    stability boundary is bisected (BOUNDARY_STEPS); the stable end with the smallest scaled miss
+    is the answer's ``nearest``, with its descent and misses."""
+    u = unstable.unstable
+    zu = sp.to_z({k: (u[k.partition(".")[2]]) for k in VARIABLES})
+    ends = []
+    for wing in list(pool)[:POOL_TRIES]:
+        r = ev.solve(wing, cold=True)
+        if r is not None and r.converged:
+            ends.append((sp.to_z(wing), r))
+        if len(ends) >= STABLE_ENDS:
+            break
+    best: tuple[float, dict, SteadyResult] | None = None
+    for zs, rs in ends:
+        zo = zu.copy()
+        for _ in range(BOUNDARY_STEPS):
+            zm = 0.5 * (zs + zo)
+            rm = ev.solve(sp.to_x(zm), cold=True)
+            if rm is not None and rm.converged:
+                zs, rs = zm, rm
+            else:
+                zo = zm
+        cost = float(np.sum(scaled_miss(rs, t) ** 2))
+        if best is None or cost < best[0]:
+            best = (cost, sp.to_x(zs), rs)
+    head = f"only unstable states meet the targets ({unstable.message.partition(': ')[2]})"
+    if best is None:
+        return dataclasses.replace(
+            unstable, message=head + "; no stable wing found near them", nearest=None,
+            steady_solves=ev.solves, wall_s=time.perf_counter() - t0)
+    _, wing, r = best
+    near = nearest_dict(wing, r, t)
+    msg = (f"{head}; the nearest stable wing found: span {wing['wing.span_in']:.4g} in, tip mass "
+           f"{wing['wing.tip_mass_lbm']:.4g} lbm, c.g. {wing['wing.tip_cg_pct_chord']:.4g} % "
+           f"chord gives sink {near['sink_rate_ft_s']:.4g} ft/s ({near['sink_miss_pct']:+.1f} %), "
+           f"spin {near['spin_rate_hz']:.4g} Hz ({near['spin_miss_pct']:+.1f} %), cone "
+           f"{near['cone_angle_deg']:.4g} deg ({near['cone_miss_deg']:+.2f} deg), {r.branch} "
+           "branch")
+    return dataclasses.replace(unstable, message=msg, nearest=near,
+                               miss=tuple(float(x) for x in scaled_miss(r, t)),
+                               steady_solves=ev.solves, wall_s=time.perf_counter() - t0)
+
+
+def with_capacity(r: DesignResult, base: Params, sp: Space, capacity_lbf: float) -> DesignResult:
+    """r with the lift-capacity bounds: at the largest span allowed, and at the span of its wing
+    (or of its nearest)."""
+    wing = r.wing
+    if wing is None and r.nearest is not None:
+        wing = {k: r.nearest[k.partition(".")[2]] for k in VARIABLES}
+    return dataclasses.replace(r, lift_capacity_lbf=capacity_lbf,
+                               wing_lift_capacity_lbf=wing_capacity(base, r.targets, wing))
 
 
 def pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: float
@@ -362,4 +449,5 @@ def pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: flo
 
 __all__ = ["CONE_ATOL_DEG", "DEFAULT_BOUNDS", "DesignResult", "Evaluator", "SINK_SPIN_RTOL",
            "Space", "Targets", "VARIABLES", "base_params", "capacity_check", "finish",
-           "lift_capacity", "meets", "nearest_dict", "pick", "scaled_miss", "space"]
+           "allowed_capacity", "lift_capacity", "meets", "nearest_dict", "pick", "scaled_miss",
+           "space", "stable_fallback", "wing_capacity", "with_capacity"]

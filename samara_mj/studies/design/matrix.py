@@ -23,9 +23,9 @@ from scipy.interpolate import RegularGridInterpolator
 
 from samara_mj.core.status import Status
 
-from .common import (CONE_ATOL_DEG, FAILED_MISS, SINK_SPIN_RTOL, DesignResult, Evaluator, Space,
-                     Targets, base_params, capacity_check, finish, meets, nearest_dict, pick,
-                     scaled_miss, space)
+from .common import (CONE_ATOL_DEG, FAILED_MISS, POOL_TRIES, SINK_SPIN_RTOL, DesignResult,
+                     Evaluator, Space, Targets, base_params, capacity_check, finish, meets,
+                     nearest_dict, pick, scaled_miss, space, stable_fallback, with_capacity)
 from .newton import axis, candidates, matrix, matrix_ranges
 
 #: points of the first matrix along span, tip mass, c.g.
@@ -139,10 +139,18 @@ def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float,
     t = Targets.from_user(sink_ft_s, spin_hz, cone_deg)
     sp = space(bounds, fixed)
     base = base_params(source, overrides)
+    beyond, capacity = capacity_check(base, t, sp)
+    r = _design(source, overrides, base, t, sp, method=method, levels=levels, workers=workers,
+                progress=progress, t0=t0, beyond=beyond)
+    return with_capacity(r, base, sp, capacity)
+
+
+def _design(source, overrides, base, t: Targets, sp: Space, *, method, levels, workers,
+            progress, t0, beyond) -> DesignResult:
+    """:func:`design_by_matrix` once its inputs are checked (without the lift capacities)."""
     ev = Evaluator(base, method)
     common = dict(name=base.name, method=method, approach="matrix", targets=t,
                   fixed=dict(sp.fixed))
-    beyond = capacity_check(base, t, sp)
     if beyond is not None:
         return DesignResult(False, Status.UNREACHABLE, f"targets unreachable: {beyond}", None,
                             None, 0, 0, time.perf_counter() - t0, **common)
@@ -165,12 +173,14 @@ def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float,
         iterations += level
         if meets(r, t):
             out = finish(ev, wing, t, name=base.name, method=method, approach="matrix",
-                         iterations=iterations, t0=t0, reference=r, sp=sp, capacity=None)
+                         iterations=iterations, t0=t0, reference=r, sp=sp)
             if out.converged:
                 found.append(out)
                 continue
-            fallback = fallback or out
-        elif fallback is None or (r is not None and fallback.nearest is not None):
+            if fallback is None or fallback.status is not Status.UNSTABLE:
+                fallback = out
+        elif fallback is None or (r is not None and fallback.nearest is not None
+                                  and fallback.status is not Status.UNSTABLE):
             inaccurate = r is not None and meets(r, t, rtol=0.02, cone_atol_deg=1.0)
             fallback = DesignResult(
                 False, Status.INACCURATE if inaccurate else Status.FAILED,
@@ -181,6 +191,11 @@ def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float,
                 nearest=nearest_dict(wing, r), **common)
     if found:
         return pick(found, iterations=iterations, solves=ev.solves, t0=t0)
+    if fallback.status is Status.UNSTABLE:
+        pool = [{**sp.fixed, **{k: res.value(i, k) for k in sp.free}}
+                for i in candidates(res, t, POOL_TRIES)]
+        return stable_fallback(ev, sp, t, dataclasses.replace(fallback, iterations=iterations),
+                               pool, t0=t0)
     return dataclasses.replace(fallback, iterations=iterations, steady_solves=ev.solves,
                                wall_s=time.perf_counter() - t0)
 

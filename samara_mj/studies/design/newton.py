@@ -26,7 +26,8 @@ from samara_mj.core.status import Status
 from samara_mj.studies.sweep import execute, plan
 
 from .common import (DesignResult, Evaluator, Space, Targets, base_params, capacity_check,
-                     finish, nearest_dict, pick, scaled_miss, space)
+                     finish, nearest_dict, pick, scaled_miss, space, stable_fallback,
+                     with_capacity)
 
 #: the Newton stops when every scaled miss is below this (far inside the acceptance)
 MISS_TOL = 1e-6
@@ -191,7 +192,9 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
     them). sink_ft_s, spin_hz, cone_deg : targets. method : steady solver. start : an initial
     guess {key: value} of the free variables (default: the best points of a coarse matrix).
     bounds : {key: (lo, hi)} narrowing DEFAULT_BOUNDS. fixed : {key: value} held fixed.
-    workers : for the coarse matrix. max_starts : matrix points tried. Where more than one wing
+    workers : for the coarse matrix. max_starts : matrix points tried (as many again where only unstable wings
+    meet the targets; then the nearest stable wing is searched, see
+    :func:`.common.stable_fallback`). Where more than one wing
     gives the targets, the one with the smallest span is returned, the others listed in
     ``alternatives``.
 
@@ -201,15 +204,24 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
     t = Targets.from_user(sink_ft_s, spin_hz, cone_deg)
     sp = space(bounds, fixed)
     base = base_params(source, overrides)
+    beyond, capacity = capacity_check(base, t, sp)
+    r = _design(source, overrides, base, t, sp, method=method, start=start, workers=workers,
+                progress=progress, max_starts=max_starts, t0=t0, beyond=beyond)
+    return with_capacity(r, base, sp, capacity)
+
+
+def _design(source, overrides, base, t: Targets, sp: Space, *, method, start, workers, progress,
+            max_starts, t0, beyond) -> DesignResult:
+    """:func:`design` once its inputs are checked (without the lift capacities)."""
     name = base.name
     ev = Evaluator(base, method)
     common = dict(name=name, method=method, approach="newton", targets=t, fixed=dict(sp.fixed))
-    beyond = capacity_check(base, t, sp)
     if beyond is not None:
         return DesignResult(False, Status.UNREACHABLE, f"targets unreachable: {beyond}", None,
                             None, 0, 0, time.perf_counter() - t0, **common)
     lo, hi = sp.z_bounds()
     starts: list[tuple[np.ndarray, Any]] = []
+    pool: list[dict] = []  # converged matrix wings, best first: the far ends toward stability
     extra = 0
     if start is not None:
         guess = {**sp.fixed, **{k: float(v) for k, v in dict(start).items() if k in sp.free}}
@@ -222,27 +234,33 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
         axes = {k: axis(k, *ranges[k], COARSE[k]) for k in sp.free}
         res = matrix(source, overrides, sp, axes, method, workers=workers, progress=progress)
         extra = res.n_points
-        for i in candidates(res, t, max(1, max_starts)):
+        # the first max_starts; where only unstable wings come of them, as many again
+        for n, i in enumerate(candidates(res, t, res.n_points)):
             wing = {**sp.fixed, **{k: res.value(i, k) for k in sp.free}}
-            starts.append((sp.to_z(wing), res.points[i].result))
+            if n < 2 * max(1, max_starts):
+                starts.append((sp.to_z(wing), res.points[i].result))
+            pool.append(wing)
         if not starts:
             return DesignResult(False, Status.FAILED, "no point of the coarse matrix of "
                                 "solutions converged; give a start", None, None, 0, extra,
                                 time.perf_counter() - t0, **common)
     best, other, found, iterations = None, None, [], 0
-    for z0, q0 in starts:
+    for n, (z0, q0) in enumerate(starts):
+        if n >= max(1, max_starts) and (found or other is None
+                                        or other.status is not Status.UNSTABLE):
+            break  # the extra starts only look for a stable wing where unstable ones met them
         z0 = np.clip(z0, lo + 1e-12 * np.abs(lo), hi - 1e-12 * np.abs(hi))
         ev.solved = []  # warm starts from this run's own solutions only (one branch)
         run = _newton(ev, sp, z0, q0, t)
         iterations += run["iterations"]
         if np.max(np.abs(run["miss"])) <= MISS_TOL:
             res_ = finish(ev, sp.to_x(run["z"]), t, name=name, method=method, approach="newton",
-                          iterations=iterations, t0=t0, reference=run["result"], sp=sp,
-                          capacity=None)
+                          iterations=iterations, t0=t0, reference=run["result"], sp=sp)
             if res_.converged:
                 found.append(res_)
-            else:
-                other = other or res_
+            elif other is None or (res_.status is Status.UNSTABLE
+                                   and other.status is not Status.UNSTABLE):
+                other = res_
             continue
         if best is None or run["cost"] < best["cost"]:
             best = run
@@ -250,7 +268,10 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
     if found:
         return pick(found, iterations=iterations, solves=ev.solves, t0=t0)
     if other is not None:
-        return dataclasses.replace(other, steady_solves=ev.solves, iterations=iterations,
+        other = dataclasses.replace(other, iterations=iterations)
+        if other.status is Status.UNSTABLE:
+            return stable_fallback(ev, sp, t, other, pool, t0=t0)
+        return dataclasses.replace(other, steady_solves=ev.solves,
                                    wall_s=time.perf_counter() - t0)
     wing = sp.to_x(best["z"])
     if best["result"] is None or not best["result"].converged:
@@ -259,7 +280,7 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
                             time.perf_counter() - t0, nearest=nearest_dict(wing, None), **common)
     active = _active(sp, best["z"], best["active_mask"])
     r = best["result"]
-    near = nearest_dict(wing, r)
+    near = nearest_dict(wing, r, t)
     stopped = ("stopped by " + "; ".join(active)) if active else (
         "no bound active: a local minimum of the miss" + (" with fixed " + ", ".join(sp.fixed)
                                                            if sp.fixed else ""))
