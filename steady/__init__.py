@@ -1,8 +1,10 @@
 """Steady lunar rotation: the paper's iteration, the MuJoCo Newton, the branches and their stability.
 
 :func:`steady_state` is what ``samara steady`` answers: without a start it searches every steady
-branch (:func:`samara_mj.steady.solve.branch_search`), computes the stability of each
-(:func:`samara_mj.steady.stability.stability`) and returns the stable one a release reaches; with
+branch (:func:`samara_mj.steady.solve.branch_search`), computes the stability of each from the
+continuous dynamics (:func:`samara_mj.steady.linear.linear_stability`; the drop's one-revolution
+map, :func:`samara_mj.steady.stability.stability`, is the check beside it) and returns the stable
+one a release reaches; with
 a start (a neighbouring solution) it is a warm Newton that stays on the start's branch.
 """
 from __future__ import annotations
@@ -17,7 +19,11 @@ from samara_mj.core.status import Status
 
 from . import mujoco_newton, paper
 from .solve import (SteadyResult, branch_search, failure, polish, select, warm_solve)
-from .stability import StabilityResult, stability
+from .linear import linear_stability
+from .stability import StabilityResult
+
+#: the stability every answer carries: the continuous dynamics' eigenvalues
+stability = linear_stability
 
 METHODS = STEADY_METHODS
 
@@ -122,5 +128,6 @@ class _AlwaysStable:  # stand-in stability for a selection by the spin torque al
     wall_s = 0.0
 
 
-__all__ = ["METHODS", "Q_NAMES", "Q_UNITS", "StabilityResult", "SteadyResult", "stability",
+__all__ = ["METHODS", "Q_NAMES", "Q_UNITS", "StabilityResult", "SteadyResult", "linear_stability",
+           "stability",
            "steady_branches", "steady_state"]

@@ -69,19 +69,24 @@ class Mode:
         return self.rate > NEUTRAL_RATE
 
     def describe(self) -> str:
-        """'flap and lag, decay time 9.1 s, period 3.2 s' (or 'growth time ...')."""
+        """'flap and lag, decay time 9.1 s, 0.312 Hz' (or 'growth time ...'; the frequency in
+        the turning axes, modulo the spin where the method samples once a revolution)."""
         kind = "growth time" if self.rate > 0 else "decay time"
         text = f"{self.label}, {kind} {self.time_constant:.3g} s"
         if self.frequency > 0:
-            text += f", period {self.period:.3g} s"
+            text += f", {self.frequency:.4g} Hz"
         return text
 
 
 @dataclass(frozen=True)
 class StabilityResult:
     """Modes sorted least damped first; stable when no mode grows faster than
-    :data:`NEUTRAL_RATE` (one that grows more slowly makes it "marginal"). wall_s : s the analysis took. method : "revolution" (18 reduced
-    directions, forward differences) or "tangent" (24 tangent directions, central)."""
+    :data:`NEUTRAL_RATE` (one that grows more slowly, or whose rate lies within the
+    resolution, makes it "marginal"). wall_s : s the analysis took. method : "continuous" (the
+    linearized equations, :mod:`.linear`), "revolution" (the drop's one-revolution map, 18
+    reduced directions, forward differences) or "tangent" (24 tangent directions, central).
+    dt : the map's time step, s (0: continuous). resolution : 1/s, the measured uncertainty of
+    the rates (continuous; nan where not measured)."""
 
     stable: bool
     revolution_period: float
@@ -93,6 +98,7 @@ class StabilityResult:
     jacobian: np.ndarray = field(repr=False, default=None)  # (18, 18) map of the method
     to_tangent: np.ndarray = field(repr=False, default=None)  # (24, 18) reduced -> MuJoCo tangent
     reference: np.ndarray = field(repr=False, default=None)  # (18,) reduced steady state
+    resolution: float = math.nan  # 1/s: the measured uncertainty of the rates (nan: not measured)
 
     @property
     def least_damped(self) -> Mode:
@@ -103,12 +109,12 @@ class StabilityResult:
         return max(1, int(round(self.revolution_period / self.dt)))
 
 
-def _setup(p: Params, steady, dt: float):
+def _setup(p: Params, steady, dt: float, hold: bool = True):
     period = 2.0 * math.pi / steady.spin_rate
     n = max(1, int(round(period / dt)))
     model = mjmodel.build_model(p, timestep=period / n)
     data = mujoco.MjData(model)
-    callback.configure(model, data, p, hold=True)
+    callback.configure(model, data, p, hold=hold)
     set_lunar_state(model, data, p, steady.q)
     return model, data, period, n
 
@@ -178,18 +184,23 @@ def _modes(p: Params, steady, rates: np.ndarray, vectors: np.ndarray, period: fl
     return tuple(unique)
 
 
-def _result(modes, period, dt, t0, method, jac, lift, y0) -> StabilityResult:
-    stable = not any(m.growing for m in modes)
+def _result(modes, period, dt, t0, method, jac, lift, y0, *,
+            resolution: float = math.nan) -> StabilityResult:
+    stable = not any(m.growing and not m.rate <= resolution for m in modes)
     worst = modes[0]
     if not stable:
         msg = f"UNSTABLE: least damped mode {worst.describe()}"
+    elif abs(worst.rate) <= resolution:
+        msg = (f"stable (marginal: {worst.label}, rate within the resolution "
+               f"{resolution:.1e} 1/s" + (f", {worst.frequency:.4g} Hz" if worst.frequency > 0
+                                           else "") + ")")
     elif worst.rate > 0.0:
         msg = (f"stable (marginal: {worst.describe()}, slower than the {1 / NEUTRAL_RATE:.0f} s "
                "called neutral)")
     else:
         msg = f"stable: least damped mode {worst.describe()}"
     return StabilityResult(stable, period, modes, dt, msg, time.perf_counter() - t0, method, jac,
-                           lift, y0)
+                           lift, y0, resolution)
 
 
 def _lift(run, nv, eps):
@@ -203,7 +214,8 @@ def _lift(run, nv, eps):
 
 
 def stability(p: Params, steady, *, dt: float = DEFAULT_DT, eps: float = 1e-6,
-              central: bool = False, nthread: int | None = None) -> StabilityResult:
+              central: bool = False, nthread: int | None = None,
+              hold: bool = True) -> StabilityResult:
     """Modes of the lunar rotation `steady` of configuration `p` from the one-revolution map of
     the drop's dynamics, differentiated along the 18 reduced coordinates (lifted to MuJoCo's
     state by the pseudo-inverse of their Jacobian).
@@ -211,7 +223,8 @@ def stability(p: Params, steady, *, dt: float = DEFAULT_DT, eps: float = 1e-6,
     dt : the drop's time step (s), adjusted so that a revolution is a whole number of steps.
     eps : size of the perturbations (rad, m, rad/s, m/s). central : central differences (twice
     the revolutions) instead of forward ones. nthread : threads stepping the revolutions
-    (default: samara_mj.core.threads.default_threads; the same result at any count).
+    (default: samara_mj.core.threads.default_threads; the same result at any count). hold :
+    the aerodynamics held over the RK4 stages, as a drop holds them (off: every stage).
     """
     if not steady.converged and steady.status.value not in ("converged", "unstable"):
         raise ValueError("steady: the stability of a state that did not converge means nothing")
@@ -220,7 +233,7 @@ def stability(p: Params, steady, *, dt: float = DEFAULT_DT, eps: float = 1e-6,
     if not (isinstance(nthread, int) and nthread >= 1):
         raise ValueError(f"nthread: must be a whole number >= 1, got {nthread!r}")
     t0 = time.perf_counter()
-    model, data, period, n = _setup(p, steady, dt)
+    model, data, period, n = _setup(p, steady, dt, hold)
     run, nv = _runner(model, data)
     run_many = _many_runner(model, data, run, nthread)
     with callback.installed():

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import math
 
 import numpy as np
@@ -123,7 +124,8 @@ THREE_WAY = [
     ("model-1.5lb",), ("model-5lb",), ("model-17lb",),
     # design-a/-b carry no wing (Table 2's Design B is withheld); these wings are our own
     ("design-a", "wing.span_in=10", "wing.tip_mass_lbm=0.15", "wing.tip_cg_pct_chord=20"),
-    ("design-b", "wing.span_in=11", "wing.tip_mass_lbm=0.2", "wing.tip_cg_pct_chord=20"),
+    # (at 20 % chord this wing's twist grows: its tip weight holds at most m2 p (1 - p) c^2)
+    ("design-b", "wing.span_in=11", "wing.tip_mass_lbm=0.2", "wing.tip_cg_pct_chord=30"),
 ]
 
 
@@ -167,3 +169,115 @@ def test_the_reduced_coordinates_are_those_of_the_lunar_state_and_ignore_heading
     data.qpos[0:3] += [3.0, -2.0, 50.0]  # m
     data.qpos[7:10] += [3.0, -2.0, 50.0]
     assert np.allclose(reduced_state(data.qpos, data.qvel), r, rtol=0, atol=1e-12)
+
+
+# --- the continuous dynamics: eigenvalues with no integrator inside ---------------------------
+#: Design A's wing (Table 2) given 3 m2 c^2 / 12, the stalled state whose twist grows
+DESIGN_A_K3 = ("design-a", "wing.span_in=10.77", "wing.tip_mass_lbm=0.1",
+               "wing.tip_cg_pct_chord=12.4", "model.tip_rod_inertia_lb_in2=0.225",
+               "model.tip_weight_reach_in=0.38")
+
+
+def _first_state(*case):
+    from samara_mj.steady import steady_branches
+
+    return steady_branches(params(*case), with_stability=False)[0][0]
+
+
+def _congruent(f_true: float, f_map: float, spin_hz: float, tol: float) -> bool:
+    """Whether a map sampled once a revolution shows f_true (Hz) as f_map: f_map = |f_true - k
+    f_spin| for some whole k."""
+    return any(abs(abs(f_true - k * spin_hz) - f_map) <= tol
+               for k in range(int(f_true / spin_hz) + 2))
+
+
+@pytest.mark.parametrize("case", [DESIGN_A_K3, pytest.param(("model-5lb",), marks=pytest.mark.slow)],
+                         ids=["design A k=3", "model-5lb"])
+def test_the_continuous_modes_are_what_revolutions_at_a_small_step_converge_to(case):
+    # the one-revolution map with the aerodynamics at every RK4 stage, at 2.5e-5 s (an eighth of
+    # the drop's step): each of its least damped modes is a mode of the linearized equations,
+    # its rate within 3e-3 1/s (RK4's own damping of an 800 Hz cord mode at that step,
+    # (omega dt)^6 / 144 a step, is 1.2e-3 1/s; the linear rates' resolution below 2e-3) and its
+    # frequency that mode's, seen modulo the spin
+    from samara_mj.steady.linear import linear_stability
+
+    p, s = params(*case), _first_state(*case)
+    lin = linear_stability(p, s)
+    rev = stability(p, s, dt=2.5e-5, hold=False)
+    spin_hz = s.spin_rate / (2 * math.pi)
+    for m in rev.modes[:6]:
+        match = [x for x in lin.modes if abs(x.rate - m.rate) <= 3e-3
+                 and _congruent(x.frequency, m.frequency, spin_hz, 0.02)]
+        assert match, (m.label, m.rate, m.frequency)
+    assert lin.resolution < 2e-3 and lin.method == "continuous" and lin.dt == 0.0
+
+
+def test_design_a_at_k_3_twists_at_its_true_frequency_and_grows():
+    # the revolution map showed this twist as "period 4.33 s": an alias of 103.27 Hz seen
+    # once a revolution (4 x 25.87 - 0.23 Hz); the linearized equations give it directly
+    from samara_mj.steady.linear import linear_stability
+
+    p, s = params(*DESIGN_A_K3), _first_state(*DESIGN_A_K3)
+    lin = linear_stability(p, s)
+    m = lin.least_damped
+    assert m.label == "twist" and m.frequency == pytest.approx(103.27, abs=0.02)
+    assert m.growing and not lin.stable and 40.0 < m.time_constant < 50.0
+    assert "103.3 Hz" in m.describe() and "growth time" in m.describe()
+
+
+def test_the_steady_state_is_an_equilibrium_of_the_rates_the_jacobian_differentiates():
+    # F(y*) = 0 in the turning axes, to the time difference's truncation (Omega h)^2 / 6
+    import mujoco
+
+    from samara_mj.mj import callback
+    from samara_mj.mj import model as mjmodel
+    from samara_mj.mj.state import reduced_scales, set_lunar_state
+    from samara_mj.steady.linear import TIME_STEP, _rate_function
+
+    p, s = params("model-5lb"), steady("model-5lb")
+    model = mjmodel.build_model(p)
+    data = mujoco.MjData(model)
+    callback.configure(model, data, p)
+    set_lunar_state(model, data, p, s.q)
+    rate, _, nv = _rate_function(model, data)
+    with callback.installed():
+        f1, f2 = (rate(np.zeros(2 * nv), h) for h in (TIME_STEP, TIME_STEP / 2))
+    # each rate over its coordinate's size, in revolutions; what is left is the truncation of
+    # the time difference (a rotating velocity: 2 pi (Omega h)^2 / 6 of its size over 0.1 of it,
+    # 1e-5 to 1e-4): halving h quarters it
+    size = reduced_scales(p, s.spin_rate) / (2 * math.pi / s.spin_rate)
+    a, b = np.max(np.abs(f1) / size), np.max(np.abs(f2) / size)
+    assert a < 1e-4 and b == pytest.approx(a / 4, rel=0.02), (a, b)
+
+
+def test_the_cord_modes_of_the_linearized_flight_are_the_cords_at_rest():
+    # the three fastest modes are the cords' (benchmarks/cord_frequency.py: the model at rest,
+    # without gravity): in flight the tension and the spin move them by under 3 %
+    import importlib.util
+    import sys
+
+    from samara_mj.steady.linear import linear_stability
+
+    bench = Path(__file__).resolve().parents[1] / "benchmarks"
+    spec = importlib.util.spec_from_file_location("cord_frequency", bench / "cord_frequency.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(bench))
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(bench))
+    p, s = params("model-5lb"), steady("model-5lb")
+    rest = np.sort(mod.cord_modes(p))[-3:]
+    flight = np.sort([m.frequency for m in linear_stability(p, s).modes])[-3:]
+    assert flight == pytest.approx(rest, rel=0.03)
+
+
+def test_the_answer_carries_the_continuous_stability_and_its_resolution(capsys):
+    s = steady("model-5lb")
+    assert s.stability.method == "continuous" and 0 < s.stability.resolution < 2e-3
+    assert cli.main(["steady", "model-5lb", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    st = d["stability"]
+    assert st["method"] == "continuous" and st["resolution_1_s"] == pytest.approx(
+        s.stability.resolution, rel=1e-6)
+    assert st["least_damped"]["frequency_hz"] > 100  # a cord mode, not an alias

@@ -510,10 +510,10 @@ def test_a_region_without_lunar_rotation_is_searched_every_fourth_point():
 
 
 def test_unstable_points_do_not_stop_the_search_for_stable_ones():
-    """With the stability computed, points where only unstable states exist (1.5 lb, 7.1 in:
-    37 and 38 % chord) are not a region without lunar rotation: the stable states beyond them
-    (39 and 40 %) are found as by a full search at every point. (A sweep keeps an unstable
-    state it continues onto, marked unstable, as at 36 %; a cold solve answers only stable.)"""
+    """With the stability computed, a point where only unstable states exist (1.5 lb, 7.1 in:
+    37 % chord) is not a region without lunar rotation: the stable states beyond it (38 to
+    40 %) are found as by a full search at every point. (A sweep keeps an unstable state it
+    continues onto, marked unstable, as at 36 %; a cold solve answers only stable.)"""
     vary = [("wing.tip_cg_pct_chord", 35.0, 42.0, 8)]
     r = sweep("model-1.5lb", ["wing.span_in=7.1"], vary, workers=1, progress=False,
               stability="all")
@@ -525,7 +525,7 @@ def test_unstable_points_do_not_stop_the_search_for_stable_ones():
         if alone.converged:
             assert pt.result.converged, (cg, pt.result.message)
             assert pt.result.spin_rate == pytest.approx(alone.spin_rate, rel=1e-6), cg
-    assert {39.0, 40.0} <= found and 37.0 not in found  # paper-method states, this model
+    assert {38.0, 39.0, 40.0} <= found and 37.0 not in found  # paper-method states
 
 
 def test_skipped_points_are_continued_back_from_a_branch_that_comes_back(monkeypatch):

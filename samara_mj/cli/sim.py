@@ -296,14 +296,14 @@ def compare_text(d: dict) -> str:
     if st:
         lines.append(f"  stability: {st['message']}")
         for m in st["modes"][:5]:
-            per = f", period {m['period_s']:.3g} s" if m["period_s"] else ""
+            per = f", {m['frequency_hz']:.4g} Hz" if m["frequency_hz"] else ""
             if m["growth_time_s"]:
                 tc = f"growth time {m['growth_time_s']:.3g} s"
             elif m["decay_time_s"]:
                 tc = f"decay time {m['decay_time_s']:.3g} s"
             else:
                 tc = "neutral"
-            lines.append(f"    |mu| {m['multiplier_abs']:.5f}  {m['label']:<13} {tc}{per}")
+            lines.append(f"    {m['label']:<13} {tc}{per}")
     sc = d.get("scan")
     if sc:
         radii = ", ".join(("never" if r is None else f"{r:.1f} ft") + f" at {h} ft"

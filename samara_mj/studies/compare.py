@@ -2,7 +2,7 @@
 
 1. the paper's iteration on our equations; 2. Newton on MuJoCo's residuals, from its own cold
 start; 3. a transient drop in MuJoCo. Then the MuJoCo Newton solution is simulated for 20
-revolutions (the drift says whether it is truly steady), its Floquet multipliers are computed,
+revolutions (the drift says whether it is truly steady), its modes are computed,
 and the sensor's scan pattern is derived from it.
 """
 from __future__ import annotations

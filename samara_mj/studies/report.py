@@ -51,6 +51,7 @@ def stability_dict(st, *, modes: int | None = None) -> dict[str, Any] | None:
     listed = st.modes if modes is None else st.modes[:modes]
     return {"stable": st.stable, "message": st.message, "method": st.method,
             "revolution_period_s": st.revolution_period, "dt_s": st.dt, "wall_s": st.wall_s,
+            "resolution_1_s": _num(st.resolution),
             "least_damped": mode_dict(st.modes[0]), "modes": [mode_dict(m) for m in listed]}
 
 

@@ -37,12 +37,13 @@ CASES = (
 #: other case stop at least once)
 NO_SLACK_STOP = frozenset({"design A (Table 2)"})
 #: tolerances: the steady state is solved to 1e-10 of the weight (relative 1e-9 leaves room for
-#: round-off of a kernel rewritten for speed, nothing more); the multipliers come from finite
-#: differences of whole revolutions, and where two modes are nearly degenerate (model-17lb's
-#: pair at |mu| 0.98701 and 0.98670) round-off moves them by ~1e-5: 1e-4, a tenth of the change
-#: that would turn a verdict (a rate of 0.01 1/s is 6e-4 in |mu| over a revolution at 17 Hz)
+#: round-off of a kernel rewritten for speed, nothing more); the least damped mode's rate and
+#: frequency come from finite differences of the continuous dynamics (steady/linear.py), whose
+#: measured resolution is 1e-4 to 5e-4 1/s on these cases: 1e-3 1/s, a tenth of the rate that
+#: would turn a verdict (NEUTRAL_RATE, 0.01 1/s); the frequency to 1e-4 of itself
 TOL = {"sink_rate_ft_s": ("rel", 1e-9), "spin_rate_hz": ("rel", 1e-9),
-       "cone_angle_deg": ("rel", 1e-9), "least_damped_multiplier_abs": ("abs", 1e-4)}
+       "cone_angle_deg": ("rel", 1e-9), "least_damped_rate_1_s": ("abs", 1e-3),
+       "least_damped_frequency_hz": ("rel", 1e-4)}
 PATH = Path(__file__).with_name("table.json")
 
 
@@ -62,7 +63,8 @@ def row(name: str, overrides) -> dict:
             "spin_rate_hz": units.rad_s_to_hz(b.spin_rate),
             "cone_angle_deg": units.rad_to_deg(b.cone_angle),
             "branch": b.branch, "stable": st.stable,
-            "least_damped_multiplier_abs": abs(st.least_damped.multiplier),
+            "least_damped_rate_1_s": st.least_damped.rate,
+            "least_damped_frequency_hz": st.least_damped.frequency,
             "least_damped_label": st.least_damped.label,
         })
     answer = (None if not r.converged else
