@@ -27,6 +27,18 @@ def test_the_steady_numbers_of_validation_md_are_what_the_code_gives_now():
     assert fresh in text, "docs/validation.md is stale: run python docs/generate.py validation"
 
 
+def test_the_tip_inertia_figure_of_validation_md_is_what_the_code_gives_now(tmp_path):
+    """docs/figures/design-a-inertia.csv, made again: the same numbers (the PNG is drawn from
+    them by the same call)."""
+    gen = _generator()
+    png, csv = tmp_path / "f.png", tmp_path / "f.csv"
+    gen.inertia_figure(png, csv)
+    checked = ROOT / "docs" / "figures" / f"{gen.INERTIA_STEM}.csv"
+    assert csv.read_text() == checked.read_text(), \
+        "docs/figures/design-a-inertia.csv is stale: run python docs/generate.py validation"
+    assert png.stat().st_size > 10_000
+
+
 def test_model_md_is_what_its_template_and_the_code_give_now():
     """docs/model.md is docs/model.in.md with every number filled from a run (about 10 s)."""
     fresh = _generator().model_page()

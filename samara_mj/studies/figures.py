@@ -10,8 +10,10 @@ Every curve is a continuation (:mod:`samara_mj.studies.sweep`) that starts with 
 solve at the model's nominal value (Table 1 / the caption) and walks outward both ways, so that it
 follows the branch of solutions the nominal configuration is on; where that branch ends, the cold
 search finds the stable state a release reaches (a jump, drawn unjoined); points with no steady
-state are marked, not dropped. The stability of every point is computed and shown. The nine
-sweeps run together on local processes (or a Dask cluster), and give the same numbers either way.
+state are marked, not dropped. The stability of every point is computed and shown (unstable
+points hollow and red: the Newton converged there, but a release does not keep that state). The
+nine sweeps run together on local processes (or a Dask cluster), and give the same numbers either
+way.
 
 Reproduce with ``samara figures --out DIR`` (or :func:`figures`).
 """
@@ -126,8 +128,10 @@ def _index_html(specs, results) -> str:
              "<p>Sink rate, spin rate and cone angle against the parameter each caption varies, "
              "computed by the paper's iteration (continuation from the nominal value both ways). "
              "The ranges are ours (the paper's plots did not survive). Circles: low-alpha "
-             "branch; squares: stalled branch (tip angle of attack above 15 deg); open markers: "
-             "unstable; red crosses: no steady state found (kept in the CSV as converged=false); "
+             "branch; squares: stalled branch (tip angle of attack above 15 deg); hollow red "
+             "markers on a dotted line: unstable, a steady state a release does not keep (in the "
+             "CSV converged=true, stable=false: read the stable column before using a point); "
+             "red crosses: no steady state found (kept in the CSV as converged=false); "
              "a jump to another branch is not joined. Reproduce with "
              "<code>samara figures --out DIR</code>.</p>"]
     for spec, res in zip(specs, results):

@@ -1,8 +1,10 @@
 """The picture of a sweep: sink, spin and cone against the last varied key.
 
-One curve per combination of the other keys. Filled markers: stable (or stability not computed),
-open markers: unstable; circles the low-alpha branch, squares the stalled one. A curve is never
-drawn across a jump to another branch or across a failed point (red cross on the axis).
+One curve per combination of the other keys. Filled markers in the curve's colour: stable (or
+stability not computed); hollow red markers on a dotted line: unstable, a steady state that a
+release does not keep, so that it cannot be read as one; circles the low-alpha branch, squares
+the stalled one. A curve is never drawn across a jump to another branch or across a failed point
+(red cross on the axis). A legend says what each marker is.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.transforms import blended_transform_factory
 
 from samara_mj.core import units
@@ -26,17 +29,57 @@ from .run import SweepResult
 PLOTTED = (("sink_rate", units.m_s_to_ft_s, "sink rate, ft/s"),
            ("spin_rate", units.rad_s_to_hz, "spin rate, Hz"),
            ("cone_angle", units.rad_to_deg, "cone angle, deg"))
+#: the colour of what is not a state a release keeps: unstable points and failed ones
+BAD = "red"
+
+
+def _spans(ok, broken):
+    """(start, stop) of the pieces of a curve that do not cross a failed point or a jump
+    (broken[k]: no line between points k and k + 1)."""
+    start = 0
+    for i in range(1, len(ok) + 1):
+        if i == len(ok) or not ok[i] or not ok[i - 1] or broken[i - 1]:
+            if i - start > 1 and ok[start]:
+                yield start, i
+            start = i
 
 
 def _segments(x, y, ok, broken):
-    """Pieces of a curve that do not cross a failed point or a jump (broken[k]: no line between
-    points k and k + 1)."""
-    start = 0
-    for i in range(1, len(x) + 1):
-        if i == len(x) or not ok[i] or not ok[i - 1] or broken[i - 1]:
-            if i - start > 1 and ok[start]:
-                yield x[start:i], y[start:i]
-            start = i
+    """Pieces of a curve that do not cross a failed point or a jump."""
+    for a, b in _spans(ok, broken):
+        yield x[a:b], y[a:b]
+
+
+def _links(x, y, ok, broken, unstable):
+    """The pieces of :func:`_segments`, cut where stability changes: (xs, ys, shaky), shaky when
+    each link of the piece has an unstable end."""
+    for a, b in _spans(ok, broken):
+        shaky = unstable[a:b - 1] | unstable[a + 1:b]  # link k joins points a + k, a + k + 1
+        start = 0
+        for j in range(1, len(shaky) + 1):
+            if j == len(shaky) or shaky[j] != shaky[start]:
+                yield x[a + start:a + j + 1], y[a + start:a + j + 1], bool(shaky[start])
+                start = j
+
+
+def _marker_legend(stalled, low, unstable, failed) -> list:
+    """Legend handles for the kinds of point the figure shows (bool arrays over all points)."""
+    grey = "0.35"
+    kinds = []
+    if (low & ~unstable).any():
+        kinds.append(Line2D([], [], ls="", marker="o", color=grey, ms=4.0,
+                            label="stable, low-alpha"))
+    if (stalled & ~unstable).any():
+        kinds.append(Line2D([], [], ls="", marker="s", color=grey, ms=4.0,
+                            label="stable, stalled"))
+    if unstable.any():  # the shape of the unstable points' branch where they share one
+        shape = "s" if not (unstable & low).any() else "o"
+        kinds.append(Line2D([], [], ls=":", marker=shape, color=BAD, mfc="none", ms=5.5,
+                            mew=1.3, label="unstable (a release does not keep it)"))
+    if failed.any():
+        kinds.append(Line2D([], [], ls="", marker="x", color=BAD, ms=7, mew=2,
+                            label="no stable steady state found"))
+    return kinds
 
 
 def _broken(result: SweepResult, curves: int) -> np.ndarray:
@@ -75,25 +118,32 @@ def figure(result: SweepResult, *, title: str | None = None):
             name = ", ".join(f"{axis_label(k)} {result.values[d][i]:g}" for d, (k, i) in
                              enumerate(zip(result.keys[:-1], idx))) or None
             first = True
-            for xs, ys in _segments(x, y[c], ok[c], broken[c]):
-                ax.plot(xs, ys, "-", color=colour, lw=1.5,
-                        label=name if (first and curves <= 8) else None)
-                first = False
-            for sel, marker, fill in ((~stalled[c] & ~unstable[c], "o", True),
-                                      (stalled[c] & ~unstable[c], "s", True),
-                                      (~stalled[c] & unstable[c], "o", False),
-                                      (stalled[c] & unstable[c], "s", False)):
+            for xs, ys, shaky in _links(x, y[c], ok[c], broken[c], unstable[c]):
+                # a link to an unstable point is dotted: that part of the branch is not flown
+                ax.plot(xs, ys, ":" if shaky else "-", color=colour, lw=1.0 if shaky else 1.5,
+                        label=name if (first and curves <= 8 and not shaky) else None)
+                first = first and shaky
+            for sel, marker, bad_point in ((~stalled[c] & ~unstable[c], "o", False),
+                                           (stalled[c] & ~unstable[c], "s", False),
+                                           (~stalled[c] & unstable[c], "o", True),
+                                           (stalled[c] & unstable[c], "s", True)):
                 sel = sel & ok[c]
                 if sel.any():
-                    ax.plot(x[sel], y[c][sel], marker, color=colour, ms=4.0,
-                            mfc=colour if fill else "white")
+                    if bad_point:
+                        ax.plot(x[sel], y[c][sel], marker, color=BAD, ms=5.5, mew=1.3,
+                                mfc="none", zorder=3)
+                    else:
+                        ax.plot(x[sel], y[c][sel], marker, color=colour, ms=4.0, mfc=colour)
             bad = ~ok[c]
             if bad.any():
                 tr = blended_transform_factory(ax.transData, ax.transAxes)
-                ax.plot(x[bad], np.full(bad.sum(), 0.04), "x", color="red", ms=7, mew=2,
+                ax.plot(x[bad], np.full(bad.sum(), 0.04), "x", color=BAD, ms=7, mew=2,
                         transform=tr, clip_on=False)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
+    kinds = _marker_legend(stalled & ok, ~stalled & ok, unstable & ok, ~ok)
+    if kinds:  # what the markers are, on the last axes (the first holds the curves' names)
+        axes[-1].legend(handles=kinds, fontsize=7, loc="best", framealpha=0.8)
     if 1 < curves <= 8:
         axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     elif curves > 8:
@@ -103,7 +153,7 @@ def figure(result: SweepResult, *, title: str | None = None):
         fig.colorbar(sm, ax=list(axes), label=axis_label(result.keys[-2]), fraction=0.04,
                      pad=0.02)
     axes[-1].set_xlabel(axis_label(result.keys[-1]))
-    note = ("circles: low-alpha branch, squares: stalled; open: unstable"
+    note = ("circles: low-alpha branch, squares: stalled; hollow red: unstable"
             + ("" if result.stability == "all" else
                f" (stability computed at {'no point' if result.stability == 'none' else 'cold starts and jumps'})")
             + (f"; red x: not converged ({result.n_failed} of {result.n_points})"
