@@ -18,10 +18,14 @@ The resolution of a rate is measured, not assumed: A is formed at (eps, h) and a
 reaches a jump of the section data gives a spurious rate), the pair is halved again, up to
 REFINEMENTS times, and the pair that agrees best is used; the result reports its resolution. A
 mode whose rate lies within it is "marginal", and one that grows, but more slowly than
-NEUTRAL_RATE, too.
+NEUTRAL_RATE, too. Where no pair resolves the rates to NEUTRAL_RATE (a state on kinks of the
+section data, where the linearization from either side differs), the answer is the
+one-revolution map at FALLBACK_DT with the aerodynamics at every stage, said so in its method
+and message.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -33,7 +37,7 @@ from samara_mj.mj import callback
 from samara_mj.mj import model as mjmodel
 from samara_mj.mj.state import reduced_state, set_lunar_state
 
-from .stability import _lift, _modes, _result
+from .stability import NEUTRAL_RATE, _lift, _modes, _result, stability
 
 #: the perturbation of the reduced coordinates (rad, m, rad/s, m/s): round-off grows below
 #: 1e-5, the cords' slack (tension only) is met near 1e-4
@@ -44,6 +48,9 @@ TIME_STEP = 1e-5
 RESOLUTION_WANTED = 2e-3
 #: the most halvings of (eps, h) tried
 REFINEMENTS = 3
+#: the step of the one-revolution map (aerodynamics at every stage) that answers where no pair
+#: resolves the rates to NEUTRAL_RATE, s
+FALLBACK_DT = 2.5e-5
 
 
 def _rate_function(model, data):
@@ -123,6 +130,15 @@ def linear_stability(p: Params, steady, *, eps: float = EPS, h: float = TIME_STE
             if res <= RESOLUTION_WANTED:
                 break
     resolution, A = best
+    if resolution > NEUTRAL_RATE:
+        # no pair of differences resolves the rates (the state sits on kinks of the section
+        # data): the one-revolution map at a small step, with the aerodynamics at every stage,
+        # which converges to the same rates where both resolve them (tests/test_stability.py)
+        fine = stability(p, steady, dt=FALLBACK_DT, hold=False)
+        return dataclasses.replace(
+            fine, wall_s=time.perf_counter() - t0, method="revolution (fallback)",
+            message=fine.message + f" (by revolutions at {FALLBACK_DT:g} s: the linearized "
+            f"rates were resolved only to {resolution:.2g} 1/s)")
     lam, vecs = np.linalg.eig(A)
     modes = _modes(p, steady, lam, vecs, period)
     return _result(modes, period, 0.0, t0, "continuous", A, lift, y0, resolution=resolution)
@@ -138,4 +154,4 @@ def _resolution(lam: np.ndarray, other: np.ndarray) -> float:
     return float(worst)
 
 
-__all__ = ["EPS", "REFINEMENTS", "RESOLUTION_WANTED", "TIME_STEP", "linear_stability"]
+__all__ = ["EPS", "FALLBACK_DT", "REFINEMENTS", "RESOLUTION_WANTED", "TIME_STEP", "linear_stability"]

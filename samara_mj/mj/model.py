@@ -270,8 +270,18 @@ def _compile(spec, params: Params) -> mujoco.MjModel:
         return spec.compile()
     except ValueError as err:
         why = " ".join(str(err).split()).removeprefix("Error: ")
-        raise ConfigError(f"{params.name}: MuJoCo cannot build this model: {why} (a mass, "
-                          "inertia or length too small or too large for MuJoCo)") from None
+        keys = next((k for body, k in _BODY_KEYS.items() if f"Element name '{body}'" in why),
+                    "a mass, inertia or length")
+        raise ConfigError(f"{params.name}: MuJoCo cannot build this model: {why} (check {keys}: "
+                          "too small or too large for MuJoCo)") from None
+
+
+#: the configuration keys behind each body's mass and inertia (named when MuJoCo refuses one)
+_BODY_KEYS = {
+    BODY_NAMES[0]: "centerbody.mass_lbm, centerbody.inertia_xy_lb_in2, centerbody.inertia_z_lb_in2",
+    BODY_NAMES[1]: "wing.tip_mass_lbm, model.tip_rod_inertia_lb_in2, "
+                   "model.tip_rod_axial_inertia_lb_in2",
+}
 
 
 def build_model(params: Params, **kw) -> mujoco.MjModel:
