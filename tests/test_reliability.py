@@ -423,12 +423,22 @@ def _check_steady_outcome(key: str, value: str, code: int, out: str, err: str) -
     assert err == "", where
     d = strict_json(out)
     q = list(d["q"].values())
-    if code == EXIT_OK:
+    if code == EXIT_OK and d.get("outcome") == "bounded":  # unstable, but a release keeps it
+        assert d["converged"] is True and d["status"] == "unstable", where
+        assert d["stable"] is False and d["oscillation"] is not None, where
+        for k in STEADY_NUMBERS:
+            assert isinstance(d[k], float) and math.isfinite(d[k]), (k, where)
+    elif code == EXIT_OK:
         assert d["converged"] is True and d["status"] == "converged", where
         for k in STEADY_NUMBERS:
             assert isinstance(d[k], float) and math.isfinite(d[k]), (k, where)
         assert all(isinstance(v, float) and math.isfinite(v) for v in q), where
         assert d["spin_rate_hz"] > 0 and d["sink_rate_ft_s"] > 0, where
+    elif d.get("outcome") == "departs":  # a steady state, unstable, that a release leaves
+        assert d["converged"] is False and d["status"] == "unstable", where
+        assert d["stable"] is False and d["message"].strip(), where
+        for k in STEADY_NUMBERS:
+            assert isinstance(d[k], float) and math.isfinite(d[k]), (k, where)
     else:
         assert d["converged"] is False and d["status"] in STEADY_FAILURES, where
         assert isinstance(d["message"], str) and d["message"].strip(), where

@@ -281,3 +281,62 @@ def test_the_answer_carries_the_continuous_stability_and_its_resolution(capsys):
     assert st["method"] == "continuous" and st["resolution_1_s"] == pytest.approx(
         s.stability.resolution, rel=1e-6)
     assert st["least_damped"]["frequency_hz"] > 100  # a cord mode, not an alias
+
+
+# --- what a release does: the outcome class, and steady and drop telling the same story -------
+DESIGN_A_PAPER = ("design-a", "wing.span_in=10.77", "wing.tip_mass_lbm=0.1",
+                  "wing.tip_cg_pct_chord=12.4")
+
+
+def _steady_cli(capsys, case) -> tuple[int, dict]:
+    name, *ov = case
+    argv = ["steady", name, "--json"]
+    for o in ov:
+        argv += ["--set", o]
+    code = cli.main(argv)
+    return code, json.loads(capsys.readouterr().out)
+
+
+def test_a_stable_answer_is_the_stable_outcome(capsys):
+    code, d = _steady_cli(capsys, ("model-5lb",))
+    assert code == 0 and d["outcome"] == "stable" and d["stable"] is True
+
+
+def test_design_as_paper_wing_is_unstable_and_departs_with_its_numbers_given(capsys):
+    # at the within-chord inertia the wing's only state (low-alpha, 51.0 ft/s) cones away in
+    # about a second: exit 1, but the state's numbers are given, never null
+    code, d = _steady_cli(capsys, DESIGN_A_PAPER)
+    assert code == 1 and d["outcome"] == "departs" and d["converged"] is False
+    assert d["stable"] is False and d["status"] == "unstable"
+    assert d["sink_rate_ft_s"] == pytest.approx(51.00, abs=0.01)
+    assert d["spin_rate_hz"] == pytest.approx(53.18, abs=0.01)
+    assert "coning" in d["outcome_message"] and "departs" in d["outcome_message"]
+    # where it goes: the drop's means at its end are far from the state
+    assert abs(d["oscillation"]["cone_angle_deg"]) > 1.0
+
+
+@pytest.mark.slow
+def test_design_a_at_k_3_is_unstable_but_bounded(capsys):
+    # the twist grows (e-fold 44 s) and saturates: a release keeps a lunar rotation within
+    # 0.1 % of the unstable state (240 s of drop): exit 0, the oscillation's amplitude given
+    code, d = _steady_cli(capsys, DESIGN_A_K3)
+    assert code == 0 and d["outcome"] == "bounded" and d["converged"] is True
+    assert d["stable"] is False and d["spin_rate_hz"] == pytest.approx(25.87, abs=0.01)
+    osc = d["oscillation"]
+    assert osc["spin_rate_hz"] < 1e-3 * d["spin_rate_hz"]
+    assert osc["cone_angle_deg"] < 0.05 and d["outcome_drop_s"] == pytest.approx(240.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", [("model-1.5lb",), ("model-5lb",), ("model-8lb",),
+                                  ("model-17lb",), DESIGN_A_PAPER],
+                         ids=lambda c: c[0] if len(c) == 1 else "design A")
+def test_steady_and_drop_tell_the_same_story(capsys, case):
+    # `samara steady` keeps a lunar rotation (exit 0) exactly where a default drop from
+    # release reaches one within 120 s, at the steady numbers
+    code, d = _steady_cli(capsys, case)
+    name, *ov = case
+    drop = run_drop(params(name, *ov), DropOptions(duration=120.0), progress=False)
+    assert (code == 0) == drop.converged, (d["message"], drop.message)
+    if drop.converged:
+        assert drop.spin_rate == pytest.approx(d["spin_rate_hz"] * 2 * math.pi, rel=2e-3)

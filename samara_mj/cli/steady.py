@@ -4,7 +4,8 @@ from __future__ import annotations
 from samara_mj.core.config import load_params
 from samara_mj.core.progress import note
 from samara_mj.steady import steady_branches, steady_state
-from samara_mj.studies.report import state_dict, steady_dict, steady_table
+from samara_mj.studies.outcome import outcome
+from samara_mj.studies.report import outcome_dict, state_dict, steady_dict, steady_table
 
 from .common import EXIT_FAILED, EXIT_OK, emit
 
@@ -15,9 +16,18 @@ def cmd_steady(args) -> int:
         return _branches(args, params)
     note("searching the steady branches and their stability", progress=None)
     result = steady_state(params, method=args.method)
-    d = steady_dict(result)
+    if result.converged:
+        d = steady_dict(result)
+        d["outcome"] = "stable"
+        emit(args, d, steady_table(d))
+        return EXIT_OK
+    if result.branches:
+        note("no stable state: dropping from the unstable one a release reaches to see what "
+             "it does", progress=None)
+    o = outcome(params, result)
+    d = outcome_dict(result, o)
     emit(args, d, steady_table(d))
-    return EXIT_OK if result.converged else EXIT_FAILED
+    return EXIT_OK if o.keeps_lunar_rotation else EXIT_FAILED
 
 
 def _branches(args, params) -> int:

@@ -111,6 +111,30 @@ def steady_dict(r, *, modes: int | None = 6) -> dict[str, Any]:
     return d
 
 
+def outcome_dict(r, o) -> dict[str, Any]:
+    """JSON object of an answer with no stable state and its outcome
+    (:class:`samara_mj.studies.outcome.Outcome`): the numbers of the state a release reaches
+    (an unstable one's too), ``stable`` false, ``outcome`` and why; ``converged`` says whether a
+    release keeps a lunar rotation (bounded) and the amplitude it settles into."""
+    d = steady_dict(r)
+    if o.state is not None:
+        d.update(state_dict(o.state))
+        res = o.state.residual_norm
+        d["residual_norm"] = float(res) if math.isfinite(res) else None
+    d["converged"] = o.keeps_lunar_rotation
+    d["outcome"] = o.outcome
+    d["outcome_message"] = o.message
+    if o.state is not None:
+        d["message"] = f"{r.message}; {o.message}"
+    amp = o.amplitude
+    d["oscillation"] = None if amp is None else {
+        "sink_rate_ft_s": _num(units.m_s_to_ft_s(amp[0])),
+        "spin_rate_hz": _num(units.rad_s_to_hz(amp[1])),
+        "cone_angle_deg": _num(units.rad_to_deg(amp[2]))}
+    d["outcome_drop_s"] = float(o.sim_time) if o.state is not None else None
+    return d
+
+
 def _stability_line(d: dict) -> str:
     st = d.get("stability")
     if not st:
@@ -126,7 +150,9 @@ def steady_table(d: dict[str, Any]) -> str:
     if d.get("stability_wall_s") is not None:
         counts += f" (+ {d['stability_wall_s'] * 1e3:.1f} ms for the stability)"
     if not d["converged"]:
-        lines = [f"{head}", f"  NOT CONVERGED ({d['status']}): {d['message']}"]
+        lines = [f"{head}", f"  NOT CONVERGED ({d['status']}"
+                 + (f", {d['outcome']}" if d.get("outcome") == "departs" else "")
+                 + f"): {d['message']}"]
         for s in d.get("unstable_states") or ():
             lines.append(f"  unstable state: {s['sink_rate_ft_s']:.2f} ft/s, {s['spin_rate_hz']:.2f} Hz, "
                          f"cone {s['cone_angle_deg']:.2f} deg ({s['branch']} branch): "
@@ -153,7 +179,8 @@ def steady_table(d: dict[str, Any]) -> str:
         lines.append(f"  other steady state     {b['sink_rate_ft_s']:.2f} ft/s, {b['spin_rate_hz']:.2f} Hz, "
                      f"cone {b['cone_angle_deg']:.2f} deg ({b['branch']}): {_stability_line(b)}")
     lines.append(f"  {d['message']}")
-    lines.append(f"  residual {d['residual_norm']:.1e}; {counts}")
+    res = d["residual_norm"]
+    lines.append(f"  residual {'-' if res is None else format(res, '.1e')}; {counts}")
     return "\n".join(lines)
 
 
@@ -238,5 +265,5 @@ def comparison_dict(c) -> dict[str, Any]:
             "validation": c.validation, "scan": scan_dict(c.scan) if c.scan else None}
 
 
-__all__ = ["STEADY_NUMBERS", "comparison_dict", "drop_dict", "drop_table", "mode_dict",
+__all__ = ["STEADY_NUMBERS", "comparison_dict", "drop_dict", "drop_table", "mode_dict", "outcome_dict",
            "scan_dict", "stability_dict", "state_dict", "steady_dict", "steady_table"]
