@@ -715,6 +715,7 @@ def _stability_convergence() -> list[str]:
            "with them at every stage. Rates in 1/s (negative: decays).\n",
            "| case | mode | frequency Hz | rate, continuous | resolution | rate, map 2e-4 s held "
            "| rate, map 2.5e-5 s every stage |", "|---|---|---:|---:|---:|---:|---:|"]
+    worst = [0.0, 0.0]  # the largest relative difference of each map's rates from the continuous
     for label, case in STABILITY_CASES:
         name, *ov = case or (label,)
         p = load_params(name, list(ov))
@@ -725,19 +726,24 @@ def _stability_convergence() -> list[str]:
         spin_hz = units.rad_s_to_hz(s.spin_rate)
         for m in lin.modes[:3]:
             cells = []
-            for rev in (drop, fine):
+            for j, rev in enumerate((drop, fine)):
                 near = sorted((x for x in rev.modes if any(
                     abs(abs(m.frequency - k * spin_hz) - x.frequency) <= 0.02
                     for k in range(int(m.frequency / spin_hz) + 2))),
                     key=lambda x: abs(x.rate - m.rate))
                 cells.append(f"{near[0].rate:+.5f}" if near else "none at this frequency")
+                worst[j] = max(worst[j], abs(near[0].rate / m.rate - 1) if near else math.inf)
             out.append(f"| {label} | {m.label} | {m.frequency:.2f} | {m.rate:+.5f} | "
                        f"{lin.resolution:.1e} | {cells[0]} | {cells[1]} |")
     out.append("")
-    out.append("At the drop's step the map damps the cord modes (hundreds of Hz) that the "
-               "continuous equations leave all but undamped, and the hold adds growth; at an "
-               "eighth of the step with the aerodynamics at every stage it converges to the "
-               "continuous rates (`tests/test_stability.py` holds them to 3e-3 1/s).\n")
+    out.append("With the cords' own damping (`model.cord_damping_ratio`, docs/model.md) the "
+               "least damped modes are flight modes. Their rates from the drop's map at its own "
+               f"step, with the hold, differ from the continuous ones by {100 * worst[0]:.2g} % "
+               f"at most, and at an eighth of the step with the aerodynamics at every stage by "
+               f"{100 * worst[1]:.2g} % (`tests/test_stability.py` holds the latter to 3e-3 "
+               "1/s). On undamped cords (`model.cord_damping_ratio = 0`) the cords' modes, at "
+               "hundreds of Hz, are the least damped, and the drop's step damps them: "
+               "`docs/performance.md`, \"The transient\".\n")
     return out
 
 
@@ -913,7 +919,8 @@ def model_page() -> str:
 #: the benchmark scripts whose output performance.md shows, with their arguments
 PERFORMANCE = {"drop": ("drop.py",), "recording": ("recording.py",), "steady": ("steady.py",),
                "sweep": ("sweep.py",), "batch": ("batch.py",), "dispersion": ("dispersion.py",),
-               "startup": ("startup.py",), "time_step": ("time_step.py",)}
+               "startup": ("startup.py",), "time_step": ("time_step.py",),
+               "transient": ("transient.py",)}
 
 
 def performance_page() -> str:

@@ -35,19 +35,19 @@
   </deformable>
 
   <tendon>
-    <spatial name="cord_leading_edge" limited="false" width="0.001016" stiffness="145939" rgba="0.15 0.45 0.95 1" springlength="0 0.254">
+    <spatial name="cord_leading_edge" limited="false" width="0.001016" stiffness="145939" damping="4.5446" rgba="0.15 0.45 0.95 1" springlength="0 0.254">
       <site site="root_le"/>
       <site site="tip_le"/>
     </spatial>
-    <spatial name="cord_trailing_edge" limited="false" width="0.001016" stiffness="145939" rgba="0.95 0.55 0.1 1" springlength="0 0.254">
+    <spatial name="cord_trailing_edge" limited="false" width="0.001016" stiffness="145939" damping="4.5446" rgba="0.95 0.55 0.1 1" springlength="0 0.254">
       <site site="root_te"/>
       <site site="tip_te"/>
     </spatial>
-    <spatial name="cord_diagonal_le_te" limited="false" width="0.001016" stiffness="145939" rgba="0.3 0.75 0.35 1" springlength="0 0.273566">
+    <spatial name="cord_diagonal_le_te" limited="false" width="0.001016" stiffness="145939" damping="4.5446" rgba="0.3 0.75 0.35 1" springlength="0 0.273566">
       <site site="root_le"/>
       <site site="tip_te"/>
     </spatial>
-    <spatial name="cord_diagonal_te_le" limited="false" width="0.001016" stiffness="145939" rgba="0.85 0.2 0.2 1" springlength="0 0.273566">
+    <spatial name="cord_diagonal_te_le" limited="false" width="0.001016" stiffness="145939" damping="4.5446" rgba="0.85 0.2 0.2 1" springlength="0 0.273566">
       <site site="root_te"/>
       <site site="tip_le"/>
     </spatial>

@@ -43,6 +43,7 @@ def params_5lb(**changes) -> Params:
         tip_inertia_axial=m2 * (c / 10.0) ** 2 / 2.0,
         cord_stiffness=1e4 * LBF / FT,
         strips=24,
+        cord_damping_ratio=0.0,  # the elastic cords: conservation and natural frequencies
     )
     return p.with_(**changes)
 
@@ -350,6 +351,43 @@ def test_cord_frequency_two_mass_oscillator(cords):
     assert omega_sim == pytest.approx(omega, rel=1e-3)
     # no rotation excited (the test's premise): angular velocities stay at round-off (1e-9 rad/s)
     assert np.abs(d.qvel[[3, 4, 5, 9, 10, 11]]).max() < 1e-9
+
+
+def test_the_cords_damping_decays_the_two_mass_oscillator_at_its_rate():
+    """The same 1-D oscillator on the LE and TE cords, with each cord's damping
+    c = 2 zeta sqrt(k m2): the relative motion x of the reduced mass mu = m1 m2 / (m1 + m2) on
+    2k and 2c decays as exp(-c t / mu) (the rate c_eff / (2 mu) with c_eff = 2c)."""
+    zeta = 0.02
+    p = params_5lb(tip_cg_fraction=0.5, root_z=0.0, cord_damping_ratio=zeta)
+    m = M.build_model(p, cords=("leading_edge", "trailing_edge"), timestep=2.5e-5)
+    m.opt.gravity[:] = 0.0
+    d = mujoco.MjData(m)
+    k = p.cord_stiffness
+    c = 2.0 * zeta * np.sqrt(k * p.tip_mass)
+    assert p.cord_damping == pytest.approx(c, rel=1e-15)
+    mu = p.body_mass * p.tip_mass / p.total_mass
+    u_eq = 1e-4
+    force = 2.0 * k * u_eq
+    place(m, d, p, tip_offset=np.array([0.0, 1.5 * u_eq, 0.0]))
+    cb, tip = MS.body_ids(m)
+    d.xfrc_applied[cb, 1] = -force
+    d.xfrc_applied[tip, 1] = force
+    y0 = geometry.unloaded_tip_pose(p)[0][1] + u_eq
+    omega = np.sqrt(2.0 * k / mu)
+    n = int(round(6 * 2 * np.pi / omega / m.opt.timestep))  # 6 periods
+    x = np.empty(n + 1)
+    x[0] = d.xpos[tip, 1] - d.xpos[cb, 1] - y0
+    for i in range(n):
+        mujoco.mj_step(m, d)
+        x[i + 1] = d.xpos[tip, 1] - d.xpos[cb, 1] - y0
+    t = np.arange(n + 1) * m.opt.timestep
+    peaks = [i for i in range(1, n) if x[i] > x[i - 1] and x[i] >= x[i + 1] and x[i] > 0]
+    rate = -np.polyfit(t[peaks], np.log(x[peaks]), 1)[0]
+    # within 2 % (the peaks sit a step apart from the true maxima; RK4's own damping at
+    # omega dt = 0.2 is 1e-6 of it)
+    assert len(peaks) >= 5 and rate == pytest.approx(c / mu, rel=0.02)
+    # (a lunar rotation stretches no cord at any rate, so it feels none of the damping:
+    # tests/test_stability.py checks its rates vanish there with the default damping on)
 
 
 def test_steps_without_warnings():

@@ -172,10 +172,12 @@ def test_the_reduced_coordinates_are_those_of_the_lunar_state_and_ignore_heading
 
 
 # --- the continuous dynamics: eigenvalues with no integrator inside ---------------------------
-#: Design A's wing (Table 2) given 3 m2 c^2 / 12, the stalled state whose twist grows
+#: Design A's wing (Table 2) given 3 m2 c^2 / 12: the paper's stalled state
 DESIGN_A_K3 = ("design-a", "wing.span_in=10.77", "wing.tip_mass_lbm=0.1",
                "wing.tip_cg_pct_chord=12.4", "model.tip_rod_inertia_lb_in2=0.225",
                "model.tip_weight_reach_in=0.38")
+#: the same on elastic cords without damping, where its twist grows (e-fold 44 s)
+DESIGN_A_K3_ELASTIC = DESIGN_A_K3 + ("model.cord_damping_ratio=0",)
 
 
 def _first_state(*case):
@@ -215,14 +217,19 @@ def test_the_continuous_modes_are_what_revolutions_at_a_small_step_converge_to(c
 def test_design_a_at_k_3_twists_at_its_true_frequency_and_grows():
     # the revolution map showed this twist as "period 4.33 s": an alias of 103.27 Hz seen
     # once a revolution (4 x 25.87 - 0.23 Hz); the linearized equations give it directly
+    # (on undamped cords; the cords' damping, model.cord_damping_ratio, damps it)
     from samara_mj.steady.linear import linear_stability
 
-    p, s = params(*DESIGN_A_K3), _first_state(*DESIGN_A_K3)
+    p, s = params(*DESIGN_A_K3_ELASTIC), _first_state(*DESIGN_A_K3_ELASTIC)
     lin = linear_stability(p, s)
     m = lin.least_damped
     assert m.label == "twist" and m.frequency == pytest.approx(103.27, abs=0.02)
     assert m.growing and not lin.stable and 40.0 < m.time_constant < 50.0
     assert "103.3 Hz" in m.describe() and "growth time" in m.describe()
+    damped = linear_stability(params(*DESIGN_A_K3), _first_state(*DESIGN_A_K3))
+    twist = [x for x in damped.modes if x.label == "twist"
+             and x.frequency == pytest.approx(103.27, abs=0.5)]
+    assert twist and twist[0].rate < 0 and damped.stable
 
 
 def test_the_steady_state_is_an_equilibrium_of_the_rates_the_jacobian_differentiates():
@@ -280,7 +287,9 @@ def test_the_answer_carries_the_continuous_stability_and_its_resolution(capsys):
     st = d["stability"]
     assert st["method"] == "continuous" and st["resolution_1_s"] == pytest.approx(
         s.stability.resolution, rel=1e-6)
-    assert st["least_damped"]["frequency_hz"] > 100  # a cord mode, not an alias
+    # the cords' own modes are damped (model.cord_damping_ratio): a flight mode is the least
+    assert st["least_damped"]["label"] == "coning"
+    assert st["least_damped"]["frequency_hz"] == pytest.approx(3.318, abs=0.01)
 
 
 # --- what a release does: the outcome class, and steady and drop telling the same story -------
@@ -317,9 +326,9 @@ def test_design_as_paper_wing_is_unstable_and_departs_with_its_numbers_given(cap
 
 @pytest.mark.slow
 def test_design_a_at_k_3_is_unstable_but_bounded(capsys):
-    # the twist grows (e-fold 44 s) and saturates: a release keeps a lunar rotation within
+    # on undamped cords the twist grows (e-fold 44 s) and saturates: a release keeps a lunar rotation within
     # 0.1 % of the unstable state (240 s of drop): exit 0, the oscillation's amplitude given
-    code, d = _steady_cli(capsys, DESIGN_A_K3)
+    code, d = _steady_cli(capsys, DESIGN_A_K3_ELASTIC)
     assert code == 0 and d["outcome"] == "bounded" and d["converged"] is True
     assert d["stable"] is False and d["spin_rate_hz"] == pytest.approx(25.87, abs=0.01)
     osc = d["oscillation"]

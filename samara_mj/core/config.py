@@ -196,6 +196,14 @@ _SCHEMA: tuple[_Key, ...] = (
     _Key("model", "cord_stiffness_lb_ft", "number", "lbf/ft", default=1.0e4,
          reason="the paper's assumed cord stiffness (10^4 lb/ft each)",
          check="positive", field="cord_stiffness", si=units.lbf_per_ft_to_n_per_m),
+    _Key("model", "cord_damping_ratio", "number", "", default=0.02,
+         reason="the cords' own structural damping, as the damping ratio of one cord holding the"
+                " tip mass (damping 2 zeta sqrt(k m2)); the paper gives none: 0.02 is the low end"
+                " of textile cords; with 0 the cords' modes decay only by the integrator's"
+                " numerical damping and a drop's transient depends on its step"
+                " (docs/performance.md); no force in lunar rotation (the cords do not stretch"
+                " there)",
+         check="nonneg", field="cord_damping_ratio"),
     _Key("model", "strips", "int", "", default=24,
          reason="spanwise strips of the strip theory (converged to 0.1 % in sink and spin:"
                 " docs/design.md)", check="strips", field="strips"),
@@ -745,6 +753,7 @@ _LABELS = {
     "model.tip_rod_axial_inertia_lb_in2": "tip-rod axial inertia",
     "model.tip_weight_reach_in": "tip weight's reach beyond the chord",
     "model.fabric_mass_lbm": "fabric mass", "model.cord_stiffness_lb_ft": "cord stiffness",
+    "model.cord_damping_ratio": "cord damping ratio",
     "model.strips": "strips", "air.density_slug_ft3": "air density",
     "air.gravity_ft_s2": "gravity",
 }

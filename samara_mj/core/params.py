@@ -38,6 +38,8 @@ class Params:
     tip_weight_reach : how far the tip weight reaches beyond the chord at each end, m (0: within
         the chord); it bounds tip_inertia_transverse (:func:`~samara_mj.core.config.tip_inertia_bound`).
     cord_stiffness : stiffness of each of the four cords, N/m.
+    cord_damping_ratio : damping ratio zeta of one cord holding the tip mass: each cord's damping
+        is 2 zeta sqrt(cord_stiffness tip_mass), N s/m (:attr:`cord_damping`).
     strips : number of spanwise strips of the strip theory.
     section_table : "tn3361" or "sheldahl".
     kinematics : "paper" (unflapped radius, as the paper) or "exact" (strips on the flapped surface,
@@ -68,6 +70,7 @@ class Params:
     tip_inertia_axial: float
     cord_stiffness: float
     strips: int
+    cord_damping_ratio: float = 0.02
     section_table: str = "tn3361"
     kinematics: str = "paper"
     centre_of_pressure: str = "table"
@@ -82,6 +85,11 @@ class Params:
     def total_mass(self) -> float:
         """m1 + m2, kg."""
         return self.body_mass + self.tip_mass
+
+    @property
+    def cord_damping(self) -> float:
+        """Each cord's damping, N s/m: 2 zeta sqrt(k m2), zeta of one cord holding the tip mass."""
+        return 2.0 * self.cord_damping_ratio * (self.cord_stiffness * self.tip_mass) ** 0.5
 
     @property
     def weight(self) -> float:

@@ -22,7 +22,10 @@ Sites ``root_le``, ``root_te`` (centerbody) and ``tip_le``, ``tip_te`` (tip) car
 ends (each site serves two cords). The spatial tendons ``cord_<name>`` (``geometry.CORD_NAMES``)
 have stiffness ``params.cord_stiffness`` and the spring dead band ``springlength = (0, L0)`` with L0
 the unloaded length, so a cord pulls with ``k (L - L0)`` when stretched and with nothing when
-slack; no damping, no limits.
+slack; no limits. Each has the damping ``params.cord_damping`` = 2 zeta sqrt(k m2) on its
+length's rate (``model.cord_damping_ratio``, zeta = 0.02 by default), which is zero in lunar
+rotation, where no cord stretches, and makes the cords' own modes decay by a property of the
+cords rather than of the integrator.
 
 Options: gravity ``(0, 0, -g)``, contacts disabled, air density and viscosity 0 (the aerodynamics
 is added by the caller through ``mujoco.set_mjcb_passive``, adding to ``qfrc_passive``).
@@ -38,8 +41,8 @@ a wobbling, 10 Hz spinning pair with vibrating cords, the angular momentum chang
 (model-5lb) and 1.3e-7 (model-1.5lb) at dt = 1e-4, against 4.5e-4 and 5e-5 with the semi-implicit
 Euler or implicitfast integrators (1st order; nearly the same here, as nothing in the model
 depends on velocity). RK4's price is a small numerical damping of the stiff cord modes (damping
-ratio 2.4e-3 for model-1.5lb's 1.3 kHz mode at dt = 1e-4, 8e-4 for model-5lb's 1.05 kHz mode; the
-cords have no physical damping, so this is the only damping of those modes), which is what its
+ratio 2.4e-3 for model-1.5lb's 1.3 kHz mode at dt = 1e-4, 8e-4 for model-5lb's 1.05 kHz mode;
+with ``model.cord_damping_ratio = 0`` this is the only damping of those modes), which is what its
 energy drift of 4e-5 (model-5lb) to 7e-3 (model-1.5lb) per second in that run is; at dt = 5e-5 the drift is 2e-6 and 3e-4. RK4 evaluates the forces, and
 the passive callback, four times per step; bare stepping runs ~1e5 steps/s, 10x real time at
 1e-4 s. Halve the step for energy-exact studies of cord vibration.
@@ -229,7 +232,7 @@ def build_spec(
             name=TENDON_PREFIX + name,
             stiffness=float(params.cord_stiffness),
             springlength=[0.0, float(rest[i])],
-            damping=0.0,
+            damping=[float(params.cord_damping), 0.0, 0.0],
             limited=0,
             width=CORD_WIDTH_CHORDS * params.chord,
             rgba=list(CORD_RGBA[i]),
