@@ -430,3 +430,18 @@ def test_the_compile_note_comes_only_before_a_command_that_compiles(capsys, monk
     code, out, err = run(capsys, *argv)
     assert code == (2 if "nope" in argv else 0)
     assert ("compiling the aerodynamic kernels" in err) is noted, err
+
+
+def test_a_tip_inertia_no_weight_within_the_chord_can_have_is_refused_in_one_line(capsys):
+    # model-5lb: m2 = 0.1065 lbm, c.g. 25 %, chord 4 in: at most 0.1065 * 0.25 * 0.75 * 16 =
+    # 0.3195 lbm in^2 within the chord; 3 m2 c^2 / 12 = 0.426 needs a stated reach
+    code, out, err = run(capsys, "steady", "model-5lb", "--set",
+                         "model.tip_rod_inertia_lb_in2=0.426")
+    assert code == EXIT_BAD_INPUT and out == "" and err.count("\n") == 1
+    assert "model.tip_rod_inertia_lb_in2" in err and "0.3195" in err
+    assert "model.tip_weight_reach_in" in err
+    # with the weight reaching 0.25 in beyond each end: (1 + 0.25)(3 + 0.25) 0.1065 = 0.4327
+    code, out, err = run(capsys, "steady", "model-5lb", "--set",
+                         "model.tip_rod_inertia_lb_in2=0.426", "--set",
+                         "model.tip_weight_reach_in=0.25", "--json")
+    assert code in (0, 1) and err == "", err
