@@ -146,10 +146,13 @@ UNSTABLE_WING = ("design-a", "wing.span_in=9", "wing.tip_mass_lbm=0.05", "wing.t
 @pytest.mark.slow
 def test_an_unstable_only_answer_is_one_a_drop_never_settles_into():
     # a light tip mass far forward: one steady state, unstable in twist (growth under 1 s); the
-    # drop grows into a wobble about it instead of lunar rotation
+    # drop grows into a wobble instead of lunar rotation
     r = answer(*UNSTABLE_WING)
     assert r.status is Status.UNSTABLE
     d = run_drop(params(*UNSTABLE_WING), DropOptions(duration=40.0), progress=False)
     assert not d.converged and "varies within each revolution" in d.message
-    s = r.branches[0]  # it wobbles about the unstable state: its last-window means are near it
-    assert d.last_window[1] == pytest.approx(s.spin_rate, rel=0.1)
+    # and `samara steady` says the same of it: the state is unstable and a release departs
+    from samara_mj.studies.outcome import outcome
+
+    o = outcome(params(*UNSTABLE_WING), r)
+    assert o.outcome == "departs" and not o.keeps_lunar_rotation

@@ -4,7 +4,6 @@ from __future__ import annotations
 from samara_mj.core.config import load_params
 from samara_mj.core.progress import note
 from samara_mj.steady import steady_branches, steady_state
-from samara_mj.studies.outcome import outcome
 from samara_mj.studies.report import outcome_dict, state_dict, steady_dict, steady_table
 
 from .common import EXIT_FAILED, EXIT_OK, emit
@@ -24,6 +23,9 @@ def cmd_steady(args) -> int:
     if result.branches:
         note("no stable state: dropping from the unstable one a release reaches to see what "
              "it does", progress=None)
+    # the drop stack only where a drop runs: a stable answer starts without it
+    from samara_mj.studies.outcome import outcome
+
     o = outcome(params, result)
     d = outcome_dict(result, o)
     emit(args, d, steady_table(d))
