@@ -308,6 +308,30 @@ def test_conservation_spinning_stretched_pair():
     assert de3 < de2
 
 
+def _two_mass_oscillator(p, cords, k_eff, omega, *, periods, timestep=None):
+    """The two bodies pre-tensioned apart along y1 by equal and opposite forces k_eff u_eq
+    (u_eq = 1e-4 m) and released 0.5 u_eq beyond it, gravity off, stepped for `periods` periods
+    of `omega` (rad/s): (model, data, t (n+1,) s, x (n+1,) the tip's y1 offset from the loaded
+    rest, m)."""
+    m = M.build_model(p, cords=cords, **({} if timestep is None else {"timestep": timestep}))
+    m.opt.gravity[:] = 0.0
+    d = mujoco.MjData(m)
+    u_eq = 1e-4  # m
+    force = k_eff * u_eq
+    place(m, d, p, tip_offset=np.array([0.0, 1.5 * u_eq, 0.0]))  # amplitude 0.5 u_eq about u_eq
+    cb, tip = MS.body_ids(m)
+    d.xfrc_applied[cb, 1] = -force
+    d.xfrc_applied[tip, 1] = force
+    y0 = geometry.unloaded_tip_pose(p)[0][1] + u_eq
+    n = int(round(periods * 2 * np.pi / omega / m.opt.timestep))
+    x = np.empty(n + 1)
+    x[0] = d.xpos[tip, 1] - d.xpos[cb, 1] - y0
+    for i in range(n):
+        mujoco.mj_step(m, d)
+        x[i + 1] = d.xpos[tip, 1] - d.xpos[cb, 1] - y0
+    return m, d, np.arange(n + 1) * m.opt.timestep, x
+
+
 @pytest.mark.parametrize("cords", [("leading_edge", "trailing_edge"), None])
 def test_cord_frequency_two_mass_oscillator(cords):
     """1-D two-mass oscillator along the span.
@@ -320,28 +344,12 @@ def test_cord_frequency_two_mass_oscillator(cords):
     cos(a) = S / sqrt(S^2 + c^2) (its stretch is u cos a, its pull along y1 cos a times that).
     """
     p = params_5lb(tip_cg_fraction=0.5, root_z=0.0)
-    m = M.build_model(p, cords=cords)  # default RK4, dt = 1e-4
-    m.opt.gravity[:] = 0.0
-    d = mujoco.MjData(m)
     k, S, c = p.cord_stiffness, p.span, p.chord
     k_eff = 2.0 * k if cords is not None else 2.0 * k * (1.0 + S**2 / (S**2 + c**2))
     mu = p.body_mass * p.tip_mass / p.total_mass
     omega = np.sqrt(k_eff / mu)
-    u_eq = 1e-4  # m
-    force = k_eff * u_eq
-    place(m, d, p, tip_offset=np.array([0.0, 1.5 * u_eq, 0.0]))  # amplitude 0.5 u_eq about u_eq
-    cb, tip = MS.body_ids(m)
-    d.xfrc_applied[cb, 1] = -force
-    d.xfrc_applied[tip, 1] = force
-    y0 = geometry.unloaded_tip_pose(p)[0][1] + u_eq
-    n = int(round(12 * 2 * np.pi / omega / m.opt.timestep))  # 12 periods
-    x = np.empty(n + 1)
-    x[0] = d.xpos[tip, 1] - d.xpos[cb, 1] - y0
-    for i in range(n):
-        mujoco.mj_step(m, d)
-        x[i + 1] = d.xpos[tip, 1] - d.xpos[cb, 1] - y0
+    m, d, t, x = _two_mass_oscillator(p, cords, k_eff, omega, periods=12)  # RK4, dt = 1e-4
     assert np.all(MS.cord_tensions(m, d) > 0.0)
-    t = np.arange(n + 1) * m.opt.timestep
     i = np.nonzero((x[:-1] > 0) != (x[1:] > 0))[0]
     tz = t[i] - x[i] * (t[i + 1] - t[i]) / (x[i + 1] - x[i])  # linear interpolation
     period = 2.0 * (tz[-1] - tz[0]) / (len(tz) - 1)
@@ -359,28 +367,14 @@ def test_the_cords_damping_decays_the_two_mass_oscillator_at_its_rate():
     2k and 2c decays as exp(-c t / mu) (the rate c_eff / (2 mu) with c_eff = 2c)."""
     zeta = 0.02
     p = params_5lb(tip_cg_fraction=0.5, root_z=0.0, cord_damping_ratio=zeta)
-    m = M.build_model(p, cords=("leading_edge", "trailing_edge"), timestep=2.5e-5)
-    m.opt.gravity[:] = 0.0
-    d = mujoco.MjData(m)
     k = p.cord_stiffness
     c = 2.0 * zeta * np.sqrt(k * p.tip_mass)
     assert p.cord_damping == pytest.approx(c, rel=1e-15)
     mu = p.body_mass * p.tip_mass / p.total_mass
-    u_eq = 1e-4
-    force = 2.0 * k * u_eq
-    place(m, d, p, tip_offset=np.array([0.0, 1.5 * u_eq, 0.0]))
-    cb, tip = MS.body_ids(m)
-    d.xfrc_applied[cb, 1] = -force
-    d.xfrc_applied[tip, 1] = force
-    y0 = geometry.unloaded_tip_pose(p)[0][1] + u_eq
     omega = np.sqrt(2.0 * k / mu)
-    n = int(round(6 * 2 * np.pi / omega / m.opt.timestep))  # 6 periods
-    x = np.empty(n + 1)
-    x[0] = d.xpos[tip, 1] - d.xpos[cb, 1] - y0
-    for i in range(n):
-        mujoco.mj_step(m, d)
-        x[i + 1] = d.xpos[tip, 1] - d.xpos[cb, 1] - y0
-    t = np.arange(n + 1) * m.opt.timestep
+    _, _, t, x = _two_mass_oscillator(p, ("leading_edge", "trailing_edge"), 2.0 * k, omega,
+                                      periods=6, timestep=2.5e-5)
+    n = len(x) - 1
     peaks = [i for i in range(1, n) if x[i] > x[i - 1] and x[i] >= x[i + 1] and x[i] > 0]
     rate = -np.polyfit(t[peaks], np.log(x[peaks]), 1)[0]
     # within 2 % (the peaks sit a step apart from the true maxima; RK4's own damping at
