@@ -445,3 +445,19 @@ def test_a_tip_inertia_no_weight_within_the_chord_can_have_is_refused_in_one_lin
                          "model.tip_rod_inertia_lb_in2=0.426", "--set",
                          "model.tip_weight_reach_in=0.25", "--json")
     assert code in (0, 1) and err == "", err
+
+
+def test_python_dash_m_runs_the_program_and_the_version_names_the_libraries(tmp_path):
+    from importlib import metadata
+
+    proc = subprocess.run([sys.executable, "-m", "samara_mj", "--version"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == EXIT_OK and proc.stderr == "", proc.stderr
+    line = proc.stdout.strip()
+    assert line.startswith("samara_mj ") and len(proc.stdout.splitlines()) == 1
+    for dist in ("mujoco", "rerun-sdk", "numba"):
+        assert f"{dist} {metadata.version(dist)}" in line, line
+    proc = subprocess.run([sys.executable, "-m", "samara_mj", "steady", "model-5lb", "--set",
+                           "wing.span_in=-1"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == EXIT_BAD_INPUT and "wing.span_in" in proc.stderr

@@ -31,12 +31,39 @@ _TERMINATING = tuple(sig for sig in STOP_SIGNALS if sig != signal.SIGINT)
 _STOPPED = frozenset(128 + int(sig) for sig in STOP_SIGNALS)
 
 
+#: the libraries whose versions --version prints beside samara_mj's (distribution names)
+VERSIONED = ("mujoco", "rerun-sdk", "numba", "numpy", "scipy")
+
+
+def versions() -> str:
+    """'samara_mj 0.x, mujoco 4.2.0, rerun-sdk 0.41.0, ...' (read from the installed
+    distributions' metadata: nothing is imported)."""
+    from importlib import metadata
+
+    parts = [f"samara_mj {__version__}"]
+    for dist in VERSIONED:
+        try:
+            parts.append(f"{dist} {metadata.version(dist)}")
+        except metadata.PackageNotFoundError:
+            parts.append(f"{dist} not installed")
+    return ", ".join(parts)
+
+
+class _Versions(argparse.Action):
+    """--version, its line made only when asked for (the metadata read costs a start nothing)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(versions() + "\n", sys.stdout)
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command (:mod:`samara_mj.cli.parsers`: no engine is imported)."""
     parser = Parser(prog="samara", description="Samara-wing decelerator: steady lunar rotation, "
                     "MuJoCo drops, design, sweeps and dispersion studies.")
-    parser.add_argument("--version", action="version", version=f"samara_mj {__version__}",
-                        help="print the version and exit")
+    parser.add_argument("--version", action=_Versions, nargs=0,
+                        help="print the versions of samara_mj and of the libraries its results "
+                             "depend on, and exit")
     parser.set_defaults(compiles=True)  # whether the command runs compiled kernels
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
