@@ -120,15 +120,18 @@ def linear_stability(p: Params, steady, *, eps: float = EPS, h: float = TIME_STE
         # pairs (eps, h), (eps / 2, h / 2), ... until two agree to RESOLUTION_WANTED: a pair
         # whose perturbation reaches a jump of the section data disagrees, and the smaller pair
         # beside it decides
-        pairs = [_jacobian(rate, dx, eps, h)]
+        last = _jacobian(rate, dx, eps, h)
+        last_eig = np.linalg.eigvals(last)
         best = (math.inf, None)
         for k in range(1, REFINEMENTS + 1):
-            pairs.append(_jacobian(rate, dx, eps / 2**k, h / 2**k))
-            res = _resolution(np.linalg.eigvals(pairs[-2]), np.linalg.eigvals(pairs[-1]))
+            finer = _jacobian(rate, dx, eps / 2**k, h / 2**k)
+            finer_eig = np.linalg.eigvals(finer)
+            res = _resolution(last_eig, finer_eig)
             if res < best[0]:
-                best = (res, pairs[-2])
+                best = (res, last)
             if res <= RESOLUTION_WANTED:
                 break
+            last, last_eig = finer, finer_eig
     resolution, A = best
     if resolution > NEUTRAL_RATE:
         # no pair of differences resolves the rates (the state sits on kinks of the section
@@ -154,4 +157,5 @@ def _resolution(lam: np.ndarray, other: np.ndarray) -> float:
     return float(worst)
 
 
-__all__ = ["EPS", "FALLBACK_DT", "REFINEMENTS", "RESOLUTION_WANTED", "TIME_STEP", "linear_stability"]
+__all__ = ["EPS", "FALLBACK_DT", "REFINEMENTS", "RESOLUTION_WANTED", "TIME_STEP",
+           "linear_stability"]
