@@ -112,9 +112,10 @@ def outcome(p: Params, r: SteadyResult, *, progress=False) -> Outcome:
     far = np.abs(last - steady)
     inside = (np.all(far[:, :2] <= BOUND_REL * np.abs(steady[:2]))
               and np.all(far[:, 2] <= BOUND_CONE))
+    off = [100 * (final[i] / steady[i] - 1) for i in (0, 1)]
+    pct = [100 * amp[i] / steady[i] for i in (0, 1)]
     words = (f"over the last {last.shape[0]} revolutions of a {d.sim_time:.0f} s drop from it, "
-             f"spin {100 * (final[1] / steady[1] - 1):+.3f} % (+-{100 * amp[1] / steady[1]:.3f} %), "
-             f"sink {100 * (final[0] / steady[0] - 1):+.3f} % (+-{100 * amp[0] / steady[0]:.3f} %), "
+             f"spin {off[1]:+.3f} % (+-{pct[1]:.3f} %), sink {off[0]:+.3f} % (+-{pct[0]:.3f} %), "
              f"cone {math.degrees(final[2] - steady[2]):+.3f} deg "
              f"(+-{math.degrees(amp[2]):.3f} deg) from the steady state")
     if inside:

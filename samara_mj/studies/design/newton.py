@@ -192,8 +192,8 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
     them). sink_ft_s, spin_hz, cone_deg : targets. method : steady solver. start : an initial
     guess {key: value} of the free variables (default: the best points of a coarse matrix).
     bounds : {key: (lo, hi)} narrowing DEFAULT_BOUNDS. fixed : {key: value} held fixed.
-    workers : for the coarse matrix. max_starts : matrix points tried (as many again where only unstable wings
-    meet the targets; then the nearest stable wing is searched, see
+    workers : for the coarse matrix. max_starts : matrix points tried (as many again where only
+    unstable wings meet the targets; then the nearest stable wing is searched, see
     :func:`.common.stable_fallback`). Where more than one wing
     gives the targets, the one with the smallest span is returned, the others listed in
     ``alternatives``.
