@@ -974,6 +974,10 @@ def dispersion_page() -> str:
                      "the release: "
                      f"{summary.within_budget:.0%}; not: "
                      + (", ".join(f"{n} {why}" for why, n in summary.reasons.items()) or "none"))
+        lines.append("- outcome classes, each with its 95 % bootstrap interval ("
+                     f"{ds.summary.BOOTSTRAP_RESAMPLES} resamples): " + ", ".join(
+                         f"{name} {sh.fraction:.0%} ({sh.lo:.0%} to {sh.hi:.0%})"
+                         for name, sh in summary.outcomes.items()))
         if study.release == "tumble":  # where the samples that did not settle are at the end
             tumbling = [r for r in result.results if r.reason == "tumble"]
             tilts = sorted(math.degrees(r.last_cone) for r in tumbling if r.last_cone is not None)

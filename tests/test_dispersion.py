@@ -224,7 +224,11 @@ def test_a_stopped_study_keeps_the_samples_that_finished(stop):
     assert partial.results == whole.results[:2]  # the same samples, exactly as a whole study
     d = ds.summary_dict(partial, ds.summarize(partial))
     assert (d["samples"], d["study"]["n"], d["stopped"]) == (2, 6, partial.stopped)
-    assert "stopped" not in ds.summary_dict(whole, ds.summarize(whole))
+    full = ds.summary_dict(whole, ds.summarize(whole))
+    assert "stopped" not in full
+    # the outcome classes count every sample, each with its interval
+    assert sum(o["count"] for o in full["outcomes"].values()) == 6
+    assert all(o["ci95"][0] <= o["fraction"] <= o["ci95"][1] for o in full["outcomes"].values())
 
 
 def _strip(results):
@@ -342,3 +346,29 @@ def test_bad_input_is_one_line_and_exit_2(args, message, capsys, tmp_path):
     err = capsys.readouterr().err
     assert code == 2, err
     assert err.startswith("samara: error: ") and err.count("\n") == 1 and message in err
+
+
+# --- outcome classes and their shares -------------------------------------------------------
+def test_each_outcome_class_has_its_share_with_a_bootstrap_interval():
+    from samara_mj.studies.dispersion.summary import CONFIDENCE, class_shares
+
+    labels = ["lunar rotation"] * 54 + ["tumble"] * 6 + ["wobble"] * 4
+    shares = class_shares(labels)
+    assert list(shares) == ["lunar rotation", "tumble", "wobble"]
+    assert sum(s.count for s in shares.values()) == 64
+    assert sum(s.fraction for s in shares.values()) == pytest.approx(1.0, abs=1e-12)
+    for s in shares.values():
+        assert s.lo <= s.fraction <= s.hi
+    # the bootstrap of a proportion is near the normal interval p +- z sqrt(p (1 - p) / n)
+    from scipy import stats as sps
+
+    z = sps.norm.ppf((1 + CONFIDENCE) / 2)
+    p = 54 / 64
+    half = z * (p * (1 - p) / 64) ** 0.5
+    lr = shares["lunar rotation"]
+    assert lr.hi - lr.lo == pytest.approx(2 * half, rel=0.15)
+    assert class_shares(labels) == shares  # a fixed seed: the same study, the same interval
+    # one class only: no spread to resample
+    one = class_shares(["lunar rotation"] * 10)["lunar rotation"]
+    assert (one.fraction, one.lo, one.hi) == (1.0, 1.0, 1.0)
+    assert class_shares([]) == {}

@@ -73,6 +73,10 @@ def _text(result, summary, d: dict, files: dict) -> str:
     if summary.reasons:
         lines.append("  not in lunar rotation: " + ", ".join(f"{n} {why}" for why, n in
                                                              summary.reasons.items()))
+    if summary.outcomes:
+        lines.append("  outcomes (95 % bootstrap interval): " + ", ".join(
+            f"{name} {sh.fraction:.1%} ({sh.lo:.1%}-{sh.hi:.1%})"
+            for name, sh in summary.outcomes.items()))
     lines.append(f"  {'output':28s} {'mean':>10s} {'sd':>10s} {'p5':>10s} {'p50':>10s} "
                  f"{'p95':>10s}")
     for name in _ROWS:

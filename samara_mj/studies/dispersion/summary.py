@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import stats
@@ -38,6 +38,45 @@ UNITS = {
 }
 #: percentiles reported
 PERCENTILES = (5, 50, 95)
+#: the outcome class of a sample in lunar rotation (the others are named by their reason)
+IN_LUNAR_ROTATION = "lunar rotation"
+#: bootstrap resamples of the outcome shares, and the seed that makes them reproducible
+BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 2000, 0
+#: the confidence level of the shares' intervals
+CONFIDENCE = 0.95
+
+
+@dataclass(frozen=True)
+class Share:
+    """The share of the samples in one outcome class: count, fraction, and its percentile
+    bootstrap interval (lo, hi) at CONFIDENCE."""
+
+    count: int
+    fraction: float
+    lo: float
+    hi: float
+
+
+def class_shares(labels, *, resamples: int = BOOTSTRAP_RESAMPLES,
+                 seed: int = BOOTSTRAP_SEED) -> dict[str, Share]:
+    """Each outcome class's share of `labels` (one class name a sample) with a percentile
+    bootstrap interval: the samples drawn again with replacement `resamples` times (a fixed
+    seed: the same study gives the same interval), the class's fraction in each draw, its
+    (1 - CONFIDENCE) / 2 and (1 + CONFIDENCE) / 2 quantiles. The lunar-rotation class first,
+    the others by name."""
+    labels = np.asarray(list(labels), dtype=object)
+    n = labels.size
+    if n == 0:
+        return {}
+    names = sorted(set(labels.tolist()), key=lambda c: (c != IN_LUNAR_ROTATION, c))
+    draws = np.random.default_rng(seed).integers(0, n, size=(resamples, n))
+    out = {}
+    for name in names:
+        hit = labels == name
+        boot = hit[draws].mean(axis=1)
+        lo, hi = np.quantile(boot, [(1 - CONFIDENCE) / 2, (1 + CONFIDENCE) / 2])
+        out[name] = Share(int(hit.sum()), float(hit.mean()), float(lo), float(hi))
+    return out
 
 
 def output(r: SampleResult, name: str) -> float:
@@ -92,7 +131,8 @@ def stat(x: np.ndarray) -> Stat | None:
 class Summary:
     """n samples; reached : fraction in lunar rotation; within_budget : fraction in lunar
     rotation within the altitude budget (None without one); reasons : why the others were not
-    (reason -> count); stats : output -> Stat; sensitivity : method ("sobol" or "spearman") and
+    (reason -> count); outcomes : each outcome class (IN_LUNAR_ROTATION or the reason) -> Share,
+    with its bootstrap interval; stats : output -> Stat; sensitivity : method ("sobol" or "spearman") and
     output -> key -> index (or (S1, S1 conf, ST, ST conf) for Sobol); notes : lines about what
     could not be computed."""
 
@@ -104,6 +144,7 @@ class Summary:
     sensitivity_method: str
     sensitivity: dict
     notes: tuple[str, ...]
+    outcomes: dict = field(default_factory=dict)
 
 
 def summarize(result: DispersionResult) -> Summary:
@@ -137,8 +178,9 @@ def summarize(result: DispersionResult) -> Summary:
                     continue
                 rho = stats.spearmanr(xj, y[ok]).statistic
                 sens[name][k] = float(rho)
+    outcomes = class_shares(IN_LUNAR_ROTATION if r.reached else r.reason for r in rs)
     return Summary(n, float(reached.mean()) if n else 0.0, within, reasons, stats_, method, sens,
-                   tuple(notes))
+                   tuple(notes), outcomes)
 
 
 def _sobol(study, keys, reached, columns):

@@ -120,6 +120,8 @@ def summary_dict(result: DispersionResult, summary: Summary) -> dict[str, Any]:
         "reached_fraction": summary.reached,
         "within_budget_fraction": summary.within_budget,
         "not_reached": summary.reasons,
+        "outcomes": {name: {"count": sh.count, "fraction": sh.fraction,
+                            "ci95": [sh.lo, sh.hi]} for name, sh in summary.outcomes.items()},
         "stats": stats,
         "sensitivity": {"method": summary.sensitivity_method, "indices": sens,
                         "notes": list(summary.notes)},
