@@ -23,10 +23,13 @@ import numpy as np
 from samara_mj.core.layout import slots
 from samara_mj.mj.userdata import U
 
-#: largest spin variation within a revolution of lunar rotation, relative
-SPREAD_SPIN = 1e-3
+#: largest spin variation within a revolution of lunar rotation, relative: lunar rotation is
+#: judged by its per-revolution means standing still; a small bounded oscillation within each
+#: revolution (a saturated mode, a residual twist) is reported beside it, and only one beyond
+#: these (the bounds an outcome calls bounded, samara_mj.studies.outcome) is a wobble
+SPREAD_SPIN = 1e-2
 #: largest cone variation within a revolution, rad
-SPREAD_CONE = math.radians(0.05)
+SPREAD_CONE = math.radians(1.0)
 
 #: PID gains of the tunnel's speed controller: 1/s, 1/s^2, dimensionless
 TUNNEL_KP, TUNNEL_KI, TUNNEL_KD = 6.0, 3.0, 4.0
@@ -234,6 +237,14 @@ class RevolutionMeans:
               and abs(m_last[1] - m_prev[1]) <= rel_tol * abs(m_last[1])
               and abs(m_last[2] - m_prev[2]) <= cone_tol)
         return tuple(float(v) for v in m_last) if ok else None
+
+    def window_spread(self, window_time) -> tuple[float, float] | None:
+        """Largest (spin rad/s, cone rad) variation within a revolution of the last window, or
+        None before there is one: the oscillation a lunar rotation keeps."""
+        if self._windows(window_time) is None:
+            return None
+        s = np.max(np.array(self.spread[-self._count(window_time):]), axis=0)
+        return float(s[0]), float(s[1])
 
     def last_spread(self, n: int = 20) -> tuple[float, float]:
         """Largest (spin rad/s, cone rad) variation within any of the last n revolutions."""

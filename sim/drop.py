@@ -117,7 +117,9 @@ class DropResult:
     revolutions, N. altitude_lost : m the system c.g. fell from the
     release to lunar rotation (or to the end of the run). drift_velocity : the mean horizontal
     velocity (vx, vy) of the c.g. over the last window, m/s. revolutions : (t_end, sink, spin,
-    cone) of each whole revolution.
+    cone) of each whole revolution. oscillation : the largest variation (max - min) within a
+    revolution of the last window, (spin rad/s, cone rad): what a lunar rotation keeps of an
+    oscillation (None before there is a window).
     """
 
     name: str
@@ -140,6 +142,7 @@ class DropResult:
     altitude_lost: float | None = None
     drift_velocity: tuple[float, float] | None = None
     revolutions: tuple = field(default=(), repr=False)
+    oscillation: tuple[float, float] | None = None
     final_qpos: np.ndarray | None = field(default=None, repr=False)
     final_qvel: np.ndarray | None = field(default=None, repr=False)
 
@@ -287,6 +290,7 @@ class Flight:
             altitude_lost=None if bad or math.isnan(z_end) else self.z0 - z_end,
             drift_velocity=None if bad else self.revs.window_drift(options.window_time),
             revolutions=tuple(self.revs.done),
+            oscillation=None if bad else self.revs.window_spread(options.window_time),
             final_qpos=None if bad or qpos is None else qpos.copy(),
             final_qvel=None if bad or qvel is None else qvel.copy())
 

@@ -156,3 +156,33 @@ def test_an_unstable_only_answer_is_one_a_drop_never_settles_into():
 
     o = outcome(params(*UNSTABLE_WING), r)
     assert o.outcome == "departs" and not o.keeps_lunar_rotation
+
+
+def test_lunar_rotation_is_judged_by_its_means_and_keeps_a_small_oscillation_reported():
+    # revolutions of 0.1 s whose means stand still: a variation of 0.5 % of the spin within each
+    # is a bounded oscillation, kept and reported; 2 % (beyond SPREAD_SPIN) is a wobble
+    from samara_mj.sim.detect import K, K_SIZE, SPREAD_SPIN, RevolutionMeans
+
+    def revs(spread_rel):
+        r = RevolutionMeans()
+        row = np.zeros(K_SIZE)
+        row[K.REV_SINK], row[K.REV_SPIN], row[K.REV_CONE] = 25.0, 100.0, 0.3
+        row[K.REV_DSPIN], row[K.REV_DCONE] = spread_rel * 100.0, 0.001
+        for i in range(40):
+            r.complete(0.1 * (i + 1), row)
+        return r
+
+    kept = revs(0.5 * SPREAD_SPIN)
+    assert kept.steady(1.0, 1e-4, 1e-4) == pytest.approx((25.0, 100.0, 0.3), rel=1e-12)
+    assert kept.window_spread(1.0) == pytest.approx((0.5, 0.001))
+    assert revs(2.0 * SPREAD_SPIN).steady(1.0, 1e-4, 1e-4) is None
+
+
+def test_a_drop_reports_the_oscillation_its_lunar_rotation_keeps(capsys):
+    from samara_mj import cli
+
+    assert cli.main(["drop", "model-5lb", "--json", "--duration", "40", "--no-rrd"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    osc = d["oscillation"]
+    assert d["converged"] and osc is not None
+    assert 0 < osc["spin_hz"] < 0.01 * d["spin_rate_hz"] and 0 <= osc["cone_deg"] < 1.0

@@ -205,6 +205,9 @@ def drop_dict(r) -> dict[str, Any]:
         "spin_rate_hz": _num(units.rad_s_to_hz(r.spin_rate), ok) if ok else None,
         "cone_angle_deg": _num(units.rad_to_deg(r.cone_angle), ok) if ok else None,
         "last_window": last,
+        "oscillation": None if r.oscillation is None else {
+            "spin_hz": _num(units.rad_s_to_hz(r.oscillation[0])),
+            "cone_deg": _num(units.rad_to_deg(r.oscillation[1]))},
         "max_cord_tension_lbf": _num(units.n_to_lbf(r.max_tension)),
         "steps": int(r.steps),
         "sim_time_s": float(r.sim_time),
@@ -234,7 +237,12 @@ def drop_table(d: dict[str, Any]) -> str:
             ("cone angle", d["cone_angle_deg"], "deg"),
             ("time to steady", d["time_to_steady_s"], "s"),
             ("largest cord tension", d["max_cord_tension_lbf"], "lbf")]
-    return "\n".join([head] + [f"  {k:<22}{v:>10.3f}  {u}" for k, v, u in rows] + [tail])
+    lines = [head] + [f"  {k:<22}{v:>10.3f}  {u}" for k, v, u in rows]
+    osc = d.get("oscillation")
+    if osc:
+        lines.append(f"  oscillation kept       spin {osc['spin_hz']:.4f} Hz, cone "
+                     f"{osc['cone_deg']:.4f} deg (largest variation within a revolution)")
+    return "\n".join(lines + [tail])
 
 
 def _finite(x: float) -> float | None:
