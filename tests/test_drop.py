@@ -151,6 +151,7 @@ def test_an_unstable_only_answer_is_one_a_drop_never_settles_into():
     assert r.status is Status.UNSTABLE
     d = run_drop(params(*UNSTABLE_WING), DropOptions(duration=40.0), progress=False)
     assert not d.converged and "varies within each revolution" in d.message
+    assert d.reason == "wobble"  # its outcome class, as a dispersion sample's
     # and `samara steady` says the same of it: the state is unstable and a release departs
     from samara_mj.studies.outcome import outcome
 
@@ -184,5 +185,5 @@ def test_a_drop_reports_the_oscillation_its_lunar_rotation_keeps(capsys):
     assert cli.main(["drop", "model-5lb", "--json", "--duration", "40", "--no-rrd"]) == 0
     d = json.loads(capsys.readouterr().out)
     osc = d["oscillation"]
-    assert d["converged"] and osc is not None
+    assert d["converged"] and osc is not None and d["outcome"] == "lunar rotation"
     assert 0 < osc["spin_hz"] < 0.01 * d["spin_rate_hz"] and 0 <= osc["cone_deg"] < 1.0

@@ -204,6 +204,7 @@ def drop_dict(r) -> dict[str, Any]:
         "sink_rate_ft_s": _num(units.m_s_to_ft_s(r.sink_rate), ok) if ok else None,
         "spin_rate_hz": _num(units.rad_s_to_hz(r.spin_rate), ok) if ok else None,
         "cone_angle_deg": _num(units.rad_to_deg(r.cone_angle), ok) if ok else None,
+        "outcome": "lunar rotation" if ok else (r.reason or r.status.value),
         "last_window": last,
         "oscillation": None if r.oscillation is None else {
             "spin_hz": _num(units.rad_s_to_hz(r.oscillation[0])),
