@@ -193,8 +193,10 @@ def _congruent(f_true: float, f_map: float, spin_hz: float, tol: float) -> bool:
                for k in range(int(f_true / spin_hz) + 2))
 
 
-@pytest.mark.parametrize("case", [DESIGN_A_K3, pytest.param(("model-5lb",), marks=pytest.mark.slow)],
-                         ids=["design A k=3", "model-5lb"])
+@pytest.mark.parametrize("case", [DESIGN_A_K3, pytest.param(("model-5lb",), marks=pytest.mark.slow),
+                                  pytest.param(("model-17lb",), marks=pytest.mark.slow),
+                                  pytest.param(DESIGN_A_K3_ELASTIC, marks=pytest.mark.slow)],
+                         ids=["design A k=3", "model-5lb", "model-17lb", "design A k=3 elastic"])
 def test_the_continuous_modes_are_what_revolutions_at_a_small_step_converge_to(case):
     # the one-revolution map with the aerodynamics at every RK4 stage, at 2.5e-5 s (an eighth of
     # the drop's step): each of its least damped modes is a mode of the linearized equations,
