@@ -461,3 +461,10 @@ def test_python_dash_m_runs_the_program_and_the_version_names_the_libraries(tmp_
                            "wing.span_in=-1"], cwd=tmp_path, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == EXIT_BAD_INPUT and "wing.span_in" in proc.stderr
+
+
+@pytest.mark.parametrize("name", ["x.jpg", "plot", "x.PNG.svg"])
+def test_a_png_path_that_does_not_say_png_is_refused_before_the_drop(capsys, tmp_path, name):
+    code, out, err = run(capsys, "drop", "model-5lb", "--no-rrd", "--png", str(tmp_path / name))
+    assert code == EXIT_BAD_INPUT and out == "" and err.count("\n") == 1
+    assert "--png" in err and ".png" in err and not (tmp_path / name).exists()

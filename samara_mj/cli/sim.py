@@ -175,6 +175,11 @@ def _series_outputs(args) -> dict:
         if value is not None and value == "":
             raise BadInput(f"--{key}: the path is empty")
         paths[key] = None if value is None else output_path(args, value, f"--{key}")
+    png = paths["png"]
+    if png is not None and not is_stream(png) and os.path.splitext(str(png))[1].lower() != ".png":
+        # matplotlib would write PNG data under any name: a .jpg that is not one is refused
+        raise BadInput(f"--png: the figure is written as PNG; give a path ending in .png, got "
+                       f"{str(args.png)!r}")
     chosen = [p for p in paths.values() if p is not None]
     for p in chosen:
         if not is_stream(p):
