@@ -21,7 +21,7 @@ from samara_mj.core.config import load_params
 from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.steady import steady_branches
 from samara_mj.steady.linear import linear_stability
-from samara_mj.steady.stability import stability
+from samara_mj.steady.stability import seen_once_a_revolution, stability
 
 from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
@@ -36,13 +36,10 @@ TOLERANCE = 0.05
 
 def _matched(modes, freq: float, spin_hz: float):
     """The mode of a revolution map seen at `freq` (Hz, true) modulo the spin, or None."""
-    best = None
-    for m in modes:
-        for k in range(int(freq / spin_hz) + 2):
-            gap = abs(abs(freq - k * spin_hz) - m.frequency)
-            if gap <= 0.05 and (best is None or gap < best[0]):
-                best = (gap, m)
-    return None if best is None else best[1]
+    seen = seen_once_a_revolution(freq, spin_hz)
+    near = [(abs(m.frequency - seen), i) for i, m in enumerate(modes)
+            if abs(m.frequency - seen) <= 0.05]
+    return modes[min(near)[1]] if near else None
 
 
 def main(argv=None) -> int:

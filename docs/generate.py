@@ -704,6 +704,7 @@ def _stability_convergence() -> list[str]:
     """The continuous modes against the drop's one-revolution map, at the drop's step with the
     aerodynamics held over the RK4 stages and at an eighth of it with them at every stage."""
     from samara_mj.steady.linear import linear_stability
+    from samara_mj.steady.stability import seen_once_a_revolution
     from samara_mj.steady.stability import stability as by_revolution
 
     out = ["### The modes, from the continuous dynamics and from revolutions of a drop\n",
@@ -727,10 +728,9 @@ def _stability_convergence() -> list[str]:
         for m in lin.modes[:3]:
             cells = []
             for j, rev in enumerate((drop, fine)):
-                near = sorted((x for x in rev.modes if any(
-                    abs(abs(m.frequency - k * spin_hz) - x.frequency) <= 0.02
-                    for k in range(int(m.frequency / spin_hz) + 2))),
-                    key=lambda x: abs(x.rate - m.rate))
+                seen = seen_once_a_revolution(m.frequency, spin_hz)
+                near = sorted((x for x in rev.modes if abs(seen - x.frequency) <= 0.02),
+                              key=lambda x: abs(x.rate - m.rate))
                 cells.append(f"{near[0].rate:+.5f}" if near else "none at this frequency")
                 worst[j] = max(worst[j], abs(near[0].rate / m.rate - 1) if near else math.inf)
             out.append(f"| {label} | {m.label} | {m.frequency:.2f} | {m.rate:+.5f} | "

@@ -109,6 +109,12 @@ class StabilityResult:
         return max(1, int(round(self.revolution_period / self.dt)))
 
 
+def seen_once_a_revolution(frequency: float, spin_hz: float) -> float:
+    """The frequency (Hz) at which a map sampled once a revolution (spin `spin_hz`, Hz) shows a
+    motion of true `frequency` (Hz): |f - k f_spin| for the nearest whole k, in [0, f_spin / 2]."""
+    return abs(frequency - round(frequency / spin_hz) * spin_hz)
+
+
 def _setup(p: Params, steady, dt: float, hold: bool = True):
     period = 2.0 * math.pi / steady.spin_rate
     n = max(1, int(round(period / dt)))
@@ -314,5 +320,5 @@ def simulate_mode(p: Params, steady, result: StabilityResult, mode: Mode, *,
     return float(sigma), float(freq)
 
 
-__all__ = ["DEFAULT_DT", "Mode", "NEUTRAL_RATE", "StabilityResult", "simulate_mode", "stability",
-           "stability_by_revolution"]
+__all__ = ["DEFAULT_DT", "Mode", "NEUTRAL_RATE", "StabilityResult", "seen_once_a_revolution",
+           "simulate_mode", "stability", "stability_by_revolution"]

@@ -187,10 +187,10 @@ def _first_state(*case):
 
 
 def _congruent(f_true: float, f_map: float, spin_hz: float, tol: float) -> bool:
-    """Whether a map sampled once a revolution shows f_true (Hz) as f_map: f_map = |f_true - k
-    f_spin| for some whole k."""
-    return any(abs(abs(f_true - k * spin_hz) - f_map) <= tol
-               for k in range(int(f_true / spin_hz) + 2))
+    """Whether a map sampled once a revolution shows f_true (Hz) as f_map."""
+    from samara_mj.steady.stability import seen_once_a_revolution
+
+    return abs(seen_once_a_revolution(f_true, spin_hz) - f_map) <= tol
 
 
 @pytest.mark.parametrize("case", [DESIGN_A_K3, pytest.param(("model-5lb",), marks=pytest.mark.slow),
@@ -214,6 +214,15 @@ def test_the_continuous_modes_are_what_revolutions_at_a_small_step_converge_to(c
                  and _congruent(x.frequency, m.frequency, spin_hz, 0.02)]
         assert match, (m.label, m.rate, m.frequency)
     assert lin.resolution < 2e-3 and lin.method == "continuous" and lin.dt == 0.0
+
+
+def test_a_frequency_seen_once_a_revolution_is_folded_into_half_the_spin():
+    from samara_mj.steady.stability import seen_once_a_revolution
+
+    # Design A's twist at k = 3: 103.27 Hz at 25.875 Hz a revolution is 4 x 25.875 - 0.23
+    assert seen_once_a_revolution(103.27, 25.875) == pytest.approx(0.23, abs=1e-9)
+    assert seen_once_a_revolution(13.0, 25.875) == pytest.approx(12.875, abs=1e-9)
+    assert seen_once_a_revolution(3.3, 15.4) == pytest.approx(3.3, abs=1e-12)
 
 
 def test_design_a_at_k_3_twists_at_its_true_frequency_and_grows():

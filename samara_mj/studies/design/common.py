@@ -402,7 +402,7 @@ def stable_fallback(ev: Evaluator, sp: Space, t: Targets, unstable: DesignResult
         cost = float(np.sum(scaled_miss(rs, t) ** 2))
         if best is None or cost < best[0]:
             best = (cost, sp.to_x(zs), rs)
-    head = f"only unstable states meet the targets ({unstable.message.partition(': ')[2]})"
+    head = f"only unstable states meet the targets ({u['least_damped']})"
     if best is None:
         return dataclasses.replace(
             unstable, message=head + "; no stable wing found near them", nearest=None,
