@@ -26,7 +26,8 @@ import pytest
 from samara_mj.core.layout import O_SIZE
 from samara_mj.sim import recording
 from samara_mj.sim.reader import content_digest, read_recording
-from samara_mj.sim.recording import DropRecorder, _Trail, _quats_xyzw, default_path
+from samara_mj.sim.recording import (DropRecorder, FramePoses, FrameRule, _Trail, _quats_xyzw,
+                                     default_path)
 
 DT = 1e-3
 DURATION = 3.0
@@ -90,6 +91,12 @@ def scene(t: float) -> dict:
                 body_radius=0.0635, body_height=0.11, rod_length=0.1016, scan_point=scan)
 
 
+def frame_args(sc: dict) -> dict:
+    """log_frame's arguments for a scene of :func:`scene`: the two bodies' poses as FramePoses."""
+    poses = FramePoses(sc["body_pos"], sc["body_rot"], sc["tip_pos"], sc["tip_rot"])
+    return dict(poses=poses, **{k: v for k, v in sc.items() if not k.endswith(("_pos", "_rot"))})
+
+
 def run(path, *, name="synthetic", recording_id="synthetic-1", stop_at=None, exc=None,
         duration=DURATION, **kw) -> DropRecorder:
     """Record a synthetic drop; raise `exc` once t reaches `stop_at` (inside the with block).
@@ -103,7 +110,7 @@ def run(path, *, name="synthetic", recording_id="synthetic-1", stop_at=None, exc
             t = i * DT
             rec.add_sample(t, **values(t))
             if rec.frame_due(t, 2 * math.pi * spin_hz(t)):
-                rec.log_frame(t, **scene(t))
+                rec.log_frame(t, **frame_args(scene(t)))
             if int(turns(t)) > done:
                 done = int(turns(t))
                 rec.revolution(t, **revolution_means(done))
@@ -591,8 +598,8 @@ def test_frames_keep_up_with_the_spin(synthetic):
 
 
 def test_frame_rate_follows_the_spin_between_a_floor_and_a_cap(tmp_path):
-    with DropRecorder(tmp_path / "r.rrd", name="r", display_rate_hz=30.0,
-                      frames_per_revolution=24, max_frame_rate_hz=600.0) as rec:
+    with DropRecorder(tmp_path / "r.rrd", name="r", frames=FrameRule(display_rate_hz=30.0,
+                      frames_per_revolution=24, max_frame_rate_hz=600.0)) as rec:
         assert rec.frame_rate(0.0) == 30.0                       # a slow start: the floor
         assert rec.frame_rate(2 * math.pi * 10.0) == pytest.approx(240.0)
         assert rec.frame_rate(2 * math.pi * 100.0) == 600.0      # the cap
@@ -600,14 +607,14 @@ def test_frame_rate_follows_the_spin_between_a_floor_and_a_cap(tmp_path):
         for i in range(1, 501):                                  # 1 s at 15.4 Hz
             t = i * dt
             if rec.frame_due(t, -2 * math.pi * 13.9):           # the sign does not matter
-                rec.log_frame(t, **scene(t))
+                rec.log_frame(t, **frame_args(scene(t)))
                 n += 1
         assert abs(n - 24 * 13.9) <= 2                           # 24 a revolution, on average
         assert rec.max_spin == pytest.approx(2 * math.pi * 13.9)
     for bad in (dict(frames_per_revolution=10), dict(display_rate_hz=0.0),
                 dict(max_frame_rate_hz=10.0), dict(frames_per_revolution=math.nan)):
         with pytest.raises(ValueError):
-            DropRecorder(tmp_path / "bad.rrd", name="bad", **bad)
+            DropRecorder(tmp_path / "bad.rrd", name="bad", frames=FrameRule(**bad))
 
 
 def test_strobe_series_one_point_per_revolution(synthetic):
@@ -715,7 +722,7 @@ def by_hand(rec, layout, t, qpos, lengths, motion, userdata):
     tips = x2 + layout.tip_sites @ R2.T
     axis = -(math.cos(layout.scan_cant) * R1[:, 2] + math.sin(layout.scan_cant) * R1[:, 1])
     scan = None if axis[2] >= -1e-9 else x1 + (-x1[2] / axis[2]) * axis
-    rec.log_frame(t, body_pos=x1, body_rot=R1, tip_pos=x2, tip_rot=R2,
+    rec.log_frame(t, poses=FramePoses(x1, R1, x2, R2),
                   cord_ends=np.array([[roots[r], tips[c]] for _, r, c in geometry.CORDS]),
                   cord_tensions=tensions, wing_corners=np.array([roots[0], roots[1], tips[1], tips[0]]),
                   body_radius=layout.body_radius, body_height=layout.body_height,
