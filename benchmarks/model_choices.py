@@ -26,9 +26,9 @@ from samara_mj.core import units
 from samara_mj.core.config import load_config, load_params
 from samara_mj.core.lunar import spin_of
 from samara_mj.core.params import CENTRES_OF_PRESSURE, KINEMATICS, PITCH_RATES, SECTION_TABLES
-from samara_mj.steady import equations, steady_state
+from samara_mj.steady import paper, steady_state
 from samara_mj.steady.newton import damped_newton
-from samara_mj.steady.solve import TOLERANCE, x_scale
+from samara_mj.steady.result import TOLERANCE, x_scale
 
 from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
@@ -79,7 +79,7 @@ def cases(name: str) -> list[tuple[str, str, list[str]]]:
 def warm_newton(p, base):
     """The final Newton alone, started from the baseline solution (no fallback to the cold start,
     unlike ``steady_state(p, start=base)``): (converged with taut cords and positive spin, q)."""
-    system = equations.build(p)
+    system = paper.system(p)
     r = damped_newton(lambda q: system.residual(q, 1.0), base.q, x_scale=x_scale(p),
                       tol=TOLERANCE, max_iter=40, max_step=2.0)
     if not r.converged:

@@ -19,17 +19,16 @@ from __future__ import annotations
 
 import statistics
 import sys
-import threading
 import time
 
 import numpy as np
 
 from samara_mj.core import units
 from samara_mj.core.config import BUILTIN_NAMES, config_value, load_params, update_params
-from samara_mj.core.lunar import body_euler
+from samara_mj.core.lunar import body_euler, first_guess_rates
 from samara_mj.core.threads import default_threads
-from samara_mj.steady import paper, solve, steady_state
-from samara_mj.steady.solve import x_scale
+from samara_mj.steady import continuation, paper, solve, steady_state
+from samara_mj.steady.result import x_scale
 
 from _machine import machine_line, parser  # benchmarks/_machine.py, beside this script
 
@@ -68,19 +67,19 @@ def _residual_s(r, repeats: int = 2000) -> float:
 
 def _both_ways(overrides: list[str], name: str, other) -> tuple[str, bool]:
     """Each built-in's branch search as it is and with the module global `name` of
-    samara_mj.steady.solve set to `other`: ("config nfev/nfev, ...", whether the steady states
+    samara_mj.steady.continuation set to `other`: ("config nfev/nfev, ...", whether the steady states
     found are the same both ways, in sink, spin and cone to 1e-9, as the golden table pins them)."""
     counts, same = [], True
-    kept = getattr(solve, name)
+    kept = getattr(continuation, name)
     for config in BUILTIN_NAMES:
         p = load_params(config, TRIAL_WING.get(config, []) + overrides)
         found = []
         for value in (kept, other):
-            setattr(solve, name, value)
+            setattr(continuation, name, value)
             try:
                 found.append(solve.branch_search(p, paper.system(p)))
             finally:
-                setattr(solve, name, kept)
+                setattr(continuation, name, kept)
         a, b = found
         counts.append(f"{config} {a.nfev}/{b.nfev}")
         same &= len(a.roots) == len(b.roots) and all(
@@ -99,7 +98,7 @@ def _stops_line(overrides: list[str]) -> str:
     """What the walks' stops save (docs/model.md, section 5): each built-in's branch search with
     them and with them off (every walk on to its step limit, the spin range or a collapse)."""
     counts, same = _both_ways(overrides, "STRETCH_LIMITS",
-                              np.full(4, solve.MAX_STEPS + 1, dtype=np.int64))
+                              np.full(4, continuation.MAX_STEPS + 1, dtype=np.int64))
     return (f"the walks' stops (slack cords, the spin falling, a family walked before): "
             f"evaluations of the branch search with them / without: {counts}; "
             f"the same steady states both ways: {'yes' if same else 'NO'}")
@@ -108,23 +107,70 @@ def _stops_line(overrides: list[str]) -> str:
 def _corrector_line(overrides: list[str]) -> str:
     """What settling the walk's points to CORRECTOR_TOL (1e-6) rather than 1e-8 saves."""
     counts, same = _both_ways(overrides, "CORRECTOR_TOL", 1e-8)
-    return (f"the walk's points settled to {solve.CORRECTOR_TOL:g} of the weight: evaluations of "
+    return (f"the walk's points settled to {continuation.CORRECTOR_TOL:g} of the weight: evaluations of "
             f"the branch search / with 1e-8: {counts}; the same steady states both ways: "
             f"{'yes' if same else 'NO'}")
 
 
-def _thread_start_line(repeats: int = 50) -> str:
-    """What starting a thread costs its starter (what the search's kept helper saves)."""
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        th = threading.Thread(target=lambda: None)
-        th.start()
-        times.append(time.perf_counter() - t)
-        th.join()
-        time.sleep(0.002)  # an idle core, as between solves
-    return (f"starting a thread holds its starter {statistics.median(times) * 1e3:.2f} ms (median "
-            f"of {repeats}): the search's helper is kept for the process instead")
+def _two_thread_search(p, pool) -> tuple:
+    """The branch search's parts shared between two threads (what the search did before it ran
+    on its caller alone): each first equilibrium's two walks at once, then the walks' polishes
+    at once (the compiled walks and Newtons' residuals hold no GIL). The search's own steps,
+    from samara_mj.steady's modules; the evaluations of the trials and walks."""
+    from samara_mj.steady.brackets import polish_walk
+    from samara_mj.steady.continuation import Family, Walked, trace
+    from samara_mj.steady.seeds import equilibria
+
+    system = paper.system(p)
+    _, guess_sink = first_guess_rates(p)
+    spin_range = tuple(r * guess_sink / p.rotor_radius for r in solve.TIP_SPEED_RATIO_RANGE)
+    fam, walked, walks, nfev = Family(p, system), Walked(), [], 0
+
+    def walk(q0, direction, walked):
+        f = Family(p, system.fresh())
+        points, _ = trace(f, q0, direction, spin_range, walked)
+        return points, f.nfev
+
+    for q0, n in equilibria(p, system):
+        nfev += n
+        if q0 is None or walked.near(fam.u(q0)):
+            continue
+        down, up = pool.map(lambda d: walk(q0, d, walked), (-1.0, 1.0))
+        nfev += down[1] + up[1]
+        walks.append(down[0][::-1] + up[0][1:])
+        walked = walked.add(fam.u_of_points(walks[-1]))
+    list(pool.map(lambda w: polish_walk(p, w, system.fresh(), tol=solve.TOLERANCE, max_iter=40),
+                  walks))
+    return nfev
+
+
+def _two_threads_line(overrides: list[str], repeats: int = 9) -> str:
+    """The branch search on its caller alone against its parts shared with a second thread
+    (:func:`_two_thread_search`): median of interleaved runs on every built-in, and the gain
+    (one-thread time / two-thread time). The search keeps a helper thread only at >= 1.3x."""
+    import concurrent.futures as cf
+
+    cores = default_threads()
+    if cores < 2:
+        return "the search's parts on two threads: not measured (one core)"
+    rows = []
+    with cf.ThreadPoolExecutor(2) as pool:
+        for config in BUILTIN_NAMES:
+            p = load_params(config, TRIAL_WING.get(config, []) + overrides)
+            one, two = [], []
+            _two_thread_search(p, pool)
+            for _ in range(repeats):
+                t = time.perf_counter()
+                solve.branch_search(p, paper.system(p))
+                one.append(time.perf_counter() - t)
+                t = time.perf_counter()
+                _two_thread_search(p, pool)
+                two.append(time.perf_counter() - t)
+            rows.append(f"{config} {statistics.median(one) / statistics.median(two):.2f}x")
+    return (f"the branch search with its parts (each seed's walks, the polishes) shared with a "
+            f"second thread, against one thread (median of {repeats} interleaved runs each, "
+            f"{cores} cores): gain {', '.join(rows)}; the search runs on its caller alone "
+            f"(a helper pays at >= 1.3x)")
 
 
 def main(argv=None) -> int:
@@ -209,16 +255,14 @@ def main(argv=None) -> int:
           "chain from its first branch")
     kernel = _residual_s(first)
     wall = statistics.median(per_eval)
-    helper = ("its parts (trial spins, walks) shared with a helper thread"
-              if default_threads() > 1 else "one thread: no core for the helper")
     print(f"one residual evaluation (model-5lb, compiled, inside a finite-difference Jacobian) "
           f"{kernel * 1e6:.2f} us; a cold solve spends {wall * 1e6:.2f} us of its wall_s per "
-          f"evaluation (median over the built-ins; the search compiled, {helper}); at that rate "
+          f"evaluation (median over the built-ins; the search compiled, on one thread); at that rate "
           f"{COLD_TARGET_S * 1e3:g} ms is {COLD_TARGET_S / wall:.0f} evaluations, and the "
           f"searches take {min(evals)}-{max(evals)}")
     print(_stops_line(a.overrides))
     print(_corrector_line(a.overrides))
-    print(_thread_start_line())
+    print(_two_threads_line(a.overrides))
     for name, wing in TRIAL_WING.items():
         print(f"{name} has no wing in its file: solved with the trial wing {', '.join(wing)}")
     for f in failed:

@@ -33,7 +33,7 @@ from samara_mj.sim.batch import DropCase, default_threads, run_batch
 from samara_mj.sim.detect import SPREAD_CONE, SPREAD_SPIN
 from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.steady import steady_branches, steady_state
-from samara_mj.steady.solve import STALL_ALPHA
+from samara_mj.steady.result import STALL_ALPHA
 from samara_mj.steady.stability import NEUTRAL_RATE
 from samara_mj.studies import dispersion as ds
 

@@ -16,6 +16,8 @@ from scipy import linalg
 
 from samara_mj.core.status import Status
 
+from .result import x_scale
+
 
 @dataclass(frozen=True)
 class IterationLog:
@@ -74,8 +76,6 @@ def damped_newton(
     max_iter: int = 60,
     max_step: float = 1.0,
     full_step_below: float = 1e-2,
-    unknowns: np.ndarray | None = None,
-    residuals: np.ndarray | None = None,
     jacobian: Callable | None = None,
     reuse_jacobian: bool = False,
 ) -> NewtonResult:
@@ -86,7 +86,6 @@ def damped_newton(
     increments (fd_step * x_scale) are measured in these units.
     tol : convergence when max |residual| <= tol. max_step : largest scaled step (inf-norm).
     full_step_below : scaled step size under which the full Newton step is always taken.
-    unknowns, residuals : index arrays to solve a square subsystem (others held fixed / ignored).
     jacobian : (x, steps, cols) -> the central-difference Jacobian of fun (all rows) by columns
         cols, where one is faster than calling fun column by column (a compiled system's).
     reuse_jacobian : keep the factored Jacobian while full steps shrink the residual at least
@@ -97,15 +96,13 @@ def damped_newton(
     scale = np.asarray(x_scale, dtype=float)
     if x.shape != scale.shape:
         raise ValueError(f"x_scale: shape {scale.shape} does not match x0 {x.shape}")
-    cols = np.arange(x.size) if unknowns is None else np.asarray(unknowns)
-    rows = None if residuals is None else np.asarray(residuals)
+    cols = np.arange(x.size)
     nfev = 0
 
     def f(z):
         nonlocal nfev
         nfev += 1
-        r = fun(z)
-        return r if rows is None else r[rows]
+        return fun(z)
 
     g = f(x)
     if not np.all(np.isfinite(g)):
@@ -129,8 +126,6 @@ def damped_newton(
             if jacobian is not None:
                 jac = jacobian(x, steps, cols)
                 nfev += 2 * cols.size
-                if rows is not None:
-                    jac = jac[rows]
             else:
                 jac = central_jacobian(f, x, steps, cols)
             fresh = True
@@ -181,3 +176,13 @@ def damped_newton(
             status, message = Status.CONVERGED, f"converged in {max_iter} iterations"
     return NewtonResult(x=x, fun=g, converged=status is Status.CONVERGED, status=status, message=message,
                         iterations=it, nfev=nfev, residual_norm=norm, log=tuple(log))
+
+
+def system_newton(system, q0: np.ndarray, p, **options) -> NewtonResult:
+    """:func:`damped_newton` on a steady system's scaled residual from q0 (11,), with the
+    system's compiled Jacobian where it has one; p : its Params (the unknowns' sizes, x_scale);
+    options : damped_newton's (tol, max_iter, reuse_jacobian)."""
+    jac = getattr(system, "jacobian", None)
+    wrapped = (lambda x, steps, cols: jac(x, steps, cols, central=True)) if jac else None
+    return damped_newton(system.residual, q0, x_scale=x_scale(p), max_step=2.0, jacobian=wrapped,
+                         **options)

@@ -12,7 +12,7 @@ from samara_mj.core import aero, inflow, tables
 from samara_mj.core.geometry import euler_zxz
 from samara_mj.core.layout import O
 from samara_mj.core.lunar import lunar_state
-from samara_mj.steady import equations
+from samara_mj.steady import paper
 
 from .conftest import params, steady
 
@@ -149,7 +149,7 @@ def test_kernel_inflow_is_consistent_with_its_thrust(kinematics):
     # the kernel solves w = w_i(V_d, T(w)); its thrust and in-flow satisfy the formula, with the
     # descent speed along z1 (paper) or along the vertical, the spin axis (exact)
     p, s, (x1, R1, v1, *_) = _state(kinematics)
-    _, out, _ = equations.build(p).raw_residual(s.q)
+    _, out, _ = paper.system(p).raw_residual(s.q)
     vd = -(R1.T @ v1)[2] if kinematics == "paper" else -v1[2]
     w = inflow.induced_velocity(vd, out[O.THRUST], p.air_density, math.pi * p.rotor_radius**2)
     assert out[O.INFLOW] == pytest.approx(w, rel=1e-10)

@@ -43,27 +43,28 @@ def test_no_golden_family_comes_back_taut_after_the_slack_stretch_a_walk_stops_a
     import numpy as np
 
     from samara_mj.core.config import load_params
-    from samara_mj.steady import equations, solve
+    from samara_mj.core.lunar import first_guess_rates
+    from samara_mj.steady import continuation, paper, seeds, solve, walk
 
-    limits = solve.STRETCH_LIMITS.copy()
-    limits[3] = solve.MAX_STEPS + 1  # these walks are alone: nothing to join
-    monkeypatch.setattr(solve, "STRETCH_LIMITS",
-                        np.full(4, solve.MAX_STEPS + 1, dtype=np.int64))
+    limits = continuation.STRETCH_LIMITS.copy()
+    limits[3] = continuation.MAX_STEPS + 1  # these walks are alone: nothing to join
+    monkeypatch.setattr(continuation, "STRETCH_LIMITS",
+                        np.full(4, continuation.MAX_STEPS + 1, dtype=np.int64))
     p = load_params(name, list(overrides))
-    system = equations.build(p)
-    _, sink = solve.first_guess_rates(p)
+    system = paper.system(p)
+    _, sink = first_guess_rates(p)
     spins = tuple(r * sink / p.rotor_radius for r in solve.TIP_SPEED_RATIO_RANGE)
     walked, stopped = 0, 0
-    for q0, _ in solve.equilibria(p, system):
+    for q0, _ in seeds.equilibria(p, system):
         if q0 is None:
             continue
         for direction in (-1.0, 1.0):
-            points, _ = solve.trace(solve._Family(p, system), q0, direction, spins)
+            points, _ = continuation.trace(continuation.Family(p, system), q0, direction, spins)
             walked += len(points)
-            stretch = np.empty(equations.STRETCH_SIZE)
-            equations.new_stretch(points[0].taut, points[0].spin, points[0].depth, stretch)
+            stretch = np.empty(walk.ST_SIZE)
+            walk.new_stretch(points[0].taut, points[0].spin, points[0].depth, stretch)
             for k, pt in enumerate(points[1:], start=1):
-                if equations.stretch_end(stretch, pt.taut, pt.spin, pt.depth, False,
+                if walk.stretch_end(stretch, pt.taut, pt.spin, pt.depth, False,
                                          limits) >= 0:
                     stopped += 1
                     assert not any(later.taut for later in points[k + 1:]), (label, direction, k)

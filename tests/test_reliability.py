@@ -597,14 +597,14 @@ def _newton_singular(real):
 
 @pytest.mark.parametrize("status", ["max_iterations", "stalled", "singular"])
 def test_a_newton_that_cannot_finish_says_so(capsys, monkeypatch, status):
-    import samara_mj.steady.solve as solve
+    import samara_mj.steady.newton as newton  # every steady Newton goes through damped_newton
 
     if status == "max_iterations":
-        monkeypatch.setattr(solve, "damped_newton", _newton_max_iterations(solve.damped_newton))
+        monkeypatch.setattr(newton, "damped_newton", _newton_max_iterations(newton.damped_newton))
     elif status == "stalled":
-        monkeypatch.setattr(solve, "damped_newton", _newton_stalled(solve.damped_newton))
+        monkeypatch.setattr(newton, "damped_newton", _newton_stalled(newton.damped_newton))
     else:
-        monkeypatch.setattr(solve, "damped_newton", _newton_singular(solve.damped_newton))
+        monkeypatch.setattr(newton, "damped_newton", _newton_singular(newton.damped_newton))
     code, out, err = run(capsys, "steady", "model-5lb", "--json")
     assert code == EXIT_FAILED and err == ""
     d = strict_json(out)

@@ -9,9 +9,11 @@ import pytest
 
 from samara_mj.core import cords, geometry
 from samara_mj.core.status import Status
-from samara_mj.steady import equations, steady_branches, steady_state
+from samara_mj.core.lunar import first_guess_rates
+from samara_mj.steady import (brackets, continuation, dense, equations, paper, powell,
+                             steady_branches, steady_state, walk)
 from samara_mj.steady.newton import central_jacobian
-from samara_mj.steady.solve import TOLERANCE, invalid, x_scale
+from samara_mj.steady.result import TOLERANCE, invalid, x_scale
 from samara_mj.studies.report import steady_dict
 
 from .conftest import TABLE1, answer, params, steady
@@ -42,7 +44,7 @@ def consistent_rigid_spin(p, stretch_ratio=1.002):
 def test_hand_built_rigid_spin_has_zero_residual():
     base = params("model-5lb")
     p = base.with_(tip_cg_fraction=0.5, body_inertia_z=base.body_inertia_xy)
-    system = equations.build(p)
+    system = paper.system(p)
     q, spin = consistent_rigid_spin(p)
     G, _, tensions = system.raw_residual(q, aero_scale=0.0, gravity_on=False)
     assert spin > 100.0 and np.all(tensions > 10.0)  # a real load case: every cord carries > 10 N
@@ -57,7 +59,7 @@ def test_hand_built_rigid_spin_has_zero_residual():
 
 
 def test_newton_jacobian_matches_an_independent_finite_difference(s5, p5):
-    system = equations.build(p5)
+    system = paper.system(p5)
     q = s5.q
     steps = 1e-6 * x_scale(p5)
     jac = central_jacobian(system.residual, q, steps)
@@ -92,9 +94,9 @@ def test_table1_models_have_a_checked_steady_state(name, kinematics):
 
 def test_a_residual_check_on_the_solution_itself(s5, p5):
     # the reported solution satisfies the equations: raw forces at round-off of the weight
-    system = equations.build(p5)
+    system = paper.system(p5)
     G, _, _ = system.raw_residual(s5.q)
-    assert np.max(np.abs(G / system.residual_scale)) <= TOLERANCE
+    assert np.max(np.abs(G / system.packed.scale)) <= TOLERANCE
 
 
 def test_the_answer_is_stable_and_carries_its_branch_and_stability():
@@ -113,7 +115,7 @@ def test_the_steady_state_has_no_net_torque_left_over():
     from samara_mj.core.lunar import lunar_state
 
     p, s = params("model-5lb"), steady("model-5lb")
-    system = equations.build(p)
+    system = paper.system(p)
     _, out, _ = system.raw_residual(s.q)
     x1, R1, v1, w1, x2, R2, v2, w2, *_ = lunar_state(s.q, p.body_mass, p.tip_mass)
     cm = (p.body_mass * x1 + p.tip_mass * x2) / p.total_mass
@@ -164,7 +166,7 @@ def test_a_solve_that_cannot_finish_says_so_and_carries_no_numbers():
 
 def test_slack_cord_state_is_not_a_solution(p5):
     # the false solution: cords slack, tiny spin; never reported converged
-    system = equations.build(p5)
+    system = paper.system(p5)
     q = np.array([0.0, -0.01, 0.05, -30.0, 0.0, p5.root_y + 0.9 * p5.span, p5.root_z,
                   math.pi / 2, math.pi / 2, 0.0, 0.0])
     _, _, tensions = system.raw_residual(q)
@@ -212,7 +214,7 @@ def test_the_continuation_tangent_is_the_null_vector_of_the_family_jacobian():
     rng = np.random.default_rng(3)
     J = rng.normal(size=(10, 11))
     previous = rng.normal(size=11)
-    ok, t = equations.null_vector(J, previous)
+    ok, t = dense.null_vector(J, previous)
     assert ok
     assert np.max(np.abs(J @ t)) <= 1e-12 * np.max(np.abs(J))
     assert abs(np.linalg.norm(t) - 1.0) <= 1e-14 and t @ previous > 0.0
@@ -220,7 +222,7 @@ def test_the_continuation_tangent_is_the_null_vector_of_the_family_jacobian():
     assert np.allclose(t, reference / np.linalg.norm(reference), rtol=0, atol=1e-13)
     J[3] = J[2]  # two equal rows: no unique null direction
     J[4] = 0.0
-    ok, _ = equations.null_vector(J, np.zeros(11))
+    ok, _ = dense.null_vector(J, np.zeros(11))
     assert not ok
 
 
@@ -228,7 +230,7 @@ def test_the_compiled_subsystem_is_the_residual_rows_it_names():
     """What MINPACK sees: the rows of the scaled residual at the state with its columns set, bit
     for bit the same as assembling it from the full residual; 1e6 where it is not finite."""
     p = params("model-5lb")
-    system = equations.build(p)
+    system = paper.system(p)
     q0 = steady("model-5lb").q * 1.01
     cols = np.array([0, 1, 4, 5, 6, 7, 8, 9, 10])
     rows = cols.copy()
@@ -239,11 +241,12 @@ def test_the_compiled_subsystem_is_the_residual_rows_it_names():
     system.memory[equations.INFLOW] = math.nan
     expected = system.residual(q)[rows]
     system.memory[equations.INFLOW] = math.nan
-    got = system.sub_residual(z, q0, cols, scale, rows)
+    sub = powell.Subsystem(cols, scale, rows, np.full(9, 1e-7), 3000, 1e-12)
+    got = system.sub_residual(z, q0, sub)
     assert np.array_equal(got, expected)
     z_bad = z.copy()
     z_bad[0] = math.nan
-    assert np.array_equal(system.sub_residual(z_bad, q0, cols, scale, rows), np.full(9, 1e6))
+    assert np.array_equal(system.sub_residual(z_bad, q0, sub), np.full(9, 1e6))
 
 
 # --- the compiled search is the Python search ------------------------------------------------
@@ -265,14 +268,14 @@ def _walk_both(name, direction, hidden):
     from samara_mj.steady import solve
 
     p = params(name)
-    system = equations.build(p)
+    system = paper.system(p)
     q0 = next(q for q, _ in solve.equilibria(p, system) if q is not None)
-    _, sink = solve.first_guess_rates(p)
+    _, sink = first_guess_rates(p)
     spins = tuple(r * sink / p.rotor_radius for r in solve.TIP_SPEED_RATIO_RANGE)
     walks = []
     for s in (system, _Uncompiled(system, hidden)):
         system.memory[equations.INFLOW] = math.nan
-        fam = solve._Family(p, s)
+        fam = continuation.Family(p, s)
         points, why = solve.trace(fam, q0, direction, spins)
         walks.append((points, why, fam.nfev))
     return walks
@@ -295,7 +298,7 @@ def test_a_walk_ends_where_the_wing_has_stayed_slack():
     # model-5lb's family below its stalled state runs on with a slack diagonal as the spin
     # falls, never taut again: the walk stops SLACK_STEPS_FALLING points into it rather than at
     # the step limit
-    from samara_mj.steady.solve import SLACK_STEPS_FALLING as N
+    from samara_mj.steady.continuation import SLACK_STEPS_FALLING as N
 
     (points, why, _), _ = _walk_both("model-5lb", -1.0, {"walk"})
     assert "stays slack as the spin falls" in why
@@ -310,29 +313,29 @@ def test_a_walk_that_meets_a_family_walked_before_ends_there():
     from samara_mj.steady import solve
 
     p = params("model-1.5lb")
-    system = equations.build(p)
-    _, sink = solve.first_guess_rates(p)
+    system = paper.system(p)
+    _, sink = first_guess_rates(p)
     spins = tuple(r * sink / p.rotor_radius for r in solve.TIP_SPEED_RATIO_RANGE)
     seeds = [q for q, _ in solve.equilibria(p, system) if q is not None]
-    fam = solve._Family(p, system)
+    fam = continuation.Family(p, system)
     down, _ = solve.trace(fam, seeds[0], -1.0, spins)
     up, _ = solve.trace(fam, seeds[0], 1.0, spins)
-    walked = solve.Walked().add(fam.u_of_points(down[::-1] + up[1:]))
+    walked = continuation.Walked().add(fam.u_of_points(down[::-1] + up[1:]))
     q0 = next(q for q in seeds[1:] if not walked.near(fam.u(q)))
     walks = []
     for s in (system, _Uncompiled(system, {"walk"})):
         system.memory[equations.INFLOW] = math.nan
-        f = solve._Family(p, s)
+        f = continuation.Family(p, s)
         walks.append((*solve.trace(f, q0, 1.0, spins, walked), f.nfev))
     (a, why_a, n_a), (b, why_b, n_b) = walks
     assert why_a == why_b == "it joins a family walked before" and n_a == n_b
     assert len(a) == len(b) <= 20
-    assert all(walked.near(fam.u(pt.q)) for pt in a[-solve.JOIN_POINTS:])
-    assert not walked.near(fam.u(a[-solve.JOIN_POINTS - 1].q))
+    assert all(walked.near(fam.u(pt.q)) for pt in a[-continuation.JOIN_POINTS:])
+    assert not walked.near(fam.u(a[-continuation.JOIN_POINTS - 1].q))
     for x, y in zip(a, b):
         assert np.array_equal(x.q, y.q) and (x.g3, x.taut) == (y.g3, y.taut)
     # walked alone, the same walk runs on along the family walked before
-    alone, why = solve.trace(solve._Family(p, system), q0, 1.0, spins)
+    alone, why = solve.trace(continuation.Family(p, system), q0, 1.0, spins)
     assert len(alone) > 2 * len(a) and why != why_a
 
 
@@ -342,10 +345,10 @@ def test_the_compiled_subsystem_solve_lands_where_minpack_does(name):
     (the structure at a held spin and sink, from the geometric start of each trial spin): where
     MINPACK settles, the compiled solve settles at the same equilibrium (both solve to 1e-8 of
     the weight; they agree to 1e-9 of the unknowns' sizes)."""
-    from samara_mj.steady.solve import STRUCTURE, _powell, _seed_shapes, _seed_start
+    from samara_mj.steady.seeds import STRUCTURE, _powell, _seed_shapes, _seed_start
 
     p = params(name)
-    system = equations.build(p)
+    system = paper.system(p)
     settled = 0
     for shape in _seed_shapes(p)[:, 0]:
         start = _seed_start(p, system, *shape)
@@ -360,52 +363,36 @@ def test_the_compiled_subsystem_solve_lands_where_minpack_does(name):
     assert settled >= 4  # the comparison is not empty
 
 
-def test_the_branch_search_is_the_same_with_or_without_its_helper_thread(monkeypatch):
-    # the later trial spins are solved by whichever thread gets to them first; each starts its
-    # in-flow afresh, so the search is bit for bit the same on one core
-    from samara_mj.core import threads
+def test_the_branch_search_does_not_depend_on_what_ran_before_it():
+    # each trial, walk and polish starts its in-flow afresh: a search after another one (of
+    # another wing, on the same system object too) is bit for bit the first
     from samara_mj.steady.solve import branch_search
 
-    p = params("model-1.5lb")
-    searches = []
-    for one in (False, True):
-        monkeypatch.setattr(threads, "_one", one)
-        searches.append(branch_search(p, equations.build(p)))
-    a, b = searches
-    # and the helper has left its search: it waits, idle, for the next one (one thread a
-    # process), and nothing of this search runs on into the next solve
-    from samara_mj.steady.solve import _Helper
-    assert sum(t.name == "samara-search" for t in threading.enumerate()) == 1
-    assert _Helper._mine is not None and _Helper._mine[1].idle
-    assert threads.default_threads() == 1 and a.nfev == b.nfev and a.ends == b.ends
-    assert len(a.roots) == len(b.roots) >= 1
+    p, other = params("model-1.5lb"), params("model-17lb")
+    system = paper.system(p)
+    a = branch_search(p, system)
+    branch_search(other, paper.system(other))
+    system.residual(a.roots[0] * 1.01)  # the system's memory moved elsewhere
+    b = branch_search(p, system)
+    assert a.nfev == b.nfev and a.ends == b.ends and len(a.roots) == len(b.roots) >= 1
     assert all(np.array_equal(x, y) for x, y in zip(a.roots, b.roots))
     assert all(np.array_equal(x.q, y.q) for x, y in zip(a.family, b.family))
 
 
-def test_a_process_that_has_searched_still_forks_its_workers(monkeypatch):
-    # the search's idle helper is a second thread: a pool's workers would be spawned (fresh
-    # interpreters, ~1 s each) instead of forked, unless it is ended first; the next search
-    # starts it again
-    from samara_mj.core import threads
-    from samara_mj.steady.solve import _Helper, branch_search, release_helper
-    from samara_mj.studies.parallel import _mp_context
+def test_a_process_that_has_searched_still_forks_its_workers():
+    # the search runs on its caller's thread and leaves none behind: a pool started after it
+    # forks its workers (cheap, the compiled kernels inherited) rather than spawning them
     import multiprocessing
 
-    monkeypatch.setattr(threads, "_one", False)
+    from samara_mj.steady.solve import branch_search
+    from samara_mj.studies.parallel import _mp_context
+
+    before = set(threading.enumerate())
     p = params("model-5lb")
-    first = branch_search(p, equations.build(p))
-    assert any(t.name == "samara-search" for t in threading.enumerate())
-    others = [t for t in threading.enumerate()
-              if t is not threading.main_thread() and t.name != "samara-search"]
-    method = _mp_context().get_start_method()
-    assert not any(t.name == "samara-search" for t in threading.enumerate())
-    if "fork" in multiprocessing.get_all_start_methods() and not others:
-        assert method == "fork"   # (with other threads of the test run alive: spawn, rightly)
-    assert release_helper()  # none left to end
-    again = branch_search(p, equations.build(p))
-    assert _Helper._mine is not None and _Helper._mine[1].idle
-    assert again.nfev == first.nfev and all(np.array_equal(a, b) for a, b in zip(again.roots, first.roots))
+    branch_search(p, paper.system(p))
+    assert set(threading.enumerate()) == before
+    if "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1:
+        assert _mp_context().get_start_method() == "fork"
 
 
 def test_walk_distance_is_the_largest_coordinate_offset_from_the_nearest_segment():
@@ -413,7 +400,7 @@ def test_walk_distance_is_the_largest_coordinate_offset_from_the_nearest_segment
     # it at its offset, one beyond the ends at its distance from the end point; no segment joins
     # the last point of one walk to the first of the next; segments farther than `within` in the
     # spin coordinate (u2) are passed over
-    from samara_mj.steady.equations import walk_distance
+    from samara_mj.steady.walk import walk_distance
 
     walk = np.zeros((3, 11))
     walk[1, 0], walk[2, 0], walk[2, 1] = 1.0, 1.0, 2.0  # along u0, then along u1
@@ -449,11 +436,10 @@ def test_a_walks_stretch_ends_it_by_the_counts_it_is_given():
     # where the spin has fallen below the last taut point's (limits[2] before any point is
     # taut); either only at a point where the slack is the deepest of its stretch yet; points in
     # a row on a walk done before end it after limits[3]
-    from samara_mj.steady.equations import (STRETCH_SIZE, WALK_JOINED, WALK_SLACK,
-                                            WALK_SLACK_FALLING, new_stretch, stretch_end)
+    from samara_mj.steady.walk import ST_SIZE, WalkEnd, new_stretch, stretch_end
 
     limits = np.array([6, 2, 4, 3], dtype=np.int64)
-    s = np.empty(STRETCH_SIZE)
+    s = np.empty(ST_SIZE)
 
     def run(start_taut, points, start_depth=-0.01):
         new_stretch(start_taut, 10.0, 0.0 if start_taut else start_depth, s)
@@ -465,16 +451,16 @@ def test_a_walks_stretch_ends_it_by_the_counts_it_is_given():
 
     deepening = [-1e-4 * (k + 1) for k in range(8)]  # slack, deeper at every point
     slack_rising = [(False, 10.0 + k, deepening[k], False) for k in range(8)]
-    assert run(True, slack_rising) == (WALK_SLACK, 5)  # the 6th slack point
+    assert run(True, slack_rising) == (WalkEnd.SLACK, 5)  # the 6th slack point
     slack_falling = [(False, 10.0 - k, deepening[k], False) for k in range(1, 8)]
-    assert run(True, slack_falling) == (WALK_SLACK_FALLING, 1)  # the 2nd
+    assert run(True, slack_falling) == (WalkEnd.SLACK_FALLING, 1)  # the 2nd
     # never taut: the 4th, the depth measured from the first point's
     assert run(False, [(False, 10.0 - k, -0.01 - 1e-4 * k, False) for k in range(1, 8)]) == \
-        (WALK_SLACK_FALLING, 3)
+        (WalkEnd.SLACK_FALLING, 3)
     # a taut point resets the count and the spin it is measured from
     assert run(True, [(False, 9.0, -1e-4, False), (True, 5.0, 0.0, False),
                       (False, 6.0, -1e-4, False), (False, 4.0, -2e-4, False)]) == \
-        (WALK_SLACK_FALLING, 3)
+        (WalkEnd.SLACK_FALLING, 3)
     # the spin must have fallen below the last taut point's, not merely fall
     assert run(True, [(False, 12.0, -1e-4, False), (False, 11.0, -2e-4, False),
                       (False, 10.5, -3e-4, False)]) == (-1, 3)
@@ -485,10 +471,10 @@ def test_a_walks_stretch_ends_it_by_the_counts_it_is_given():
     # ... and a stretch past its deepest point runs on until it is deeper again
     depths = [-1e-3, -8e-4, -6e-4, -4e-4, -2e-4, -3e-4, -5e-4, -1.2e-3]
     back = [(False, 10.0 + k, d, False) for k, d in enumerate(depths)]
-    assert run(True, back) == (WALK_SLACK, 7)
+    assert run(True, back) == (WalkEnd.SLACK, 7)
     near = [(True, 10.0, 0.0, True), (True, 10.0, 0.0, True), (True, 10.0, 0.0, False),
             (True, 10.0, 0.0, True), (True, 10.0, 0.0, True), (True, 10.0, 0.0, True)]
-    assert run(True, near) == (WALK_JOINED, 5)  # three in a row, the count broken once
+    assert run(True, near) == (WalkEnd.JOINED, 5)  # three in a row, the count broken once
 
 
 def test_the_compiled_geometric_start_is_start_from():
@@ -496,10 +482,10 @@ def test_the_compiled_geometric_start_is_start_from():
     from samara_mj.core.lunar import start_from
 
     p = params("model-17lb")
-    geo = equations.start_geometry(p)
+    geo = powell.start_geometry(p)
     q = np.empty(11)
     for spin, sink, cone, twist in ((100.0, 30.0, 0.3, 0.0), (60.0, 45.0, 1.1, -0.2)):
-        equations.geometric_start(spin, sink, cone, twist, geo, q)
+        powell.geometric_start(spin, sink, cone, twist, geo, q)
         want = start_from(p, spin=spin, sink=sink, flap=cone, cone=cone, twist=twist)
         assert np.allclose(q, want, rtol=1e-14, atol=1e-15)
 
@@ -512,7 +498,7 @@ def test_the_compiled_trials_find_the_equilibria_of_the_python_trials(name):
     from samara_mj.steady.solve import equilibria
 
     p = params(name)
-    system = equations.build(p)
+    system = paper.system(p)
     found = 0
     python = list(equilibria(p, _Uncompiled(system, {"seed_trial"})))
     for i, ((mine, _), (theirs, _)) in enumerate(zip(equilibria(p, system), python)):
@@ -538,15 +524,15 @@ def test_the_walks_predictor_follows_the_curve_through_its_last_points():
     t = np.zeros(11)
     t[2], t[4] = -math.sin(0.2), math.cos(0.2)
     up = np.empty(11)
-    equations.family_predict(back, 2, u, t, h, up)
+    walk.family_predict(back, 2, u, t, h, up)
     assert abs(np.hypot(up[2], up[4]) - 1.0) < 2e-4
     assert np.linalg.norm(up - on(0.3)) < 2e-3  # a step on, to the spacing's chord-arc difference
     tangent = u + h * t
     assert abs(np.hypot(tangent[2], tangent[4]) - 1.0) > 4e-3
-    for nback, step in ((1, h), (2, 1.01 * equations.PREDICT_REACH * 2.0 * math.sin(0.05))):
-        equations.family_predict(back, nback, u, t, step, up)
+    for nback, step in ((1, h), (2, 1.01 * walk.PREDICT_REACH * 2.0 * math.sin(0.05))):
+        walk.family_predict(back, nback, u, t, step, up)
         assert np.array_equal(up, u + step * t)
-    nback = equations.family_remember(back, 2, u)  # the oldest point drops out
+    nback = walk.family_remember(back, 2, u)  # the oldest point drops out
     assert nback == 2 and np.array_equal(back, [on(0.1), on(0.2)])
 
 
@@ -580,15 +566,15 @@ def test_the_walks_stops_lose_no_steady_state_of_varied_wings(monkeypatch):
             f"wing.span_in={config_value(base, 'wing.span_in') * rng.uniform(0.8, 1.2):.3f}",
             f"wing.tip_mass_lbm={config_value(base, 'wing.tip_mass_lbm') * rng.uniform(0.7, 1.3):.4f}",
             f"wing.tip_cg_pct_chord={rng.uniform(10.0, 45.0):.1f}"])
-        fam = solve._Family(p, paper.system(p))
+        fam = continuation.Family(p, paper.system(p))
         halves.clear()
         a = solve.branch_search(p, paper.system(p))
-        stopped = solve.Walked()
+        stopped = continuation.Walked()
         for points in halves:
             stopped = stopped.add(fam.u_of_points(points))
         halves.clear()
         with monkeypatch.context() as m:
-            m.setattr(solve, "STRETCH_LIMITS", np.full(4, solve.MAX_STEPS + 1, dtype=np.int64))
+            m.setattr(continuation, "STRETCH_LIMITS", np.full(4, continuation.MAX_STEPS + 1, dtype=np.int64))
             b = solve.branch_search(p, paper.system(p))
         assert len(a.roots) == len(b.roots), (name, k)
         for x, y in zip(a.roots, b.roots):
@@ -624,8 +610,8 @@ def cluster():
     p = load_params(*CLUSTER)
     system = paper.system(p)
     roots = solve.branch_search(p, system).roots
-    fam = solve._Family(p, system.fresh())
-    return p, system, roots, lambda hz: solve._held_point(fam, roots[1], 2.0 * math.pi * hz)
+    fam = continuation.Family(p, system.fresh())
+    return p, system, roots, lambda hz: brackets._held_point(fam, roots[1], 2.0 * math.pi * hz)
 
 
 def _hz(found) -> list[float]:
@@ -646,42 +632,36 @@ def test_a_cluster_of_close_steady_states_is_found(cluster):
 
 
 def test_a_root_the_newton_finds_outside_its_pair_is_found_inside_it_too(cluster):
-    from samara_mj.steady import solve
-
     p, system, _, held = cluster
     a, b = held(26.0), held(28.0)  # the spin torque changes sign once between: at 27.526 Hz
     assert a.g3 < 0.0 < b.g3
-    found, nfev = solve.polish_walk(p, [a, b], system.fresh(), tol=TOLERANCE, max_iter=40)
+    found, nfev = brackets.polish_walk(p, [a, b], system.fresh(), tol=TOLERANCE, max_iter=40)
     # the Newton from the pair's interpolated start converges to the next root, 28.089 Hz;
     # the start confined to the pair by regula falsi gives the one inside
     assert np.allclose(_hz(found), [27.526, 28.089], atol=1e-3) and nfev > 0
-    start = solve._confined(solve._Family(p, system.fresh()), a, b)
+    start = brackets._confined(continuation.Family(p, system.fresh()), a, b)
     assert a.spin < start.spin < b.spin and abs(start.g3) < 1e-6  # scaled spin torque
 
 
 def test_a_pair_holding_three_roots_is_split_around_the_middle_one(cluster):
-    from samara_mj.steady import solve
-
     p, system, roots, held = cluster
     a, b = held(27.4), held(28.5)  # -, +: 27.526 (up), 28.089 (down), 28.290 (up) between
-    fam = solve._Family(p, system.fresh())
+    fam = continuation.Family(p, system.fresh())
     # the middle root crosses zero the other way from the pair: more roots lie on each side
-    assert solve._reversed(fam, roots[2], a, b) and not solve._reversed(fam, roots[1], a, b)
-    found, _ = solve.polish_walk(p, [a, b], system.fresh(), tol=TOLERANCE, max_iter=40)
+    assert brackets._reversed(fam, roots[2], a, b) and not brackets._reversed(fam, roots[1], a, b)
+    found, _ = brackets.polish_walk(p, [a, b], system.fresh(), tol=TOLERANCE, max_iter=40)
     assert np.allclose(sorted(set(np.round(_hz(found), 3))), [27.526, 28.089, 28.290],
                        atol=1e-3)
 
 
 def test_a_dip_of_the_spin_torque_is_looked_into(cluster):
-    from samara_mj.steady import solve
-
     p, system, _, held = cluster
     walk = [held(26.2), held(28.2), held(30.2)]  # no sign change, the middle one near zero
     assert all(pt.g3 < 0.0 for pt in walk)
-    assert abs(walk[1].g3) < solve.DIP_RATIO * min(abs(walk[0].g3), abs(walk[2].g3))
-    assert solve._bracket_pairs(walk) == []
-    found, _ = solve.polish_walk(p, walk, system.fresh(), tol=TOLERANCE, max_iter=40)
+    assert abs(walk[1].g3) < brackets.DIP_RATIO * min(abs(walk[0].g3), abs(walk[2].g3))
+    assert brackets._bracket_pairs(walk) == []
+    found, _ = brackets.polish_walk(p, walk, system.fresh(), tol=TOLERANCE, max_iter=40)
     assert np.allclose(sorted(set(np.round(_hz(found), 3))), CLUSTER_HZ[1:], atol=1e-3)
     # a walk without a dip costs the polish nothing beyond its pairs' Newtons
     plain = [held(22.0), held(23.0), held(24.5)]
-    assert solve._dip_pairs(solve._Family(p, system.fresh()), plain) == []
+    assert brackets._dip_pairs(continuation.Family(p, system.fresh()), plain) == []

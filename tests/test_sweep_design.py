@@ -27,7 +27,7 @@ from samara_mj.core import units
 from samara_mj.core.config import config_value
 from samara_mj.core.status import Status
 from samara_mj.steady import steady_state
-from samara_mj.steady.solve import TOLERANCE
+from samara_mj.steady.result import TOLERANCE
 from samara_mj.studies.design import design, design_by_matrix, lift_capacity, torque_free_lift
 from samara_mj.studies.design.common import Targets, base_params
 from samara_mj.studies.figures import FIGURES

@@ -16,7 +16,6 @@ from samara_mj.core.progress import note
 from samara_mj.core.signals import STOP_SIGNALS
 from samara_mj.core.threads import one_thread
 from samara_mj.steady import paper
-from samara_mj.steady.solve import release_helper
 
 #: seconds to wait for a Dask scheduler and its first worker
 DASK_TIMEOUT = 20.0
@@ -29,10 +28,8 @@ def default_workers() -> int:
 
 def _mp_context():
     """fork where it is safe (Linux, no other threads: cheap, inherits the compiled kernels),
-    else spawn. The steady search's idle helper thread is ended first (the next search starts
-    it again), so that a process that has solved before still forks."""
+    else spawn."""
     methods = multiprocessing.get_all_start_methods()
-    release_helper()
     if sys.platform.startswith("linux") and "fork" in methods and threading.active_count() == 1:
         return multiprocessing.get_context("fork")
     return multiprocessing.get_context("spawn")
