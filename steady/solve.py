@@ -13,8 +13,8 @@ Cold solve: the branch search, in three steps, each a module of its own.
    round-off by the full 11-unknown Newton (:mod:`samara_mj.steady.brackets`).
 
 Each walk and each walk's polish starts its in-flow afresh, so the search's result does not depend
-on what ran before it. (Sharing its parts with a second thread was measured at 0.9-1.1 times the
-one-thread search on the built-ins: benchmarks/steady.py prints the line.)
+on what ran before it. (Sharing its parts with a second thread gains less than a thread's code
+would have to pay for: benchmarks/steady.py measures it against one thread.)
 
 A root counts as a solution only with all four cords taut, positive spin and the residual at the
 tolerance (:func:`samara_mj.steady.result.invalid`). The caller

@@ -199,7 +199,7 @@ def run() -> NoReturn:
     of a ~1 s command. Once main() has returned, the exit handlers have run and both streams are
     flushed, nothing is left to keep, so the process ends there; while another thread that the
     interpreter waits for (not a daemon) still runs it exits the usual way, which waits for it.
-    (A daemon, such as the idle helper of the steady solver's search, would be left either way.)
+    (A daemon thread would be left either way.)
     """
     try:
         code = main(process=True)
