@@ -36,7 +36,6 @@ def doc_snippet() -> str:
 @pytest.mark.parametrize("name", TABLE1)
 def test_saved_mjcf_has_the_drops_time_step_and_draws_everything(name):
     m = mujoco.MjModel.from_xml_path(str(REPO / "mjcf" / f"{name}.xml"))
-    assert M.MJCF_TIMESTEP == DEFAULT_DT                       # the constant model.py writes
     assert m.opt.timestep == DEFAULT_DT and m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     # cords: explicit, finite, positive widths and one colour each
     assert np.all(np.isfinite(m.tendon_width)) and np.all(m.tendon_width > 0)
@@ -96,7 +95,7 @@ def test_the_builder_keeps_its_own_default_time_step():
     """Simulations pass their time step; the builder's default stays the studies' 1e-4 s."""
     p = params("model-5lb")
     assert M.build_model(p).opt.timestep == 1e-4
-    assert mujoco.MjModel.from_xml_string(M.mjcf_xml(p)).opt.timestep == M.MJCF_TIMESTEP
+    assert mujoco.MjModel.from_xml_string(M.mjcf_xml(p)).opt.timestep == DEFAULT_DT
     assert mujoco.MjModel.from_xml_string(M.mjcf_xml(p, timestep=5e-5)).opt.timestep == 5e-5
 
 

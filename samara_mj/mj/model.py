@@ -30,22 +30,23 @@ cords rather than of the integrator.
 Options: gravity ``(0, 0, -g)``, contacts disabled, air density and viscosity 0 (the aerodynamics
 is added by the caller through ``mujoco.set_mjcb_passive``, adding to ``qfrc_passive``).
 
-Integrator and time step (measured by ``benchmarks/cord_frequency.py``): the stiffest cord mode
-of the Table-1 built-ins lies at 0.79-1.30 kHz (model-1.5lb highest), so ``omega dt`` is 0.50-0.82
-at the builder's default ``dt = 1e-4`` s, well inside RK4's stability limit (2.83). The MJCF
-written for users (:func:`mjcf_xml`, ``mjcf/*.xml``, ``samara mjcf``) carries the drop's time step
-instead, :data:`MJCF_TIMESTEP` = 2e-4 s (``omega dt`` 1.0-1.6, still inside the limit), so a model
-loaded from the file and stepped as it is behaves as ``samara drop`` does. RK4 is the default
-because it is 4th order for the rigid-body rotation that the steady state is made of: over 1 s of
-a wobbling, 10 Hz spinning pair with vibrating cords, the angular momentum changes by 3e-8
+Integrator and time step (measured by ``benchmarks/cord_frequency.py``): the stiffest cord mode of
+the Table-1 built-ins lies at 0.79-1.30 kHz (model-1.5lb highest), so ``omega dt`` is 0.50-0.82 at
+the builder's default ``dt = 1e-4`` s, well inside RK4's stability limit (2.83). The MJCF written
+for users (:func:`mjcf_xml`, ``mjcf/*.xml``, ``samara mjcf``) carries the drop's time step instead,
+``samara_mj.core.choices.DROP_DT`` = 2e-4 s (``omega dt`` 1.0-1.6, still inside the limit), so a
+model loaded from the file and stepped as it is behaves as ``samara drop`` does. RK4 is the default
+because it is 4th order for the rigid-body rotation that the steady state is made of: over 1 s of a
+wobbling, 10 Hz spinning pair with vibrating cords, the angular momentum changes by 3e-8
 (model-5lb) and 1.3e-7 (model-1.5lb) at dt = 1e-4, against 4.5e-4 and 5e-5 with the semi-implicit
-Euler or implicitfast integrators (1st order; nearly the same here, as nothing in the model
-depends on velocity). RK4's price is a small numerical damping of the stiff cord modes (damping
-ratio 2.4e-3 for model-1.5lb's 1.3 kHz mode at dt = 1e-4, 8e-4 for model-5lb's 1.05 kHz mode;
-with ``model.cord_damping_ratio = 0`` this is the only damping of those modes), which is what its
-energy drift of 4e-5 (model-5lb) to 7e-3 (model-1.5lb) per second in that run is; at dt = 5e-5 the drift is 2e-6 and 3e-4. RK4 evaluates the forces, and
-the passive callback, four times per step; bare stepping runs ~1e5 steps/s, 10x real time at
-1e-4 s. Halve the step for energy-exact studies of cord vibration.
+Euler or implicitfast integrators (1st order; nearly the same here, as nothing in the model depends
+on velocity). RK4's price is a small numerical damping of the stiff cord modes (damping ratio
+2.4e-3 for model-1.5lb's 1.3 kHz mode at dt = 1e-4, 8e-4 for model-5lb's 1.05 kHz mode; with
+``model.cord_damping_ratio = 0`` this is the only damping of those modes), which is what its energy
+drift of 4e-5 (model-5lb) to 7e-3 (model-1.5lb) per second in that run is; at dt = 5e-5 the drift
+is 2e-6 and 3e-4. RK4 evaluates the forces, and the passive callback, four times per step; bare
+stepping runs ~1e5 steps/s, 10x real time at 1e-4 s. Halve the step for energy-exact studies of
+cord vibration.
 
 Free-joint state convention (MuJoCo; checked by ``tests/test_model.py``):
 ``qpos = (position of the body frame origin, world, m (3); orientation quaternion w, x, y, z of
@@ -62,6 +63,7 @@ import mujoco
 import numpy as np
 
 from samara_mj.core import geometry
+from samara_mj.core.choices import DROP_DT
 from samara_mj.core.config import ConfigError, load_params
 from samara_mj.core.params import Params
 
@@ -83,9 +85,6 @@ _INTEGRATORS = {
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
 }
 
-#: the time step written into the MJCF files, s: the drop's default (samara_mj.sim.drop.DEFAULT_DT,
-#: not imported: the model layer does not depend on the simulation layer; a test checks they agree)
-MJCF_TIMESTEP = 2e-4
 #: geom/skin group of everything that is only drawn (MuJoCo's viewer shows groups 0-2)
 VISUAL_GROUP = 1
 WING_SKIN = "wing"
@@ -297,10 +296,10 @@ def build_model(params: Params, **kw) -> mujoco.MjModel:
 def mjcf_xml(params: Params, **kw) -> str:
     """The MJCF text of the model of `params`; keywords as :func:`build_spec`.
 
-    Numbers carry MuJoCo's XML-writer precision (6 significant digits). The time step is
-    :data:`MJCF_TIMESTEP` (the drop's) unless `timestep` is given.
+    Numbers carry MuJoCo's XML-writer precision (6 significant digits). The time step is the
+    drop's, ``samara_mj.core.choices.DROP_DT`` (s), unless `timestep` is given.
     """
-    kw.setdefault("timestep", MJCF_TIMESTEP)
+    kw.setdefault("timestep", DROP_DT)
     spec = build_spec(params, **kw)
     _compile(spec, params)  # raise on an invalid model here rather than in the viewer
     return spec.to_xml()
