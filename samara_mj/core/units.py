@@ -1,8 +1,10 @@
 """The one place where the paper's units meet SI.
 
 The paper (and therefore the configuration files, the command line and the reports) speaks in
-pound-mass, inches, lb·in^2, ft/s, Hz and degrees; every engine works in SI and radians. Every
-conversion in the project goes through the functions below, so a wrong factor can only live here.
+pound-mass, inches, lb·in^2, ft/s, Hz, degrees and percent; every engine works in SI, radians and
+fractions. Every conversion in the project goes through the functions below (compiled kernels,
+which cannot call them, read the constants: numba takes a module's float as a fixed number), so a
+wrong factor can only live here.
 
 All constants are exact by definition (international yard and pound, 1959; standard gravity for the
 pound-force), except where they are derived from those by exact arithmetic. Each function takes a
@@ -43,6 +45,8 @@ KNOT = 1852.0 / 3600.0
 HZ = 2.0 * math.pi
 #: 1 deg in rad.
 DEG = math.pi / 180.0
+#: 100 % in the fraction it stands for.
+PERCENT = 100.0
 
 
 def _scale(x: ArrayLike, k: float) -> float | np.ndarray:
@@ -152,6 +156,17 @@ def rad_to_deg(x: ArrayLike) -> float | np.ndarray:
     return _unscale(x, DEG)
 
 
+# --- fractions ---------------------------------------------------------------------------------
+def pct_to_fraction(x: ArrayLike) -> float | np.ndarray:
+    """Share, % -> fraction (e.g. the tip-mass c.g., % chord -> fraction of the chord)."""
+    return _unscale(x, PERCENT)
+
+
+def fraction_to_pct(x: ArrayLike) -> float | np.ndarray:
+    """Share, fraction -> %."""
+    return _scale(x, PERCENT)
+
+
 # --- inertia ----------------------------------------------------------------------------------
 def lb_in2_to_kg_m2(x: ArrayLike) -> float | np.ndarray:
     """Moment of inertia, lbm in^2 (the paper's "lb·in.^2") -> kg m^2."""
@@ -206,11 +221,12 @@ def n_m_to_lbf_ft(x: ArrayLike) -> float | np.ndarray:
 
 __all__ = [
     "LBM", "INCH", "FOOT", "STANDARD_GRAVITY", "LBF", "SLUG", "SLUG_PER_FT3", "LB_IN2",
-    "LBF_PER_FT", "KNOT", "HZ", "DEG",
+    "LBF_PER_FT", "KNOT", "HZ", "DEG", "PERCENT",
     "lbm_to_kg", "kg_to_lbm", "slug_to_kg", "kg_to_slug",
     "in_to_m", "m_to_in", "ft_to_m", "m_to_ft",
     "ft_s_to_m_s", "m_s_to_ft_s", "kt_to_m_s", "ft_s2_to_m_s2", "m_s2_to_ft_s2",
     "hz_to_rad_s", "rad_s_to_hz", "deg_to_rad", "rad_to_deg",
+    "pct_to_fraction", "fraction_to_pct",
     "lb_in2_to_kg_m2", "kg_m2_to_lb_in2",
     "lbf_to_n", "n_to_lbf", "lbf_per_ft_to_n_per_m", "n_per_m_to_lbf_per_ft",
     "slug_ft3_to_kg_m3", "kg_m3_to_slug_ft3",

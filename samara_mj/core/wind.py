@@ -38,6 +38,7 @@ import numpy as np
 
 from . import units
 from .layout import slots
+from .units import FOOT
 
 #: height of the reference wind speed and of the turbulence severity W20, m (20 ft)
 REF_HEIGHT = units.ft_to_m(20.0)
@@ -85,17 +86,16 @@ def wind_row(*, speed: float = 0.0, direction: float = 0.0, shear: float = 0.0,
 @numba.njit(cache=True, error_model="numpy")
 def dryden_scales(h, w20):
     """(sigma_u, sigma_v, sigma_w) m/s and (L_u, L_v, L_w) m of the turbulence at height h, m,
-    for severity w20, m/s (see the module's text)."""
-    ft = 0.3048
-    hf = min(max(h / ft, 10.0), 1000.0)
+    for severity w20, m/s (see the module's text; its forms take heights in ft, of FOOT m)."""
+    hf = min(max(h / FOOT, 10.0), 1000.0)
     d = 0.177 + 0.000823 * hf
     sig_w = 0.1 * w20
     sig_u = sig_w / d ** 0.4
-    l_w = hf * ft
-    l_u = hf / d ** 1.2 * ft
-    above = h / ft
+    l_w = hf * FOOT
+    l_u = hf / d ** 1.2 * FOOT
+    above = h / FOOT
     if above > 1000.0:
-        top = 1750.0 * ft
+        top = 1750.0 * FOOT
         f = min((above - 1000.0) / 1000.0, 1.0)
         l_w = l_w + f * (top - l_w)
         l_u = l_u + f * (top - l_u)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from samara_mj.core import units
 from samara_mj.core.lunar import lunar_state
 from samara_mj.core.params import Params
 from samara_mj.sim.drop import DropOptions, DropResult, run_drop
@@ -37,22 +38,26 @@ class ScanPattern:
     spot_speed_at: tuple
 
 
+#: the altitudes of a scan pattern's circles, m (100, 300 and 1000 ft)
+SCAN_ALTITUDES = tuple(float(h) for h in units.ft_to_m((100.0, 300.0, 1000.0)))
+
+
 def scan_pattern(p: Params, steady, *, cant: float = 0.0,
-                 altitudes=(30.48, 91.44, 304.8)) -> ScanPattern:
+                 altitudes=SCAN_ALTITUDES) -> ScanPattern:
     """Scan pattern of a steady state for a boresight down the centerbody axis, canted by `cant`
-    (rad, about x1 toward +y1); altitudes in m (default 100, 300, 1000 ft)."""
+    (rad, about x1 toward +y1); altitudes in m (default SCAN_ALTITUDES)."""
     x1, R1, _, _, x2, *_ = lunar_state(np.ascontiguousarray(steady.q), p.body_mass, p.tip_mass)
     axis = -(math.cos(cant) * R1[:, 2] + math.sin(cant) * R1[:, 1])
     half = math.acos(max(-1.0, min(1.0, -axis[2])))
     cg = (p.tip_mass / p.total_mass) * x2
     centre = cg + np.array([steady.q[9], steady.q[10], 0.0])  # centre of rotation
-    hz = steady.spin_rate / (2 * math.pi)
+    hz = units.rad_s_to_hz(steady.spin_rate)
     radii, speeds = [], []
     for h in altitudes:
         ground = x1 + (h / -axis[2]) * axis if axis[2] < 0 else None
         r = math.inf if ground is None else float(np.hypot(*(ground - centre)[0:2]))
         radii.append((h, r))
-        speeds.append((h, 2 * math.pi * r * hz))
+        speeds.append((h, 2 * math.pi * r * hz))  # a circumference each revolution
     return ScanPattern(steady.sink_rate / hz, hz, half, cant, tuple(radii), tuple(speeds))
 
 
@@ -127,5 +132,5 @@ def compare(p: Params, options: DropOptions = DropOptions(), *, recorder=None, p
     return Comparison(p.name, paper, mujoco_, transient, diffs, validation, scan)
 
 
-__all__ = ["Comparison", "QUANTITIES", "ScanPattern", "compare", "relative_differences",
+__all__ = ["Comparison", "QUANTITIES", "SCAN_ALTITUDES", "ScanPattern", "compare", "relative_differences",
            "scan_pattern", "validate_steady"]
