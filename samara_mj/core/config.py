@@ -206,7 +206,7 @@ _SCHEMA: tuple[_Key, ...] = (
          check="nonneg", field="cord_damping_ratio"),
     _Key("model", "strips", "int", "", default=24,
          reason="spanwise strips of the strip theory (converged to 0.1 % in sink and spin:"
-                " docs/design.md)", check="strips", field="strips"),
+                " docs/model.md, section 6)", check="strips", field="strips"),
     # air
     _Key("air", "density_slug_ft3", "number", "slug/ft^3", default=0.0023769,
          reason="sea-level standard atmosphere (the paper gives none)", check="positive",
