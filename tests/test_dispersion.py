@@ -14,6 +14,7 @@ import pytest
 from samara_mj.cli import main
 from samara_mj.core import units
 from samara_mj.core.config import config_value
+from samara_mj.core.status import Status
 from samara_mj.core.wind import SEVERITY, W, air_at, dryden_scales, wind_row
 from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.sim.scenarios import Carrier, uniform_direction, uniform_rotation
@@ -182,7 +183,8 @@ def test_a_zero_spread_study_is_the_nominal_drop_in_every_sample():
     for r in result.results:
         assert r.values == result.results[0].values
         assert (r.status, r.reason, r.sim_time, r.max_tension) == (
-            str(nominal.status), nominal.reason, nominal.sim_time, nominal.max_tension)
+            nominal.status, nominal.reason, nominal.sim_time, nominal.max_tension)
+        assert isinstance(r.status, Status)
 
 
 def test_a_sample_carries_its_revolutions_and_its_last_cone_as_its_drop_counts_them(tmp_path):
@@ -280,6 +282,22 @@ def test_the_fast_path_agrees_with_drops_on_the_samples_both_ran():
     assert a.sink <= 5e-3 and a.spin <= 5e-3 and a.cone <= math.radians(0.3)
     sinks = np.array([r.sink_rate for r in result.results])
     assert sinks.std() > 0.0  # the tip mass moves the sink
+
+
+def test_a_samples_status_is_the_solves_and_its_row_writes_the_word():
+    # the steady path: converged samples carry the solve's Status, an invalid configuration
+    # (a negative span) ERROR; the CSV row and the Parquet table get the plain word
+    study = ds.Study(params("model-5lb"), varies=(ds.parse_vary("wing.span_in=uniform:-2:8"),),
+                     n=4, seed=0)
+    result = ds.run_study(study, method="steady", check=0, progress=False)
+    by_reason = {r.reason: r for r in result.results}
+    assert set(by_reason) == {"", "invalid"}
+    assert by_reason[""].status is Status.CONVERGED
+    assert by_reason["invalid"].status is Status.ERROR and "span_in" in by_reason["invalid"].message
+    statuses = [row["status"] for row in ds_write.rows(result)]
+    assert sorted(set(statuses)) == ["converged", "error"]
+    assert all(type(x) is str for x in statuses)
+    assert ",error,invalid," in ds_write.csv_text(result)
 
 
 def test_the_fast_path_refuses_a_study_that_varies_the_release():

@@ -44,7 +44,8 @@ class SampleResult:
     """One sample's outcome (SI).
 
     reached : lunar rotation reached (method "drop"), or a converged, stable steady state
-    (method "steady"). reason : why not, one word ("" when reached): tumble, wobble, settling,
+    (method "steady"). status : the drop's or the steady solve's Status (ERROR for a sample
+    whose configuration is invalid); message : its line. reason : why not, one word ("" when reached): tumble, wobble, settling,
     ground, diverged, invalid (the sample's configuration), no_state, unstable. time_to_steady
     s, altitude_lost m (release to lunar rotation, or to the end), sink_rate m/s, spin_rate rad/s,
     cone_angle rad (whole-revolution means at lunar rotation; the steady state on the fast path),
@@ -57,7 +58,7 @@ class SampleResult:
     index: int
     values: Mapping[str, float]
     reached: bool
-    status: str
+    status: Status
     reason: str
     message: str
     time_to_steady: float | None = None
@@ -126,7 +127,7 @@ def _stopped(err: BaseException, partial: DispersionResult) -> BaseException:
 def from_drop(sample: Sample, r: DropResult) -> SampleResult:
     """A sample's result from its drop."""
     return SampleResult(
-        index=sample.index, values=dict(sample.values), reached=r.converged, status=str(r.status),
+        index=sample.index, values=dict(sample.values), reached=r.converged, status=r.status,
         reason=r.reason, message=r.message, time_to_steady=r.time_to_steady,
         altitude_lost=r.altitude_lost if r.converged else None, sink_rate=r.sink_rate, spin_rate=r.spin_rate,
         cone_angle=r.cone_angle, drift=r.drift_velocity if r.converged else None,
@@ -136,7 +137,7 @@ def from_drop(sample: Sample, r: DropResult) -> SampleResult:
 
 def _invalid(sample: Sample) -> SampleResult:
     return SampleResult(index=sample.index, values=dict(sample.values), reached=False,
-                        status=str(Status.ERROR), reason="invalid", message=sample.error)
+                        status=Status.ERROR, reason="invalid", message=sample.error)
 
 
 def run_cases(cases: Sequence[DropCase]) -> list[DropResult]:
@@ -263,7 +264,7 @@ def _steady(study: Study, plan: list[Sample], with_stability: bool,
             reached = bool(r.converged and (stable is None or stable))
             reason = "" if reached else ("unstable" if r.converged else "no_state")
             out.append(SampleResult(
-                index=s.index, values=dict(s.values), reached=reached, status=str(r.status),
+                index=s.index, values=dict(s.values), reached=reached, status=r.status,
                 reason=reason, message=r.message,
                 sink_rate=r.sink_rate if r.converged else None,
                 spin_rate=r.spin_rate if r.converged else None,

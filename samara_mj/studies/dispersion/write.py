@@ -35,7 +35,7 @@ def row(r: SampleResult, keys: list[str], budget: float | None) -> dict[str, Any
         d[k] = float(r.values[k])
     d["reached"] = bool(r.reached)
     d["within_budget"] = r.within(budget)
-    d["status"] = r.status
+    d["status"] = r.status.value
     d["reason"] = r.reason
     for name in OUTPUTS:
         col, conv = UNITS[name]
