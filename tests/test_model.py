@@ -1,7 +1,8 @@
 """Tests of the MuJoCo model builder (samara_mj.mj.model): parameters, conventions, conservation laws,
-cord stiffness and the saved MJCF."""
+cord stiffness and the saved MJCF (the model files and their scenes)."""
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import mujoco
@@ -13,6 +14,8 @@ from samara_mj.core.config import load_params
 from samara_mj.core.params import Params
 from samara_mj.mj import model as M
 from samara_mj.mj import state as MS
+
+from .conftest import steady
 
 LBM = 0.45359237  # kg
 IN = 0.0254  # m
@@ -398,8 +401,16 @@ def test_steps_without_warnings():
 # --------------------------------------------------------------------------- saved MJCF
 
 
-def test_saved_mjcf_is_current():
+def mjcf_generator():
+    """mjcf/generate.py, the writer of mjcf/ (the models and their scenes), as a module."""
+    spec = importlib.util.spec_from_file_location("mjcf_generate", REPO / "mjcf" / "generate.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
+
+def test_saved_mjcf_is_current():
+    G = mjcf_generator()
     for name in M.MJCF_BUILTINS:
         path = REPO / "mjcf" / f"{name}.xml"
         assert path.exists(), f"{path} missing: run python -m samara_mj.mj.model"
@@ -413,3 +424,18 @@ def test_saved_mjcf_is_current():
         np.testing.assert_allclose(mf.body_inertia, mb.body_inertia, rtol=1e-5)
         np.testing.assert_allclose(mf.tendon_stiffness, mb.tendon_stiffness, rtol=1e-5)
         np.testing.assert_allclose(mf.tendon_lengthspring, mb.tendon_lengthspring, rtol=1e-5)
+        # the scene: the text as the generator writes it around the keyframe the file holds ...
+        scene = REPO / "mjcf" / M.scene_file(name)
+        assert scene.exists(), f"{scene} missing: run python mjcf/generate.py"
+        ms = mujoco.MjModel.from_xml_path(str(scene))
+        key_qpos, key_qvel = ms.key_qpos[0].copy(), ms.key_qvel[0].copy()
+        assert scene.read_text() == M.scene_xml(p, key_qpos, key_qvel, note=G.note(p)), \
+            f"{scene} is stale: run python mjcf/generate.py"
+        # ... and that keyframe is the state of today's steady solution; its last digits move
+        # with the rounding (a warm solve from a start 1e-7 away lands within 1e-11 in qpos, m
+        # and quaternion, and 5e-9 in qvel, m/s and rad/s), hence 10x that, not bit equality
+        qpos, qvel = G.lunar_keyframe(p, steady(name, method=G.METHOD).q)
+        np.testing.assert_allclose(key_qpos, qpos, rtol=0, atol=1e-10,
+                                   err_msg=f"{scene} is stale: run python mjcf/generate.py")
+        np.testing.assert_allclose(key_qvel, qvel, rtol=0, atol=5e-8,
+                                   err_msg=f"{scene} is stale: run python mjcf/generate.py")

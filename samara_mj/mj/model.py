@@ -56,6 +56,7 @@ origin is the c.m.
 """
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -319,6 +320,115 @@ def mjcf_summary(params: Params, xml: str) -> dict:
             "body_mass_kg": float(model.body_mass[1]), "tip_mass_kg": float(model.body_mass[2]),
             "cords": [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TENDON, i)
                       for i in range(model.ntendon)]}
+
+
+# ----------------------------------------------------------------------------- scene files
+
+#: a scene file is ``<name>-scene.xml`` beside ``<name>.xml``, which it includes (MuJoCo
+#: Menagerie's pair of a model file for programs and a scene file for the viewer)
+SCENE_SUFFIX = "-scene"
+#: the scene's keyframe: steady lunar rotation of the configuration
+LUNAR_KEY = "lunar"
+#: the scene's camera and light that follow the vehicle: mode ``trackcom`` in the world body keeps
+#: them at a fixed offset from the centre of mass of the whole model (both bodies), their
+#: orientation fixed in the world, however far the vehicle falls
+CHASE_CAMERA = "chase"
+CHASE_LIGHT = "chase_light"
+#: the chase camera's offset from the centre of mass, in extents (``statistic/extent``: the wing's
+#: diameter, 2 (root_y + span)): behind (-y) and above (+z), looking at the centre of mass
+CHASE_CAMERA_OFFSET = (0.0, -1.5, 0.75)
+#: the chase light's offset from the centre of mass, in extents: straight above, shining down
+CHASE_LIGHT_OFFSET = (0.0, 0.0, 4.0)
+#: the ground plane's name (z = 0: the ground of a drop, whose release is at altitude above it)
+GROUND = "ground"
+
+_SKY_TOP, _SKY_HORIZON = (0.35, 0.55, 0.85), (0.85, 0.9, 0.97)
+_GROUND_RGB1, _GROUND_RGB2 = (0.36, 0.45, 0.3), (0.3, 0.38, 0.25)
+
+_SCENE = """<mujoco model="samara {name} scene">
+  <!-- {comment} -->
+  <include file="{model_file}"/>
+
+  <visual>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
+  </visual>
+
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="{sky_top}" rgb2="{sky_horizon}" width="512" height="3072"/>
+    <texture name="{ground}" type="2d" builtin="checker" rgb1="{ground1}" rgb2="{ground2}" width="300" height="300"/>
+    <material name="{ground}" texture="{ground}" texuniform="true" texrepeat="10 10"/>
+  </asset>
+
+  <worldbody>
+    <geom name="{ground}" type="plane" size="0 0 1" material="{ground}" contype="0" conaffinity="0" group="{group}"/>
+    <light name="{light}" mode="trackcom" pos="{light_pos}" dir="0 0 -1" cutoff="45" diffuse="0.6 0.6 0.6" specular="0.2 0.2 0.2"/>
+    <camera name="{camera}" mode="trackcom" pos="{camera_pos}" xyaxes="{camera_xyaxes}"/>
+  </worldbody>
+
+  <keyframe>
+    <key name="{key}" qpos="{qpos}" qvel="{qvel}"/>
+  </keyframe>
+</mujoco>
+"""
+
+
+def _g(values) -> str:
+    """Numbers as MuJoCo's XML writer prints them (6 significant digits)."""
+    return " ".join(f"{float(v) + 0.0:.6g}" for v in values)  # + 0.0: no "-0"
+
+
+def _exact(values) -> str:
+    """Numbers that read back to the same double (Python's shortest round-trip repr)."""
+    return " ".join(repr(float(v)) for v in values)
+
+
+def scene_xml(params: Params, qpos, qvel, *, model_file: str | None = None,
+              note: str = "steady lunar rotation") -> str:
+    """The MJCF text of the scene of `params`: an ``<include>`` of its model file, a sky box, a
+    ground plane at z = 0, a light and a camera in mode ``trackcom`` (:data:`CHASE_LIGHT`,
+    :data:`CHASE_CAMERA`) and the keyframe :data:`LUNAR_KEY` with `qpos` (14,) and `qvel` (12,)
+    (MuJoCo's free-joint convention, the module docstring), written to the last bit.
+
+    model_file : the model file's name, relative to the scene file's folder (default
+    ``<name>.xml``). note : what the file's opening comment says of the keyframe.
+    A trackcom camera or light keeps the offset it has from the centre of mass at the model's
+    initial pose (both bodies as built, the centerbody at the origin); the positions written
+    are that centre of mass plus the chase offsets, so that the camera looks at it.
+    """
+    qpos = np.asarray(qpos, dtype=float).reshape(-1)
+    qvel = np.asarray(qvel, dtype=float).reshape(-1)
+    model = build_model(params)
+    if qpos.shape != (model.nq,) or qvel.shape != (model.nv,):
+        raise ValueError(f"keyframe: expected qpos ({model.nq},) and qvel ({model.nv},), got "
+                         f"{qpos.shape} and {qvel.shape}")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    com0 = data.subtree_com[0].copy()
+    extent = float(model.stat.extent)
+    cam = np.asarray(CHASE_CAMERA_OFFSET) * extent
+    # camera axes: x horizontal, y up in the image, looking along -z (toward the centre of mass)
+    back = cam / np.linalg.norm(cam)
+    x_axis = np.array([1.0, 0.0, 0.0])
+    y_axis = np.cross(back, x_axis)
+    model_file = model_file or f"{params.name}.xml"
+    comment = (f"{model_file} is the model (bodies, cords, options); this scene adds a sky, the "
+               f"ground (z = 0), a light and a camera that follow the vehicle, and the keyframe "
+               f'"{LUNAR_KEY}": {note}')
+    if "--" in comment or comment.endswith("-"):
+        raise ValueError(f"an XML comment cannot hold '--' or end with '-': {comment!r}")
+    return _SCENE.format(
+        name=params.name, model_file=model_file, key=LUNAR_KEY,
+        comment="\n       ".join(textwrap.wrap(comment, width=88, break_on_hyphens=False)),
+        sky_top=_g(_SKY_TOP), sky_horizon=_g(_SKY_HORIZON), ground=GROUND,
+        ground1=_g(_GROUND_RGB1), ground2=_g(_GROUND_RGB2), group=0, light=CHASE_LIGHT,
+        light_pos=_g(com0 + np.asarray(CHASE_LIGHT_OFFSET) * extent), camera=CHASE_CAMERA,
+        camera_pos=_g(com0 + cam), camera_xyaxes=_g(np.concatenate([x_axis, y_axis])),
+        qpos=_exact(qpos), qvel=_exact(qvel))
+
+
+def scene_file(name: str) -> str:
+    """The scene file's name of configuration `name` (``<name>-scene.xml``)."""
+    return f"{name}{SCENE_SUFFIX}.xml"
 
 
 def write_builtin_mjcf(outdir: str | Path = "mjcf") -> list[Path]:
