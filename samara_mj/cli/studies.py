@@ -12,7 +12,7 @@ from pathlib import Path
 from samara_mj.core.config import ConfigError
 from samara_mj.core.files import OutputRefused, check_folder, check_room
 from samara_mj.studies.design import design, design_by_matrix
-from samara_mj.studies.design.common import VARIABLES
+from samara_mj.studies.design.variables import KEYS
 from samara_mj.studies.figures import figures
 from samara_mj.studies.report import steady_dict
 from samara_mj.studies.sweep import sweep, to_dict, write_all
@@ -147,9 +147,9 @@ def _pairs(items, flag: str, *, ranged: bool) -> dict:
         key = key.strip()
         if key and "." not in key:
             key = f"wing.{key}"
-        if not eq or key not in VARIABLES:
+        if not eq or key not in KEYS:
             raise BadInput(f"{flag} {shown(item, 60)!r}: expected KEY={'LO:HI' if ranged else 'VALUE'}"
-                           f" with KEY one of {', '.join(VARIABLES)}")
+                           f" with KEY one of {', '.join(KEYS)}")
         texts = value.partition(":")[::2] if ranged else (value,)
         try:
             numbers = tuple(float(t) for t in texts)
@@ -281,7 +281,7 @@ def cmd_design(args) -> int:
 def _agreement(a, b) -> float | None:
     if not (a.converged and b.converged):
         return None
-    return max(abs(a.wing[k] / b.wing[k] - 1.0) for k in VARIABLES)
+    return max(abs(a.wing[k] / b.wing[k] - 1.0) for k in KEYS)
 
 
 def cmd_figures(args) -> int:

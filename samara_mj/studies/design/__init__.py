@@ -4,11 +4,11 @@ Newton over the steady solver (:mod:`.newton`) or the paper's matrices of soluti
 from __future__ import annotations
 
 from .capacity import Capacity, lift_capacity, torque_free_lift
-from .common import (CONE_ATOL_DEG, DEFAULT_BOUNDS, SINK_SPIN_RTOL, VARIABLES, DesignResult,
-                     Targets, meets)
+from .common import CONE_ATOL_DEG, SINK_SPIN_RTOL, DesignResult, Targets, meets
 from .matrix import design_by_matrix
 from .newton import design
+from .variables import DEFAULT_BOUNDS, KEYS, VARIABLES, Variable, Wing
 
-__all__ = ["CONE_ATOL_DEG", "Capacity", "DEFAULT_BOUNDS", "DesignResult", "SINK_SPIN_RTOL",
-           "Targets", "VARIABLES", "design", "design_by_matrix", "lift_capacity", "meets",
-           "torque_free_lift"]
+__all__ = ["CONE_ATOL_DEG", "Capacity", "DEFAULT_BOUNDS", "DesignResult", "KEYS", "SINK_SPIN_RTOL",
+           "Targets", "VARIABLES", "Variable", "Wing", "design", "design_by_matrix",
+           "lift_capacity", "meets", "torque_free_lift"]

@@ -1,7 +1,8 @@
-"""What both design approaches share: targets, the wing variables and their bounds, the steady
-solves of trial wings (on Params), the lift-capacity bound, and the result record.
+"""What both design approaches share: targets, the bounds and fixed values of the wing
+variables, the steady solves of trial wings (on Params), the lift-capacity bound, and the result
+record.
 
-The design finds ``wing.span_in``, ``wing.tip_mass_lbm`` and ``wing.tip_cg_pct_chord`` (any of
+The design finds the wing variables of :mod:`.variables` (span, tip mass, tip-mass c.g.; any of
 them may be held fixed or given tighter bounds) such that the steady lunar rotation a release
 reaches has the wanted sink, spin and cone. Internally the descent is SI; the wing variables stay
 in the configuration's units, the form a designer gives and reads them in, and every trial wing
@@ -18,22 +19,14 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from samara_mj.core import units
-from samara_mj.core.config import (WING_SOLUTION_KEYS, ConfigError, axis_label, config_value,
-                                   load_config, to_params, update_params)
+from samara_mj.core.config import (ConfigError, axis_label, config_value, load_config, to_params,
+                                   update_params)
 from samara_mj.core.params import Params
 from samara_mj.core.status import Status
 from samara_mj.steady import SteadyResult, steady_state
 
 from .capacity import Capacity, lift_capacity
-
-#: the three wing keys the design finds, in this order
-VARIABLES = WING_SOLUTION_KEYS
-#: bounds that keep the wing physical (config units)
-DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
-    "wing.span_in": (2.0, 40.0),
-    "wing.tip_mass_lbm": (0.005, 2.0),
-    "wing.tip_cg_pct_chord": (0.0, 100.0),
-}
+from .variables import DEFAULT_BOUNDS, KEYS, VARIABLES, Variable, Wing, distinct
 #: a design is accepted when the cold check meets the targets within these
 SINK_SPIN_RTOL = 0.005
 CONE_ATOL_DEG = 0.2
@@ -41,7 +34,6 @@ CONE_ATOL_DEG = 0.2
 CONE_SCALE_MIN_DEG = 5.0
 #: scaled miss of a trial wing with no lunar rotation
 FAILED_MISS = 1e3
-SPAN_UNIT, CG_UNIT = 2.0, 10.0  # scaling of the unknowns: 2 in, a factor e of tip mass, 10 %
 
 
 @dataclass(frozen=True)
@@ -108,39 +100,28 @@ class Space:
 
     @property
     def free(self) -> tuple[str, ...]:
-        return tuple(k for k in VARIABLES if k not in self.fixed)
+        """The keys of the free variables, in the order of KEYS."""
+        return tuple(k for k in KEYS if k not in self.fixed)
+
+    @property
+    def free_variables(self) -> tuple[Variable, ...]:
+        return tuple(v for v in VARIABLES if v.key not in self.fixed)
 
     def to_z(self, x: Mapping[str, float]) -> np.ndarray:
         """Scaled coordinates of the free variables."""
-        return np.array([_scale(k, x[k]) for k in self.free])
+        return np.array([v.scaled(x[v.key]) for v in self.free_variables])
 
     def to_x(self, z) -> dict[str, float]:
         """The whole wing (config units) from the free variables' scaled coordinates."""
         out = dict(self.fixed)
-        for k, v in zip(self.free, z):
-            out[k] = _unscale(k, float(v))
-        return {k: out[k] for k in VARIABLES}
+        for v, zz in zip(self.free_variables, z):
+            out[v.key] = v.unscaled(float(zz))
+        return {k: out[k] for k in KEYS}
 
     def z_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lo = np.array([_scale(k, self.bounds[k][0]) for k in self.free])
-        hi = np.array([_scale(k, self.bounds[k][1]) for k in self.free])
+        lo = np.array([v.scaled(self.bounds[v.key][0]) for v in self.free_variables])
+        hi = np.array([v.scaled(self.bounds[v.key][1]) for v in self.free_variables])
         return lo, hi
-
-
-def _scale(key: str, v: float) -> float:
-    if key == "wing.span_in":
-        return v / SPAN_UNIT
-    if key == "wing.tip_mass_lbm":
-        return math.log(v)
-    return v / CG_UNIT
-
-
-def _unscale(key: str, z: float) -> float:
-    if key == "wing.span_in":
-        return z * SPAN_UNIT
-    if key == "wing.tip_mass_lbm":
-        return math.exp(z)
-    return z * CG_UNIT
 
 
 def space(bounds=None, fixed: Mapping[str, float] | None = None) -> Space:
@@ -149,7 +130,7 @@ def space(bounds=None, fixed: Mapping[str, float] | None = None) -> Space:
     out = dict(DEFAULT_BOUNDS)
     for k, v in dict(bounds or {}).items():
         if k not in out:
-            raise ValueError(f"--bound {k}: not a design variable (one of {', '.join(VARIABLES)})")
+            raise ValueError(f"--bound {k}: not a design variable (one of {', '.join(KEYS)})")
         lo, hi = (float(v[0]), float(v[1]))
         dlo, dhi = DEFAULT_BOUNDS[k]
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -161,14 +142,14 @@ def space(bounds=None, fixed: Mapping[str, float] | None = None) -> Space:
     fix = {}
     for k, v in dict(fixed or {}).items():
         if k not in out:
-            raise ValueError(f"--fix {k}: not a design variable (one of {', '.join(VARIABLES)})")
+            raise ValueError(f"--fix {k}: not a design variable (one of {', '.join(KEYS)})")
         x = float(v)
         lo, hi = DEFAULT_BOUNDS[k]
         if not (math.isfinite(x) and lo <= x <= hi):
             raise ValueError(f"--fix {k}: must lie within [{lo:g}, {hi:g}] ({axis_label(k)}), "
                              f"got {x:g}")
         fix[k] = x
-    if len(fix) == len(VARIABLES):
+    if len(fix) == len(KEYS):
         raise ValueError("--fix: at least one of span, tip mass and tip c.g. must be free")
     return Space(out, fix)
 
@@ -178,8 +159,8 @@ def base_params(source, overrides: Sequence[str] = ()) -> Params:
     """Params of the configuration with a placeholder wing (10 in, 0.1 lbm, 25 %) where it has
     none: the centerbody, chord and air the design works with."""
     cfg = load_config(source, overrides, require_wing=False, fill_derived=False)
-    for k, v in zip(VARIABLES, (10.0, 0.1, 25.0)):
-        cfg["wing"].setdefault(k.partition(".")[2], v)
+    for v, x in zip(VARIABLES, (10.0, 0.1, 25.0)):
+        cfg["wing"].setdefault(v.name, x)
     return to_params(cfg, source=str(source))
 
 
@@ -207,7 +188,7 @@ class Evaluator:
         p = self.params(wing)
         if p is None:
             return None
-        z = np.array([_scale(k, wing[k]) for k in VARIABLES])
+        z = np.array([v.scaled(wing[v.key]) for v in VARIABLES])
         if cold:
             s = None
         elif isinstance(start, str):
@@ -381,7 +362,7 @@ def stable_fallback(ev: Evaluator, sp: Space, t: Targets, unstable: DesignResult
     stability boundary is bisected (BOUNDARY_STEPS); the stable end with the smallest scaled miss
     is the answer's ``nearest``, with its descent and misses."""
     u = unstable.unstable
-    zu = sp.to_z({k: (u[k.partition(".")[2]]) for k in VARIABLES})
+    zu = sp.to_z({v.key: u[v.name] for v in VARIABLES})
     ends = []
     for wing in list(pool)[:POOL_TRIES]:
         r = ev.solve(wing, cold=True)
@@ -425,7 +406,7 @@ def with_capacity(r: DesignResult, base: Params, sp: Space, capacity_lbf: float)
     (or of its nearest)."""
     wing = r.wing
     if wing is None and r.nearest is not None:
-        wing = {k: r.nearest[k.partition(".")[2]] for k in VARIABLES}
+        wing = {v.key: r.nearest[v.name] for v in VARIABLES}
     return dataclasses.replace(r, lift_capacity_lbf=capacity_lbf,
                                wing_lift_capacity_lbf=wing_capacity(base, r.targets, wing))
 
@@ -434,16 +415,15 @@ def pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: flo
          ) -> DesignResult:
     """The design with the smallest span; the other distinct ones become its alternatives."""
     order = sorted(found, key=lambda r: r.wing["wing.span_in"])
-    distinct: list[DesignResult] = []
+    apart: list[DesignResult] = []
     for r in order:
-        if all(max(abs(r.wing[k] / o.wing[k] - 1) if k != "wing.tip_cg_pct_chord" else
-                   abs(r.wing[k] - o.wing[k]) / 100 for k in VARIABLES) > 1e-4 for o in distinct):
-            distinct.append(r)
-    alts = tuple(nearest_dict(r.wing, r.achieved) for r in distinct[1:])
-    msg = distinct[0].message + (
+        if all(distinct(Wing.of(r.wing), Wing.of(o.wing)) for o in apart):
+            apart.append(r)
+    alts = tuple(nearest_dict(r.wing, r.achieved) for r in apart[1:])
+    msg = apart[0].message + (
         f"; {len(alts)} other wing(s) also give the targets (see alternatives): the smallest span "
         "is returned" if alts else "")
-    return dataclasses.replace(distinct[0], alternatives=alts, message=msg, iterations=iterations,
+    return dataclasses.replace(apart[0], alternatives=alts, message=msg, iterations=iterations,
                                steady_solves=solves, wall_s=time.perf_counter() - t0)
 
 

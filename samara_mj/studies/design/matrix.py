@@ -27,6 +27,7 @@ from .common import (CONE_ATOL_DEG, FAILED_MISS, POOL_TRIES, SINK_SPIN_RTOL, Des
                      Evaluator, Space, Targets, base_params, capacity_check, finish, meets,
                      nearest_dict, pick, scaled_miss, space, stable_fallback, with_capacity)
 from .newton import axis, candidates, matrix, matrix_ranges
+from .variables import KEYS
 
 #: points of the first matrix along span, tip mass, c.g.
 MATRIX = {"wing.span_in": 6, "wing.tip_mass_lbm": 5, "wing.tip_cg_pct_chord": 6}
@@ -37,24 +38,23 @@ LOCAL_CHUNK_POINTS = 32
 
 
 def _coords(sp: Space, wing) -> np.ndarray:
-    """(span, ln tip mass, c.g.) of the free variables: the interpolation's coordinates."""
-    return np.array([math.log(wing[k]) if k == "wing.tip_mass_lbm" else wing[k] for k in sp.free])
+    """The interpolation's coordinates of the free variables (span, ln tip mass, c.g.)."""
+    return np.array([v.coord(wing[v.key]) for v in sp.free_variables])
 
 
 def _wing(sp: Space, y) -> dict:
+    """The whole wing (config units) at interpolation coordinates y, inside the bounds."""
     w = dict(sp.fixed)
-    for k, v in zip(sp.free, y):
-        w[k] = math.exp(v) if k == "wing.tip_mass_lbm" else float(v)
-        lo, hi = sp.bounds[k]
-        w[k] = min(max(w[k], lo), hi)
-    return {k: w[k] for k in ("wing.span_in", "wing.tip_mass_lbm", "wing.tip_cg_pct_chord")}
+    for v, yy in zip(sp.free_variables, y):
+        lo, hi = sp.bounds[v.key]
+        w[v.key] = min(max(v.value(yy), lo), hi)
+    return {k: w[k] for k in KEYS}
 
 
 def _interpolated_root(res, sp: Space, axes, t: Targets, keep):
     """Root (interpolation coordinates) of the linearly interpolated scaled miss over the matrix,
     inside it, from its best points; None if nothing usable."""
-    coords = tuple(np.log(np.asarray(axes[k])) if k == "wing.tip_mass_lbm" else np.asarray(axes[k])
-                   for k in sp.free)
+    coords = tuple(v.coord(np.asarray(axes[v.key])) for v in sp.free_variables)
     grids = []
     for attr in ("sink_rate", "spin_rate", "cone_angle"):
         v = res.column(attr)
@@ -162,9 +162,8 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, levels, w
     if not firsts:
         return DesignResult(False, Status.FAILED, "no point of the matrix of solutions converged",
                             None, None, 1, ev.solves, time.perf_counter() - t0, **common)
-    cell = np.array([(math.log(axes[k][-1]) - math.log(axes[k][0])) / max(1, len(axes[k]) - 1)
-                     if k == "wing.tip_mass_lbm" else (axes[k][-1] - axes[k][0]) / max(1, len(axes[k]) - 1)
-                     for k in sp.free])
+    cell = np.array([(v.coord(float(axes[v.key][-1])) - v.coord(float(axes[v.key][0])))
+                     / max(1, len(axes[v.key]) - 1) for v in sp.free_variables])
     found, fallback, iterations = [], None, 0
     for i_best in firsts:
         ev.solved = []
@@ -226,13 +225,9 @@ def _refine(ev, source, overrides, method, t, sp, res, axes, i_best, cell, level
         level += 1
         centre = _coords(sp, est["wing"])
         local = {}
-        for k, c, w in zip(sp.free, centre, width):
-            lo, hi = sp.bounds[k]
-            if k == "wing.tip_mass_lbm":
-                local[k] = np.exp(np.linspace(max(math.log(lo), c - w), min(math.log(hi), c + w),
-                                              MATRIX_FINE))
-            else:
-                local[k] = np.linspace(max(lo, c - w), min(hi, c + w), MATRIX_FINE)
+        for v, c, w in zip(sp.free_variables, centre, width):
+            lo, hi = (v.coord(b) for b in sp.bounds[v.key])
+            local[v.key] = v.value(np.linspace(max(lo, c - w), min(hi, c + w), MATRIX_FINE))
         before = dict(est["wing"])
         loc = matrix(source, overrides, sp, local, method, workers=workers, progress=progress,
                      start=est["r"], chunk_points=LOCAL_CHUNK_POINTS)

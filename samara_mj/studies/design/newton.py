@@ -28,6 +28,7 @@ from samara_mj.studies.sweep import execute, plan
 from .common import (DesignResult, Evaluator, Space, Targets, base_params, capacity_check,
                      finish, nearest_dict, pick, scaled_miss, space, stable_fallback,
                      with_capacity)
+from .variables import BY_KEY
 
 #: the Newton stops when every scaled miss is below this (far inside the acceptance)
 MISS_TOL = 1e-6
@@ -44,7 +45,9 @@ THRUST_COEFFICIENTS = (0.6, 0.08)
 def matrix_ranges(p, t: Targets, sp: Space) -> dict[str, tuple[float, float]]:
     """Ranges of the matrices of the free variables: spans from an actuator disc at the target
     sink with thrust coefficients THRUST_COEFFICIENTS, tip mass MASS_FRACTIONS of the
-    centerbody, c.g. CG_RANGE; all clipped to the bounds."""
+    centerbody, c.g. CG_RANGE; all clipped to the bounds. Where the estimate of a geometric
+    variable lies outside its bounds, the end of the bounds it points to (a factor of 2); where
+    the range of the c.g. is too narrow inside them, all of its bounds."""
     spans = []
     for ct in THRUST_COEFFICIENTS:
         radius = math.sqrt(2.0 * p.weight / (p.air_density * math.pi * ct * t.sink * t.sink))
@@ -56,26 +59,23 @@ def matrix_ranges(p, t: Targets, sp: Space) -> dict[str, tuple[float, float]]:
         "wing.tip_cg_pct_chord": CG_RANGE,
     }
     out = {}
-    for k in sp.free:
-        a, b = wanted[k]
-        lo, hi = sp.bounds[k]
+    for v in sp.free_variables:
+        a, b = wanted[v.key]
+        lo, hi = sp.bounds[v.key]
         a, b = min(max(a, lo), hi), min(max(b, lo), hi)
-        if b - a < 0.05 * (hi - lo) and k != "wing.tip_cg_pct_chord":
-            # the estimate lies outside the bounds: the end of the bounds it points to
+        if b - a < 0.05 * (hi - lo) and v.geometric:
             a, b = (max(lo, hi / 2.0), hi) if a >= hi else (lo, min(hi, 2.0 * lo))
         elif b - a < 0.05 * (hi - lo):
             a, b = lo, hi
-        out[k] = (a, b)
+        out[v.key] = (a, b)
     return out
 
 
 def axis(key: str, lo: float, hi: float, n: int) -> np.ndarray:
-    """n matrix values of `key` in [lo, hi]: geometric for span and tip mass, linear for c.g."""
-    if n == 1:
-        return np.array([math.sqrt(lo * hi) if key != "wing.tip_cg_pct_chord" else 0.5 * (lo + hi)])
-    if key == "wing.tip_cg_pct_chord":
-        return np.linspace(lo, hi, n)
-    return np.geomspace(lo, hi, n)
+    """n matrix values of `key` in [lo, hi]: geometric or evenly spaced, as the variable is."""
+    if not BY_KEY[key].geometric:
+        return np.linspace(lo, hi, n) if n > 1 else np.array([0.5 * (lo + hi)])
+    return np.geomspace(lo, hi, n) if n > 1 else np.array([math.sqrt(lo * hi)])
 
 
 def matrix(source, overrides, sp: Space, axes: Mapping[str, np.ndarray], method: str, *,
