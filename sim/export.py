@@ -6,8 +6,10 @@ Every file goes through :func:`samara_mj.core.files.write_atomic` (one file) or
 and an output that is a directory or one of the run's inputs is refused (``OutputRefused``).
 
 Columns: ``t_s`` (simulated time, s) then one per channel, named with its unit (see
-:data:`samara_mj.sim.series.CHANNELS`). A channel that has no value at a row (the window means and
-the per-revolution means come once a revolution) is empty in CSV and null in Parquet.
+:data:`samara_mj.sim.series.CHANNELS`), the altitude ``altitude_ft`` last (the height of the
+centerbody c.m. above the drop's ground, z = 0, ft) and the tip twist unwrapped (no jumps of 360
+deg). A channel that has no value at a row (the window means and the per-revolution means come
+once a revolution) is empty in CSV and null in Parquet.
 """
 from __future__ import annotations
 
@@ -26,7 +28,8 @@ from samara_mj.core.files import write_atomic, write_set
 from .series import SeriesLog
 
 #: unit of a column, from the end of its name (what Parquet's metadata and the plots say)
-_UNITS = (("_ft_s", "ft/s"), ("_hz", "Hz"), ("_deg", "deg"), ("_lbf", "lbf"), ("_s", "s"))
+_UNITS = (("_ft_s", "ft/s"), ("_ft", "ft"), ("_hz", "Hz"), ("_deg", "deg"), ("_lbf", "lbf"),
+          ("_s", "s"))
 
 
 def unit_of(key: str) -> str:

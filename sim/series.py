@@ -22,6 +22,12 @@ Units: the sample keys name their unit (``sink_rate_ft_s``, ``spin_rate_hz``, ``
 :func:`sample_columns`); the per-revolution means of :meth:`SeriesLog.revolution` are kept under
 ``rev_sink_rate_ft_s``, ``rev_spin_rate_hz`` and ``rev_cone_angle_deg`` (converted from SI there).
 Times are simulated seconds.
+
+A :class:`SeriesLog` adds, from the states, the altitude ``altitude_ft`` (:data:`POSE_CHANNELS`:
+the height of the centerbody c.m. above the ground of the drop, z = 0, ft), after every other
+channel so that the columns before it keep their places; and its tip twist ``tip_twist_deg`` is
+unwrapped (:func:`unwrapped`: the kernel's twist is an atan2, which jumps by 360 deg when the rod
+turns past 180 deg; the log's turns on continuously).
 """
 from __future__ import annotations
 
@@ -42,7 +48,13 @@ SAMPLE_CHANNELS = (("sink_rate_ft_s", "spin_rate_hz", "cone_angle_deg", "flap_an
 MEAN_CHANNELS = ("mean_sink_rate_ft_s", "mean_spin_rate_hz", "mean_cone_angle_deg")
 #: the means over each whole revolution (the strobe), at the end of it
 REVOLUTION_CHANNELS = ("rev_sink_rate_ft_s", "rev_spin_rate_hz", "rev_cone_angle_deg")
-CHANNELS = SAMPLE_CHANNELS + MEAN_CHANNELS + REVOLUTION_CHANNELS
+#: what a :class:`SeriesLog` adds from the pose of each state: the height of the centerbody c.m.
+#: above the ground of the drop (z = 0, the release `altitude` below it), ft
+ALTITUDE = "altitude_ft"
+POSE_CHANNELS = (ALTITUDE,)
+#: every channel, in the order of the columns (those added later come last, so that a reader that
+#: counts columns still finds the earlier ones where they were)
+CHANNELS = SAMPLE_CHANNELS + MEAN_CHANNELS + REVOLUTION_CHANNELS + POSE_CHANNELS
 #: the time column, s of simulated time
 TIME = "t_s"
 
@@ -196,6 +208,21 @@ def sample_columns(motion: np.ndarray, kernel: np.ndarray, tensions: np.ndarray)
     return out
 
 
+def unwrapped(angle: np.ndarray) -> np.ndarray:
+    """Angles (n,), rad, with the jumps of 2 pi that an atan2 makes past +-pi taken out
+    (``numpy.unwrap``: a step between neighbours of more than pi is taken as the short way
+    round). A value that needs no turn added is returned as it is, to the bit (-0.0 stays -0.0)."""
+    angle = np.asarray(angle, dtype=float)
+    turned = np.unwrap(angle)
+    return np.where(turned == angle, angle, turned)
+
+
+def pose_columns(qpos: np.ndarray) -> dict[str, np.ndarray]:
+    """The series of :data:`POSE_CHANNELS` (each (n,)) from n poses qpos (n, nq), MuJoCo's (the
+    centerbody's free joint first: x, y, z m, then its quaternion): the altitude, ft."""
+    return {ALTITUDE: units.m_to_ft(qpos[:, 2])}
+
+
 class _NoDrop:
     """Stands in for the state buffer before ``start`` (and after close): ``add_state`` fails
     with a message instead of a check on every sample."""
@@ -236,6 +263,9 @@ class SeriesLog:
     :meth:`add_sample` (values at a time; several calls at the same time fill one row),
     :meth:`revolution`, and :meth:`frame_due` (always False: a log keeps no scene) and
     :meth:`log_frame` (does nothing) for callers that drive a scene by hand.
+
+    From the states the log also keeps the altitude (:data:`POSE_CHANNELS`), and it unwraps the
+    tip twist over the drop (:func:`unwrapped`, on the radians, before they are turned into deg).
     """
 
     def __init__(self):
@@ -246,7 +276,8 @@ class SeriesLog:
         self._layout: DropLayout | None = None
         self._states = _NoDrop("SeriesLog.add_state before start(layout)")
         self._state_rows = array("q")                      # the row of each buffered state
-        self._converted: tuple[int, dict[str, np.ndarray]] = (0, {})   # (states, their columns)
+        # (states converted, their columns, their tip twist as the kernel gives it, rad)
+        self._converted: tuple[int, dict[str, np.ndarray], np.ndarray] = (0, {}, np.empty(0))
 
     # -- the recorder interface -----------------------------------------------------------------
     def start(self, layout: DropLayout) -> None:
@@ -256,12 +287,12 @@ class SeriesLog:
             self._freeze_states()
         self._layout = layout
         self._states = StateBuffer(4096, nq=layout.nq, ntendon=layout.ntendon,
-                                   kernel_offset=layout.kernel_offset, pose=False)
+                                   kernel_offset=layout.kernel_offset, pose=True)
         self._state_rows = array("q")
 
     def add_state(self, t, qpos, ten_length, motion, userdata) -> None:
-        """One sample's raw state at sim time t, s (arguments: :meth:`StateBuffer.append`; the
-        pose is not kept). Its row holds the :data:`SAMPLE_CHANNELS`, converted when read."""
+        """One sample's raw state at sim time t, s (arguments: :meth:`StateBuffer.append`). Its
+        row holds the :data:`SAMPLE_CHANNELS` and :data:`POSE_CHANNELS`, converted when read."""
         t = round(float(t), 9)       # the nanosecond grid of the recording's sim_time
         times = self._times
         if not (times and times[-1] == t):
@@ -304,17 +335,23 @@ class SeriesLog:
 
     # -- the states, in bulk ----------------------------------------------------------------------
     def _state_columns(self) -> dict[str, np.ndarray]:
-        """Every state's :data:`SAMPLE_CHANNELS` (one array per key, a value per state, in the
-        order of the states), converted once and again only when states came since."""
-        done, cols = self._converted
+        """Every state's :data:`SAMPLE_CHANNELS` and :data:`POSE_CHANNELS` (one array per key, a
+        value per state, in the order of the states), converted once and again only when states
+        came since; the tip twist unwrapped over all of them."""
+        done, cols, twist = self._converted
         b = self._states
         n = self._n_states()
         if n == done:
             return cols
         new = sample_columns(b.motion[done:n], b.kernel[done:n],
                              self._layout.tensions(b.lengths[done:n]))
+        new.update(pose_columns(b.qpos[done:n]))
         cols = {k: np.concatenate([cols[k], v]) if k in cols else v for k, v in new.items()}
-        self._converted = (n, cols)
+        # the twist, rad, of every state so far, unwrapped as one series (a turn made before
+        # the last conversion carries on into the states that came after it)
+        twist = np.concatenate([twist, b.kernel[done:n, O.TWIST]])
+        cols["tip_twist_deg"] = np.degrees(unwrapped(twist))
+        self._converted = (n, cols, twist)
         return cols
 
     def _n_states(self) -> int:
@@ -332,7 +369,7 @@ class SeriesLog:
                 col = self._cols[k] = (array("q"), array("d"))
             col[0].extend(rows.tolist())
             col[1].extend(v.tolist())
-        self._converted = (0, {})
+        self._converted = (0, {}, np.empty(0))
 
     # -- reading ----------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -343,7 +380,7 @@ class SeriesLog:
         """The keys logged, the known channels in :data:`CHANNELS` order, then any others."""
         have = set(self._cols)
         if self._n_states():
-            have.update(SAMPLE_CHANNELS)
+            have.update(SAMPLE_CHANNELS + POSE_CHANNELS)
         known = [k for k in CHANNELS if k in have]
         return tuple(known + [k for k in self._cols if k not in CHANNELS])
 
@@ -354,7 +391,7 @@ class SeriesLog:
     def column(self, key: str) -> np.ndarray:
         """A key's values (n,), NaN in rows without it (the window means come once a revolution)."""
         out = np.full(len(self._times), math.nan)
-        if self._n_states() and key in SAMPLE_CHANNELS:
+        if self._n_states() and key in SAMPLE_CHANNELS + POSE_CHANNELS:
             rows = np.frombuffer(self._state_rows, dtype=np.int64)[:self._n_states()]
             out[rows] = self._state_columns()[key]
         col = self._cols.get(key)
@@ -417,6 +454,6 @@ class Tee:
             r.revolution(t, sink=sink, spin=spin, cone=cone)
 
 
-__all__ = ["CHANNELS", "DropLayout", "MEAN_CHANNELS", "REVOLUTION_CHANNELS", "SAMPLE_CHANNELS",
-           "SeriesLog", "StateBuffer", "TIME", "Tee", "cord_tensions", "parse_channels",
-           "sample_columns"]
+__all__ = ["ALTITUDE", "CHANNELS", "DropLayout", "MEAN_CHANNELS", "POSE_CHANNELS",
+           "REVOLUTION_CHANNELS", "SAMPLE_CHANNELS", "SeriesLog", "StateBuffer", "TIME", "Tee",
+           "cord_tensions", "parse_channels", "pose_columns", "sample_columns", "unwrapped"]

@@ -17,8 +17,8 @@ import pytest
 from samara_mj import cli
 from samara_mj.core.files import OutputRefused
 from samara_mj.sim import export
-from samara_mj.sim.series import (CHANNELS, REVOLUTION_CHANNELS, SAMPLE_CHANNELS, SeriesLog, Tee,
-                                  parse_channels)
+from samara_mj.sim.series import (ALTITUDE, CHANNELS, POSE_CHANNELS, REVOLUTION_CHANNELS,
+                                  SAMPLE_CHANNELS, SeriesLog, Tee, parse_channels)
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 SHORT = ("drop", "model-5lb", "--duration", "0.6", "--no-rrd")
@@ -35,7 +35,7 @@ def synthetic_log(n: int = 50) -> SeriesLog:
     log = SeriesLog()
     for i in range(1, n + 1):
         t = i * 2e-3
-        log.add_sample(t, **{k: j + t for j, k in enumerate(SAMPLE_CHANNELS)})
+        log.add_sample(t, **{k: j + t for j, k in enumerate(SAMPLE_CHANNELS + POSE_CHANNELS)})
         if i % 10 == 0:
             log.revolution(t, sink=10 * 0.3048, spin=2 * math.pi * 5.0, cone=math.radians(20.0))
             log.add_sample(t, mean_sink_rate_ft_s=10.0, mean_spin_rate_hz=5.0, mean_cone_angle_deg=20.0)
@@ -96,6 +96,7 @@ def test_states_give_the_series_that_samples_gave():
         t = i * STATE_DT
         bulk.add_state(t, *state(t))
         by_hand(hand, layout, t, *state(t))
+        hand.add_sample(t, **{ALTITUDE: state(t)[0][2] / 0.3048})   # the centerbody's z, ft
         if i % 50 == 0:                                     # a revolution and the window's means
             for log in (bulk, hand):
                 log.revolution(t, sink=3.0, spin=20.0, cone=0.3)
