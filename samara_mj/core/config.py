@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any, Mapping, NamedTuple, Sequence
 
 from . import units
+from .files import read_input
 from .params import CENTRES_OF_PRESSURE, KINEMATICS, PITCH_RATES, SECTION_TABLES, Params
 
 BUILTIN_NAMES = ("model-1.5lb", "model-5lb", "model-8lb", "model-17lb", "design-a", "design-b")
@@ -326,8 +327,7 @@ def _read_source(source: str | os.PathLike) -> tuple[dict, str, str]:
         raise ConfigError("config: the path holds a NUL character")
     path = Path(label)
     try:
-        with open(path, "rb") as fh:
-            raw = fh.read(MAX_CONFIG_BYTES + 1)
+        raw = read_input(path, MAX_CONFIG_BYTES)  # (a pipe: its waits bounded, read once)
         if len(raw) > MAX_CONFIG_BYTES:
             raise ConfigError(f"{label} is larger than {MAX_CONFIG_BYTES // 1024} KiB: not a "
                               "configuration file", source=label)

@@ -15,16 +15,26 @@ while writing (a full disk, a file-size limit, a device that refuses the bytes) 
 naming the output, not its temporary file (a failed run: exit 1), and the temporary file is
 removed. :func:`room` and :func:`check_room` tell, before a long run, whether the disk (and the
 process's file-size limit, ``ulimit -f``) leaves room for its output.
+
+Every wait on a pipe is bounded: a named pipe given as an output waits PIPE_WAIT_S for a process
+to read it and then fails (one line, no hang), and a write that makes no progress for PIPE_STALL_S
+(a reader that stopped reading) fails too; :func:`read_input` does the same for a pipe given as an
+input. The temporary files of runs that died before their rename (``kill -9``) are removed by the
+next write into the same folder.
 """
 from __future__ import annotations
 
+import contextlib
 import errno
 import math
 import os
+import re
 import secrets
+import select
 import shutil
 import stat
 import tempfile
+import time
 from pathlib import Path
 from typing import Callable, Iterable, Sequence, Union
 
@@ -36,6 +46,14 @@ except ImportError:  # pragma: no cover - Windows
 #: what a file is written from: text (UTF-8), bytes, a finished file (a Path: its bytes are
 #: copied), or a callable that writes the file at the path it is given
 Content = Union[str, bytes, Path, Callable[[Path], None]]
+#: s a named pipe waits for the process at its other end to open it
+PIPE_WAIT_S = 10.0
+#: s a pipe may make no progress (its reader stopped reading, its writer stopped writing)
+PIPE_STALL_S = 60.0
+#: the longest file name most file systems take, bytes
+NAME_MAX = 255
+#: the temporary name's tail after the target's name: ``.PID.RANDOM.part``
+_PART = re.compile(r"\.(\d+)(?:\.[0-9a-f]{8})?\.part$")
 
 
 class OutputRefused(ValueError):
@@ -99,6 +117,9 @@ def check_output(path: str | os.PathLike, *, inputs: Iterable[str | os.PathLike]
             raise OutputRefused(f"{flag}: {text} is not writable")
         return Path(text)
     target = Path(os.path.realpath(text)) if os.path.islink(text) else Path(text)
+    if len(os.fsencode(target.name)) > NAME_MAX:
+        raise OutputRefused(f"{flag}: the file name is longer than {NAME_MAX} bytes "
+                            f"({_shown(target.name)})")
     for other in inputs:
         if other is not None and os.fspath(other) and _same_file(target, Path(os.fspath(other))):
             raise OutputRefused(f"{flag}: {text} is one of the inputs; refusing to overwrite it")
@@ -192,8 +213,40 @@ def _emit(content: Content, dest: Path) -> None:
 
 
 def temporary_beside(target: Path) -> Path:
-    """A fresh hidden name in the target's folder (``.NAME.PID.RANDOM.part``)."""
-    return target.parent / f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.part"
+    """A fresh hidden name in the target's folder (``.NAME.PID.RANDOM.part``; NAME cut short
+    where the whole would pass NAME_MAX bytes)."""
+    tail = f".{os.getpid()}.{secrets.token_hex(4)}.part"
+    room_left = NAME_MAX - 1 - len(tail)
+    name = os.fsencode(target.name)[:room_left].decode(errors="ignore")
+    return target.parent / f".{name}{tail}"
+
+
+def remove_dead_parts(folder: Path) -> list[Path]:
+    """Remove the temporary files (``.NAME.PID[.RANDOM].part``) in `folder` of processes that
+    no longer exist: a run killed before its rename (``kill -9``, the out-of-memory killer)
+    leaves one behind. Another live process's, and this one's, are left alone. Returns what
+    was removed."""
+    removed = []
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(folder):
+            m = _PART.search(entry.name)
+            if not (entry.name.startswith(".") and m) or int(m.group(1)) == os.getpid():
+                continue
+            try:
+                os.kill(int(m.group(1)), 0)
+            except ProcessLookupError:
+                with contextlib.suppress(OSError):
+                    if entry.is_file(follow_symlinks=False):
+                        os.unlink(entry.path)
+                        removed.append(Path(entry.path))
+            except (PermissionError, OverflowError, OSError):  # alive (another user's), or odd
+                pass
+    return removed
+
+
+def _shown(text: str, limit: int = 80) -> str:
+    """text as an error message may echo it: at most `limit` characters."""
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def write_atomic(path: str | os.PathLike, content: Content, *,
@@ -217,6 +270,7 @@ def write_atomic(path: str | os.PathLike, content: Content, *,
     try:
         if make_parents:
             target.parent.mkdir(parents=True, exist_ok=True)
+        remove_dead_parts(target.parent)
         _emit(content, tmp)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
@@ -242,10 +296,8 @@ def _through(content: Content, target: Path) -> None:
         return
     if not callable(content):
         data = content.encode("utf-8") if isinstance(content, str) else content
-        with open(target, "wb", buffering=0) as fh:
-            view = memoryview(data)
-            while view:
-                view = view[fh.write(view):]
+        with _open_stream(target) as fd:
+            _write_all(fd, data, target)
         return
     folder = Path(tempfile.mkdtemp(prefix="samara-out-"))
     try:
@@ -257,9 +309,106 @@ def _through(content: Content, target: Path) -> None:
 
 
 def _copy(source: Path, dest: Path) -> None:
-    """The bytes of the file `source` into `dest` (a file or a device), unbuffered."""
-    with open(source, "rb") as src, open(dest, "wb", buffering=0) as out:
-        shutil.copyfileobj(src, out, 1 << 20)
+    """The bytes of the file `source` into `dest` (a file or a device), unbuffered; a pipe's
+    waits bounded (:func:`_open_stream`)."""
+    if not is_stream(dest):
+        with open(source, "rb") as src, open(dest, "wb", buffering=0) as out:
+            shutil.copyfileobj(src, out, 1 << 20)
+        return
+    with open(source, "rb") as src, _open_stream(dest) as fd:
+        while chunk := src.read(1 << 20):
+            _write_all(fd, chunk, dest)
+
+
+@contextlib.contextmanager
+def _open_stream(target: Path):
+    """A descriptor open for writing on a character device or a pipe. A named pipe waits at most
+    PIPE_WAIT_S for a reader (opening it would otherwise block for ever) and is then written in
+    non-blocking mode (:func:`_write_all` bounds each wait)."""
+    if not stat.S_ISFIFO(os.stat(target).st_mode):
+        fd = os.open(target, os.O_WRONLY)
+    else:
+        deadline = time.monotonic() + PIPE_WAIT_S
+        while True:
+            try:
+                fd = os.open(target, os.O_WRONLY | os.O_NONBLOCK)
+                break
+            except OSError as err:
+                if err.errno != errno.ENXIO:  # ENXIO: no process has the pipe open to read
+                    raise
+                if time.monotonic() >= deadline:
+                    raise OSError(errno.ENXIO, f"no process reads from the pipe (waited "
+                                               f"{PIPE_WAIT_S:g} s)", os.fspath(target)) from None
+                time.sleep(0.05)
+    try:
+        yield fd
+    finally:
+        os.close(fd)
+
+
+def _write_all(fd: int, data: bytes, target: Path) -> None:
+    """Write all of data to fd; a pipe that takes nothing for PIPE_STALL_S fails (OSError
+    naming the target) instead of blocking for ever."""
+    view = memoryview(data)
+    while view:
+        try:
+            n = os.write(fd, view)
+        except BlockingIOError:
+            n = 0
+        if n:
+            view = view[n:]
+            continue
+        _, ready, _ = select.select([], [fd], [], PIPE_STALL_S)
+        if not ready:
+            raise OSError(errno.ETIMEDOUT, f"the pipe took nothing for {PIPE_STALL_S:g} s (its "
+                                           "reader stopped reading)", os.fspath(target))
+
+
+def read_input(path: str | os.PathLike, limit: int) -> bytes:
+    """The bytes of an input file, at most limit + 1 of them (the caller tells a file that is too
+    large). A named pipe waits at most PIPE_WAIT_S for a process to write into it and
+    PIPE_STALL_S between its writes, and is read once per process: a second read of the same
+    pipe gets the same bytes. OSError as ``open`` raises it; ETIMEDOUT naming the path where a
+    pipe's writer does not come or stops."""
+    text = os.fspath(path)
+    if not stat.S_ISFIFO(os.stat(text).st_mode):
+        with open(text, "rb") as fh:
+            return fh.read(limit + 1)
+    key = os.path.realpath(text)
+    if key in _PIPES_READ:
+        return _PIPES_READ[key]
+    fd = os.open(text, os.O_RDONLY | os.O_NONBLOCK)
+    chunks, size, started = [], 0, False
+    try:
+        while size <= limit:
+            # a pipe no writer has opened yet shows no event at all: wait for the first
+            ready, _, _ = select.select([fd], [], [], PIPE_STALL_S if started else PIPE_WAIT_S)
+            if not ready:
+                why = ("no process writes to the pipe" if not started else
+                       "the pipe's writer stopped writing")
+                wait = PIPE_STALL_S if started else PIPE_WAIT_S
+                raise OSError(errno.ETIMEDOUT, f"{why} (waited {wait:g} s)", text)
+            try:
+                chunk = os.read(fd, min(1 << 16, limit + 1 - size))
+            except BlockingIOError:
+                continue
+            if not chunk:
+                if started:
+                    break
+                time.sleep(0.01)  # no writer yet (or one that opened and wrote nothing)
+                started = True    # ... a second EOF in a row ends it
+                continue
+            started = True
+            chunks.append(chunk)
+            size += len(chunk)
+    finally:
+        os.close(fd)
+    _PIPES_READ[key] = data = b"".join(chunks)
+    return data
+
+
+#: the pipes :func:`read_input` has read in this process, by real path
+_PIPES_READ: dict[str, bytes] = {}
 
 
 def _unlink(path: Path) -> None:
@@ -284,6 +433,7 @@ def write_set(files: Sequence[tuple[str | os.PathLike, Content]], *,
                 staged.append((target, target))
                 continue
             target.parent.mkdir(parents=True, exist_ok=True)
+            remove_dead_parts(target.parent)
             tmp = temporary_beside(target)
             staged.append((tmp, target))
             _emit(content, tmp)
@@ -318,5 +468,6 @@ def _umask() -> int:
     return mask
 
 
-__all__ = ["OutputRefused", "check_folder", "check_output", "check_room", "cwd_gone", "is_stream",
-           "no_room", "room", "temporary_beside", "write_atomic", "write_set"]
+__all__ = ["NAME_MAX", "OutputRefused", "PIPE_STALL_S", "PIPE_WAIT_S", "check_folder",
+           "check_output", "check_room", "cwd_gone", "is_stream", "no_room", "read_input",
+           "remove_dead_parts", "room", "temporary_beside", "write_atomic", "write_set"]
