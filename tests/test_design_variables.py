@@ -13,7 +13,7 @@ from samara_mj.core.config import WING_SOLUTION_KEYS
 from samara_mj.studies.design.common import Evaluator, Targets, base_params, space
 from samara_mj.studies.design.newton import axis, matrix_ranges
 from samara_mj.studies.design.variables import (BY_FIELD, BY_KEY, DEFAULT_BOUNDS, KEYS, VARIABLES,
-                                                Wing, distinct, si_values, wing_words)
+                                                Wing, distinct, wing_words)
 
 WING = {"wing.span_in": 10.58, "wing.tip_mass_lbm": 0.0774, "wing.tip_cg_pct_chord": 21.6}
 
@@ -40,7 +40,18 @@ def test_a_wing_in_si_is_what_the_configuration_makes_of_its_values(fabric):
     back = w.config()
     assert list(back) == list(KEYS)
     assert back == pytest.approx(WING, rel=1e-15)
-    assert si_values({"wing.tip_cg_pct_chord": 20.0}) == {"tip_cg": 0.2}
+    # a wing made of configuration values gives them back as they were, though SI and back
+    # would move the last digit of 28 %; one made of SI values converts them
+    w28 = Wing.of({**WING, "wing.tip_cg_pct_chord": 28.0})
+    assert units.fraction_to_pct(w28.tip_cg) != 28.0
+    assert w28.config()["wing.tip_cg_pct_chord"] == 28.0
+    again = Wing(w28.span, w28.tip_mass, w28.tip_cg)
+    assert again == w28 and again.given is None
+    assert again.config()["wing.tip_cg_pct_chord"] == units.fraction_to_pct(w28.tip_cg)
+    import dataclasses
+
+    moved = dataclasses.replace(w28, span=0.3)
+    assert moved.given is None and moved.config()["wing.span_in"] == units.m_to_in(0.3)
 
 
 def test_the_scaled_coordinates_are_2_in_of_span_a_factor_e_of_tip_mass_and_10_pct_of_cg():

@@ -309,8 +309,8 @@ def test_design_recovers_a_wing_from_its_descent_both_ways():
         assert rel(units.rad_s_to_hz(a.spin_rate), spin) <= 0.005
         assert abs(units.rad_to_deg(a.cone_angle) - cone) <= 0.2
         assert a.stable
-    for k in ("wing.span_in", "wing.tip_mass_lbm", "wing.tip_cg_pct_chord"):
-        assert rel(direct.wing[k], matrix.wing[k]) < 0.02
+    for field in ("span", "tip_mass", "tip_cg"):  # SI: m, kg, fraction of the chord
+        assert rel(getattr(direct.wing, field), getattr(matrix.wing, field)) < 0.02
 
 
 def test_targets_beyond_the_lift_capacity_are_refused_with_the_bound(capsys):

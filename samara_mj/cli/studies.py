@@ -14,7 +14,7 @@ from samara_mj.core.files import OutputRefused, check_folder, check_room
 from samara_mj.studies.design import design, design_by_matrix
 from samara_mj.studies.design.variables import KEYS
 from samara_mj.studies.figures import figures
-from samara_mj.studies.report import steady_dict
+from samara_mj.studies.report import design_dict, design_table
 from samara_mj.studies.sweep import sweep, to_dict, write_all
 from samara_mj.studies.parallel import dask_client
 
@@ -162,90 +162,6 @@ def _pairs(items, flag: str, *, ranged: bool) -> dict:
     return out
 
 
-def design_dict(r) -> dict:
-    """JSON object of a DesignResult: the keys of docs/design.md (None unless converged), the
-    nearest state of a design that is no answer under its own key."""
-    ok = r.converged
-    wing = r.wing or {}
-    achieved = steady_dict(r.achieved) if r.achieved is not None else None
-    return {
-        "converged": ok, "status": r.status.value, "message": r.message, "name": r.name,
-        "method": r.method, "approach": r.approach,
-        "span_in": wing.get("wing.span_in") if ok else None,
-        "tip_mass_lbm": wing.get("wing.tip_mass_lbm") if ok else None,
-        "tip_cg_pct_chord": wing.get("wing.tip_cg_pct_chord") if ok else None,
-        "sink_rate_ft_s": achieved["sink_rate_ft_s"] if ok else None,
-        "spin_rate_hz": achieved["spin_rate_hz"] if ok else None,
-        "cone_angle_deg": achieved["cone_angle_deg"] if ok else None,
-        "branch": achieved["branch"] if ok else None,
-        "stable": achieved["stable"] if ok else None,
-        "targets": r.targets.user() if r.targets else None,
-        "fixed": {k.partition(".")[2]: v for k, v in r.fixed.items()},
-        "miss": [float(m) for m in r.miss], "active_bounds": list(r.active_bounds),
-        "nearest": r.nearest, "unstable": r.unstable, "alternatives": list(r.alternatives),
-        "lift_capacity_lbf": r.lift_capacity_lbf,
-        "wing_lift_capacity_lbf": r.wing_lift_capacity_lbf,
-        "steady": achieved, "iterations": r.iterations, "steady_solves": r.steady_solves,
-        "wall_s": r.wall_s,
-    }
-
-
-def design_text(r) -> str:
-    d = design_dict(r)
-    t = d["targets"] or {}
-    head = (f"{r.name}: design ({r.approach}, {r.method} method) for sink "
-            f"{t.get('sink_rate_ft_s', math.nan):g} ft/s, spin {t.get('spin_rate_hz', math.nan):g} "
-            f"Hz, cone {t.get('cone_angle_deg', math.nan):g} deg"
-            + (f" with {', '.join(f'{k} = {v:g}' for k, v in d['fixed'].items())} fixed"
-               if d["fixed"] else "") + ": "
-            + ("CONVERGED" if r.converged else f"NOT CONVERGED ({r.status.value})"))
-    lines = [head]
-    if r.converged:
-        rows = [("span", d["span_in"], "in"), ("tip mass", d["tip_mass_lbm"], "lbm"),
-                ("tip mass c.g.", d["tip_cg_pct_chord"], "% chord"),
-                ("sink rate", d["sink_rate_ft_s"], "ft/s"), ("spin rate", d["spin_rate_hz"], "Hz"),
-                ("cone angle", d["cone_angle_deg"], "deg")]
-        lines += [f"  {k:<16}{v:>12.4f}  {u}" for k, v, u in rows]
-        lines.append(f"  branch {d['branch']}, "
-                     + (d["steady"]["stability"]["message"] if d["steady"]["stability"] else ""))
-    else:
-        for label, n in (("nearest" + (" stable" if r.unstable else ""), r.nearest),
-                         ("unstable", r.unstable)):
-            if n:
-                lines.append(f"  {label}: {_wing_words(n)}")
-    if r.lift_capacity_lbf is not None:
-        lines.append(f"  lift capacity at the targets: at most {r.lift_capacity_lbf:.4g} lbf with "
-                     "the largest span allowed"
-                     + (f", {r.wing_lift_capacity_lbf:.4g} lbf with this wing's span"
-                        if r.wing_lift_capacity_lbf is not None else ""))
-    for alt in r.alternatives:
-        lines.append(f"  also: span {alt['span_in']:.4f} in, tip mass {alt['tip_mass_lbm']:.4f} "
-                     f"lbm, c.g. {alt['tip_cg_pct_chord']:.3f} % ({alt['branch']} branch)")
-    lines.append(f"  {r.message}; {r.iterations} iterations, {r.steady_solves} steady solves, "
-                 f"{r.wall_s:.1f} s")
-    return "\n".join(lines)
-
-
-def _wing_words(n: dict) -> str:
-    """A wing of a design answer and the descent it gives (with its misses where known)."""
-    out = (f"span {n['span_in']:.4g} in, tip mass {n['tip_mass_lbm']:.4g} lbm, c.g. "
-           f"{n['tip_cg_pct_chord']:.4g} %")
-    if n["sink_rate_ft_s"] is None:
-        return out
-    miss = n.get("sink_miss_pct") is not None
-    out += (f" -> sink {n['sink_rate_ft_s']:.4g} ft/s"
-            + (f" ({n['sink_miss_pct']:+.1f} %)" if miss else "")
-            + f", spin {n['spin_rate_hz']:.4g} Hz"
-            + (f" ({n['spin_miss_pct']:+.1f} %)" if miss else "")
-            + f", cone {n['cone_angle_deg']:.4g} deg"
-            + (f" ({n['cone_miss_deg']:+.2f} deg)" if miss else "")
-            + (f", {n['branch']} branch, {'stable' if n['stable'] else 'unstable'}"
-               if n.get("branch") else ""))
-    if n.get("least_damped"):
-        out += f" ({n['least_damped']})"
-    return out
-
-
 def cmd_design(args) -> int:
     fixed = _pairs(args.fix, "--fix", ranged=False)
     bounds = _pairs(args.bound, "--bound", ranged=True)
@@ -264,13 +180,13 @@ def cmd_design(args) -> int:
     except ValueError as err:
         raise BadInput(str(err)) from None
     payload = design_dict(result)
-    text = design_text(result)
+    text = design_table(payload)
     ok = result.converged
     if check is not None:
         agreement = _agreement(result, check)
         payload["matrix"] = design_dict(check)
         payload["agreement_max_rel_diff"] = agreement
-        text += "\n" + design_text(check) + (
+        text += "\n" + design_table(payload["matrix"]) + (
             f"\n  direct vs matrix: largest relative difference of the wing {agreement:.2%}"
             if agreement is not None else "")
         ok = ok and check.converged
@@ -279,9 +195,11 @@ def cmd_design(args) -> int:
 
 
 def _agreement(a, b) -> float | None:
+    """The largest relative difference of the two designs' wing values (config units)."""
     if not (a.converged and b.converged):
         return None
-    return max(abs(a.wing[k] / b.wing[k] - 1.0) for k in KEYS)
+    wa, wb = a.wing.config(), b.wing.config()
+    return max(abs(wa[k] / wb[k] - 1.0) for k in KEYS)
 
 
 def cmd_figures(args) -> int:

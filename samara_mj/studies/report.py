@@ -11,6 +11,8 @@ from typing import Any
 
 from samara_mj.core import units
 from samara_mj.core.geometry import CORD_NAMES
+from samara_mj.core.config import WING_SOLUTION_KEYS
+from samara_mj.core.status import Status
 
 _Q_KEYS = (
     ("omega_x1_rad_s", 1.0), ("omega_y1_rad_s", 1.0), ("omega_z1_rad_s", 1.0),
@@ -274,5 +276,139 @@ def comparison_dict(c) -> dict[str, Any]:
             "validation": c.validation, "scan": scan_dict(c.scan) if c.scan else None}
 
 
-__all__ = ["STEADY_NUMBERS", "comparison_dict", "drop_dict", "drop_table", "mode_dict", "outcome_dict",
-           "scan_dict", "stability_dict", "state_dict", "steady_dict", "steady_table"]
+# --- designs ------------------------------------------------------------------------------------
+#: a design's wing keys by their names in the report: the key without its table ("span_in")
+_WING_NAMES = {k: k.partition(".")[2] for k in WING_SOLUTION_KEYS}
+#: the statuses of a design whose nearest wing is given with its misses against the targets
+#: (the design says how near it came); an inaccurate or failed matrix design's nearest wing has
+#: its scaled misses in ``miss`` only
+_NEAREST_WITH_MISSES = (Status.UNREACHABLE, Status.OTHER_BRANCH, Status.UNSTABLE)
+
+
+def targets_dict(t) -> dict[str, float]:
+    """A design's :class:`~samara_mj.studies.design.Targets` in the paper's units."""
+    return {"sink_rate_ft_s": units.m_s_to_ft_s(t.sink),
+            "spin_rate_hz": units.rad_s_to_hz(t.spin),
+            "cone_angle_deg": units.rad_to_deg(t.cone)}
+
+
+def wing_dict(w) -> dict[str, float]:
+    """A design's :class:`~samara_mj.studies.design.Wing` as its configuration values, by the
+    keys' names (``span_in``, ``tip_mass_lbm``, ``tip_cg_pct_chord``)."""
+    return {_WING_NAMES[k]: x for k, x in w.config().items()}
+
+
+def trial_dict(trial, targets=None) -> dict[str, Any]:
+    """A wing of a design and the descent it gives (a
+    :class:`~samara_mj.studies.design.common.Trial`) in the paper's units; with the targets,
+    how far it is from each (sink and spin in %, the cone in deg)."""
+    r = trial.state
+    ok = r is not None and r.converged
+    d: dict[str, Any] = wing_dict(trial.wing)
+    d.update(sink_rate_ft_s=units.m_s_to_ft_s(r.sink_rate) if ok else None,
+             spin_rate_hz=units.rad_s_to_hz(r.spin_rate) if ok else None,
+             cone_angle_deg=units.rad_to_deg(r.cone_angle) if ok else None,
+             branch=r.branch if ok else None, stable=r.stable if ok else None)
+    if targets is not None:
+        sink, spin, cone = targets.misses(r) if ok else (None, None, None)
+        d.update(sink_miss_pct=units.fraction_to_pct(sink) if ok else None,
+                 spin_miss_pct=units.fraction_to_pct(spin) if ok else None,
+                 cone_miss_deg=units.rad_to_deg(cone) if ok else None)
+    return d
+
+
+def design_dict(r) -> dict[str, Any]:
+    """JSON object of a :class:`~samara_mj.studies.design.DesignResult`: the keys of
+    docs/design.md (None unless converged), the nearest state of a design that is no answer
+    under its own key."""
+    ok = r.converged
+    wing = wing_dict(r.wing) if ok else {}
+    achieved = steady_dict(r.achieved) if r.achieved is not None else None
+    t = r.targets
+    near_to = t if r.status in _NEAREST_WITH_MISSES else None
+    return {
+        "converged": ok, "status": r.status.value, "message": r.message, "name": r.name,
+        "method": r.method, "approach": r.approach,
+        **{name: wing.get(name) for name in _WING_NAMES.values()},
+        "sink_rate_ft_s": achieved["sink_rate_ft_s"] if ok else None,
+        "spin_rate_hz": achieved["spin_rate_hz"] if ok else None,
+        "cone_angle_deg": achieved["cone_angle_deg"] if ok else None,
+        "branch": achieved["branch"] if ok else None,
+        "stable": achieved["stable"] if ok else None,
+        "targets": targets_dict(t) if t else None,
+        "fixed": {_WING_NAMES[k]: v for k, v in r.fixed.items()},
+        "miss": [float(m) for m in r.miss], "active_bounds": list(r.active_bounds),
+        "nearest": trial_dict(r.nearest, near_to) if r.nearest is not None else None,
+        "unstable": (dict(trial_dict(r.unstable, t), least_damped=r.unstable.mode)
+                     if r.unstable is not None else None),
+        "alternatives": [trial_dict(a) for a in r.alternatives],
+        "lift_capacity_lbf": _lbf(r.lift_capacity),
+        "wing_lift_capacity_lbf": _lbf(r.wing_lift_capacity),
+        "steady": achieved, "iterations": r.iterations, "steady_solves": r.steady_solves,
+        "wall_s": r.wall_s,
+    }
+
+
+def _lbf(force: float | None) -> float | None:
+    return None if force is None else units.n_to_lbf(force)
+
+
+def design_table(d: dict[str, Any]) -> str:
+    """Readable lines of a design dict from :func:`design_dict`."""
+    t = d["targets"] or {}
+    head = (f"{d['name']}: design ({d['approach']}, {d['method']} method) for sink "
+            f"{t.get('sink_rate_ft_s', math.nan):g} ft/s, spin {t.get('spin_rate_hz', math.nan):g} "
+            f"Hz, cone {t.get('cone_angle_deg', math.nan):g} deg"
+            + (f" with {', '.join(f'{k} = {v:g}' for k, v in d['fixed'].items())} fixed"
+               if d["fixed"] else "") + ": "
+            + ("CONVERGED" if d["converged"] else f"NOT CONVERGED ({d['status']})"))
+    lines = [head]
+    if d["converged"]:
+        rows = [("span", d["span_in"], "in"), ("tip mass", d["tip_mass_lbm"], "lbm"),
+                ("tip mass c.g.", d["tip_cg_pct_chord"], "% chord"),
+                ("sink rate", d["sink_rate_ft_s"], "ft/s"), ("spin rate", d["spin_rate_hz"], "Hz"),
+                ("cone angle", d["cone_angle_deg"], "deg")]
+        lines += [f"  {k:<16}{v:>12.4f}  {u}" for k, v, u in rows]
+        lines.append(f"  branch {d['branch']}, "
+                     + (d["steady"]["stability"]["message"] if d["steady"]["stability"] else ""))
+    else:
+        for label, n in (("nearest" + (" stable" if d["unstable"] else ""), d["nearest"]),
+                         ("unstable", d["unstable"])):
+            if n:
+                lines.append(f"  {label}: {_wing_words(n)}")
+    if d["lift_capacity_lbf"] is not None:
+        lines.append(f"  lift capacity at the targets: at most {d['lift_capacity_lbf']:.4g} lbf "
+                     "with the largest span allowed"
+                     + (f", {d['wing_lift_capacity_lbf']:.4g} lbf with this wing's span"
+                        if d["wing_lift_capacity_lbf"] is not None else ""))
+    for alt in d["alternatives"]:
+        lines.append(f"  also: span {alt['span_in']:.4f} in, tip mass {alt['tip_mass_lbm']:.4f} "
+                     f"lbm, c.g. {alt['tip_cg_pct_chord']:.3f} % ({alt['branch']} branch)")
+    lines.append(f"  {d['message']}; {d['iterations']} iterations, {d['steady_solves']} steady "
+                 f"solves, {d['wall_s']:.1f} s")
+    return "\n".join(lines)
+
+
+def _wing_words(n: dict) -> str:
+    """A wing of a design answer and the descent it gives (with its misses where known)."""
+    out = (f"span {n['span_in']:.4g} in, tip mass {n['tip_mass_lbm']:.4g} lbm, c.g. "
+           f"{n['tip_cg_pct_chord']:.4g} %")
+    if n["sink_rate_ft_s"] is None:
+        return out
+    miss = n.get("sink_miss_pct") is not None
+    out += (f" -> sink {n['sink_rate_ft_s']:.4g} ft/s"
+            + (f" ({n['sink_miss_pct']:+.1f} %)" if miss else "")
+            + f", spin {n['spin_rate_hz']:.4g} Hz"
+            + (f" ({n['spin_miss_pct']:+.1f} %)" if miss else "")
+            + f", cone {n['cone_angle_deg']:.4g} deg"
+            + (f" ({n['cone_miss_deg']:+.2f} deg)" if miss else "")
+            + (f", {n['branch']} branch, {'stable' if n['stable'] else 'unstable'}"
+               if n.get("branch") else ""))
+    if n.get("least_damped"):
+        out += f" ({n['least_damped']})"
+    return out
+
+
+__all__ = ["STEADY_NUMBERS", "comparison_dict", "design_dict", "design_table", "drop_dict",
+           "drop_table", "mode_dict", "outcome_dict", "scan_dict", "stability_dict", "state_dict",
+           "steady_dict", "steady_table", "targets_dict", "trial_dict", "wing_dict"]

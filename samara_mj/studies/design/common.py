@@ -26,7 +26,7 @@ from samara_mj.core.status import Status
 from samara_mj.steady import SteadyResult, steady_state
 
 from .capacity import Capacity, lift_capacity
-from .variables import DEFAULT_BOUNDS, KEYS, VARIABLES, Variable, Wing, distinct
+from .variables import DEFAULT_BOUNDS, KEYS, VARIABLES, Variable, Wing, distinct, wing_words
 #: a design is accepted when the cold check meets the targets within these
 SINK_SPIN_RTOL = 0.005
 CONE_ATOL_DEG = 0.2
@@ -65,10 +65,11 @@ class Targets:
         return cls(units.ft_s_to_m_s(vals["--sink"]), units.hz_to_rad_s(vals["--spin"]),
                    units.deg_to_rad(vals["--cone"]))
 
-    def user(self) -> dict[str, float]:
-        return {"sink_rate_ft_s": units.m_s_to_ft_s(self.sink),
-                "spin_rate_hz": units.rad_s_to_hz(self.spin),
-                "cone_angle_deg": units.rad_to_deg(self.cone)}
+    def misses(self, r: SteadyResult) -> tuple[float, float, float]:
+        """How far a converged steady state is from the targets: sink and spin relative
+        (r / target - 1), the cone's difference, rad."""
+        return (r.sink_rate / self.sink - 1.0, r.spin_rate / self.spin - 1.0,
+                r.cone_angle - self.cone)
 
 
 def scaled_miss(r: SteadyResult | None, t: Targets) -> np.ndarray:
@@ -226,55 +227,66 @@ def allowed_capacity(base: Params, t: Targets, sp: Space) -> tuple[float, float,
 
 def capacity_check(base: Params, t: Targets, sp: Space) -> tuple[str | None, float]:
     """(None when the targets are within the lift-capacity bound of the largest span allowed,
-    else a message saying by how much they are not; that bound, lbf)."""
+    else a message saying by how much they are not; that bound, N)."""
     span_in, weight, most = allowed_capacity(base, t, sp)
     if weight <= most.total:
-        return None, units.n_to_lbf(most.total)
-    u = t.user()
-    return (f"beyond the lift capacity: at {u['sink_rate_ft_s']:g} ft/s and {u['spin_rate_hz']:g} "
-            f"Hz a wing of {span_in:g} in (the largest allowed) carries at most "
-            f"{units.n_to_lbf(most.total):.3g} lbf ({units.n_to_lbf(most.wing):.3g} lbf with every "
-            "strip at the section's largest force coefficient, at its largest distance from the "
-            f"spin axis and no in-flow, plus {units.n_to_lbf(most.body):.3g} lbf of centerbody "
-            f"drag), and the vehicle weighs {units.n_to_lbf(weight):.3g} lbf "
-            f"(short by {units.n_to_lbf(weight - most.total):.3g} lbf)"), units.n_to_lbf(most.total)
+        return None, most.total
+    return (f"beyond the lift capacity: at {units.m_s_to_ft_s(t.sink):g} ft/s and "
+            f"{units.rad_s_to_hz(t.spin):g} Hz a wing of {span_in:g} in (the largest allowed) "
+            f"carries at most {units.n_to_lbf(most.total):.3g} lbf ({units.n_to_lbf(most.wing):.3g}"
+            " lbf with every strip at the section's largest force coefficient, at its largest "
+            f"distance from the spin axis and no in-flow, plus {units.n_to_lbf(most.body):.3g} lbf "
+            f"of centerbody drag), and the vehicle weighs {units.n_to_lbf(weight):.3g} lbf "
+            f"(short by {units.n_to_lbf(weight - most.total):.3g} lbf)"), most.total
 
 
-def wing_capacity(base: Params, t: Targets, wing: Mapping[str, float] | None) -> float | None:
-    """The lift-capacity bound of a wing's span at the targets, lbf (None without a wing)."""
-    if not wing:
+def wing_capacity(base: Params, t: Targets, wing: Wing | None) -> float | None:
+    """The lift-capacity bound of a wing's span at the targets, N (None without a wing)."""
+    if wing is None:
         return None
-    return units.n_to_lbf(lift_capacity(base, t.sink, t.spin,
-                                        units.in_to_m(wing["wing.span_in"])).total)
+    return lift_capacity(base, t.sink, t.spin, wing.span).total
 
 
 # --- the result ------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class Trial:
+    """A wing and the steady state it gives (SI): the nearest wing of a design that is no answer,
+    the unstable wing that meets the targets, another wing that also meets them.
+
+    wing : the Wing. state : its steady state (None where there is none). mode : the least damped
+    mode of the state in words (the unstable wing's; "" for the others).
+    """
+
+    wing: Wing
+    state: SteadyResult | None
+    mode: str = ""
+
+
+@dataclass(frozen=True)
 class DesignResult:
-    """Outcome of a design (config units for the wing; SI in `achieved`).
+    """Outcome of a design (SI, like the steady state's SteadyResult).
 
     converged : a stable wing meets the targets, checked with a cold steady solve of the wing (the
     stable state a release reaches). status : CONVERGED, UNREACHABLE (the nearest achievable
     descent is in ``nearest``), UNSTABLE (only unstable states meet the targets: the nearest
     stable wing is in ``nearest``, an unstable one that meets them in ``unstable``),
     OTHER_BRANCH (met by continuation, but a release reaches another state), INACCURATE (a
-    matrix design outside the tolerances), FAILED. wing : {key: value} of the design (None
-    unless converged). achieved : the SteadyResult of the wing's cold check (None unless
-    converged). nearest : for a design that is no answer, the wing and the descent it came
-    nearest to (config and paper units, with its misses). unstable : the unstable wing that
-    meets the targets, with its least damped mode. iterations : Newton iterations or matrix
-    levels; steady_solves : steady solves in all; wall_s. targets : Targets. miss : scaled
-    misses of the wing returned or the nearest. active_bounds : the bounds that stopped an
-    unreachable design. fixed : the variables held. alternatives : other wings that also give
-    the targets (config units). lift_capacity_lbf : the lift-capacity bound (lbf) of a wing of
-    the largest span allowed at the targets; wing_lift_capacity_lbf : the same at the span of
-    the wing returned (or of the nearest).
+    matrix design outside the tolerances), FAILED. wing : the Wing of the design (None unless
+    converged). achieved : the SteadyResult of the wing's cold check (None unless converged).
+    nearest : for a design that is no answer, the Trial it came nearest to. unstable : the
+    unstable Trial that meets the targets, with its least damped mode. iterations : Newton
+    iterations or matrix levels; steady_solves : steady solves in all; wall_s. targets : Targets.
+    miss : scaled misses of the wing returned or the nearest. active_bounds : the bounds that
+    stopped an unreachable design, in words. fixed : the variables held, as given
+    ({configuration key: value}). alternatives : other Trials that also give the targets.
+    lift_capacity : the lift-capacity bound, N, of a wing of the largest span allowed at the
+    targets; wing_lift_capacity : the same at the span of the wing returned (or of the nearest).
     """
 
     converged: bool
     status: Status
     message: str
-    wing: dict | None
+    wing: Wing | None
     achieved: SteadyResult | None
     iterations: int
     steady_solves: int
@@ -286,63 +298,57 @@ class DesignResult:
     miss: tuple = ()
     active_bounds: tuple[str, ...] = ()
     fixed: dict = field(default_factory=dict)
-    nearest: dict | None = None
-    alternatives: tuple[dict, ...] = ()
-    lift_capacity_lbf: float | None = None
-    wing_lift_capacity_lbf: float | None = None
-    unstable: dict | None = None
+    nearest: Trial | None = None
+    alternatives: tuple[Trial, ...] = ()
+    lift_capacity: float | None = None
+    wing_lift_capacity: float | None = None
+    unstable: Trial | None = None
 
 
-def nearest_dict(wing: Mapping[str, float], r: SteadyResult | None,
-                 t: Targets | None = None) -> dict[str, Any]:
-    """A wing and the descent it gives, in config and paper units (for ``nearest``); with the
-    targets, how far it is from each (sink and spin in %, the cone in deg)."""
-    d: dict[str, Any] = {k.partition(".")[2]: float(v) for k, v in wing.items()}
-    ok = r is not None and r.converged
-    d.update(sink_rate_ft_s=units.m_s_to_ft_s(r.sink_rate) if ok else None,
-             spin_rate_hz=units.rad_s_to_hz(r.spin_rate) if ok else None,
-             cone_angle_deg=units.rad_to_deg(r.cone_angle) if ok else None,
-             branch=r.branch if ok else None, stable=r.stable if ok else None)
-    if t is not None:
-        d.update(sink_miss_pct=100.0 * (r.sink_rate / t.sink - 1.0) if ok else None,
-                 spin_miss_pct=100.0 * (r.spin_rate / t.spin - 1.0) if ok else None,
-                 cone_miss_deg=units.rad_to_deg(r.cone_angle - t.cone) if ok else None)
-    return d
+def descent_words(r: SteadyResult, t: Targets | None = None) -> str:
+    """A converged steady state's sink, spin and cone in words, with its misses when `t` is given:
+    "sink 49.96 ft/s (-2.0 %), spin 46.88 Hz (-11.8 %), cone 35.14 deg (-1.14 deg)"."""
+    if t is None:
+        return (f"sink {units.m_s_to_ft_s(r.sink_rate):.4g} ft/s, spin "
+                f"{units.rad_s_to_hz(r.spin_rate):.4g} Hz, cone "
+                f"{units.rad_to_deg(r.cone_angle):.4g} deg")
+    sink, spin, cone = t.misses(r)
+    return (f"sink {units.m_s_to_ft_s(r.sink_rate):.4g} ft/s "
+            f"({units.fraction_to_pct(sink):+.1f} %), spin {units.rad_s_to_hz(r.spin_rate):.4g} "
+            f"Hz ({units.fraction_to_pct(spin):+.1f} %), cone "
+            f"{units.rad_to_deg(r.cone_angle):.4g} deg ({units.rad_to_deg(cone):+.2f} deg)")
 
 
 def finish(ev: Evaluator, wing: Mapping[str, float], t: Targets, *, name: str, method: str,
            approach: str, iterations: int, t0: float, reference: SteadyResult | None,
            sp: Space) -> DesignResult:
-    """Check a wing that met the targets (by continuation: `reference`) with a cold steady solve,
-    and build the result (an UNSTABLE one carries the wing under ``unstable``; its nearest
-    stable wing is :func:`stable_fallback`'s)."""
+    """Check a wing (config units) that met the targets (by continuation: `reference`) with a
+    cold steady solve, and build the result (an UNSTABLE one carries the wing under
+    ``unstable``; its nearest stable wing is :func:`stable_fallback`'s)."""
     cold = ev.solve(wing, cold=True)
     common = dict(iterations=iterations, steady_solves=ev.solves, name=name, method=method,
                   approach=approach, targets=t, fixed=dict(sp.fixed))
     if meets(cold, t):
         return DesignResult(True, Status.CONVERGED, "targets met; checked by a cold steady solve "
-                            "of the wing (the stable state a release reaches)", dict(wing), cold,
-                            wall_s=time.perf_counter() - t0, miss=tuple(scaled_miss(cold, t)),
-                            **common)
+                            "of the wing (the stable state a release reaches)", Wing.of(wing),
+                            cold, wall_s=time.perf_counter() - t0,
+                            miss=tuple(scaled_miss(cold, t)), **common)
     if cold is not None and cold.status is Status.UNSTABLE:
         meet = [b for b in cold.branches if meets(b, t)]
         state = meet[0] if meet else reference
         mode = (state.stability.least_damped.describe()
                 if state is not None and state.stability is not None else cold.message)
-        unstable = nearest_dict(wing, state, t)
-        unstable["least_damped"] = mode
         return DesignResult(False, Status.UNSTABLE, "the state that gives the targets is "
                             f"unstable: {mode}", None, None, wall_s=time.perf_counter() - t0,
-                            miss=tuple(scaled_miss(reference, t)), unstable=unstable, **common)
-    got = nearest_dict(wing, cold)
-    what = (f"sink {got['sink_rate_ft_s']:.4g} ft/s, spin {got['spin_rate_hz']:.4g} Hz, cone "
-            f"{got['cone_angle_deg']:.4g} deg" if got["sink_rate_ft_s"] is not None else
+                            miss=tuple(scaled_miss(reference, t)),
+                            unstable=Trial(Wing.of(wing), state, mode), **common)
+    what = (descent_words(cold) if cold is not None and cold.converged else
             "no stable lunar rotation")
     return DesignResult(False, Status.OTHER_BRANCH, "the targets are met by continuation on the "
                         f"{reference.branch if reference else '?'} branch, but a release of this "
                         f"wing reaches another state ({what})", None, None,
                         wall_s=time.perf_counter() - t0, miss=tuple(scaled_miss(reference, t)),
-                        nearest=nearest_dict(wing, reference, t), **common)
+                        nearest=Trial(Wing.of(wing), reference), **common)
 
 
 # --- where only unstable wings meet the targets ------------------------------------------------
@@ -355,14 +361,14 @@ POOL_TRIES = 64
 
 
 def stable_fallback(ev: Evaluator, sp: Space, t: Targets, unstable: DesignResult,
-                    pool: Sequence[Mapping[str, float]], *, t0: float) -> DesignResult:
+                    start: Mapping[str, float], pool: Sequence[Mapping[str, float]], *,
+                    t0: float) -> DesignResult:
     """An UNSTABLE design with the nearest stable wing found: from the unstable wing that meets
-    the targets, toward each of the first STABLE_ENDS stable wings of `pool` (config units, best
-    first; a wing is stable when its cold solve finds the stable state a release reaches), the
-    stability boundary is bisected (BOUNDARY_STEPS); the stable end with the smallest scaled miss
-    is the answer's ``nearest``, with its descent and misses."""
-    u = unstable.unstable
-    zu = sp.to_z({v.key: u[v.name] for v in VARIABLES})
+    the targets (`start`, config units), toward each of the first STABLE_ENDS stable wings of
+    `pool` (config units, best first; a wing is stable when its cold solve finds the stable
+    state a release reaches), the stability boundary is bisected (BOUNDARY_STEPS); the stable
+    end with the smallest scaled miss is the answer's ``nearest``."""
+    zu = sp.to_z(start)
     ends = []
     for wing in list(pool)[:POOL_TRIES]:
         r = ev.solve(wing, cold=True)
@@ -383,43 +389,36 @@ def stable_fallback(ev: Evaluator, sp: Space, t: Targets, unstable: DesignResult
         cost = float(np.sum(scaled_miss(rs, t) ** 2))
         if best is None or cost < best[0]:
             best = (cost, sp.to_x(zs), rs)
-    head = f"only unstable states meet the targets ({u['least_damped']})"
+    head = f"only unstable states meet the targets ({unstable.unstable.mode})"
     if best is None:
         return dataclasses.replace(
             unstable, message=head + "; no stable wing found near them", nearest=None,
             steady_solves=ev.solves, wall_s=time.perf_counter() - t0)
     _, wing, r = best
-    near = nearest_dict(wing, r, t)
-    msg = (f"{head}; the nearest stable wing found: span {wing['wing.span_in']:.4g} in, tip mass "
-           f"{wing['wing.tip_mass_lbm']:.4g} lbm, c.g. {wing['wing.tip_cg_pct_chord']:.4g} % "
-           f"chord gives sink {near['sink_rate_ft_s']:.4g} ft/s ({near['sink_miss_pct']:+.1f} %), "
-           f"spin {near['spin_rate_hz']:.4g} Hz ({near['spin_miss_pct']:+.1f} %), cone "
-           f"{near['cone_angle_deg']:.4g} deg ({near['cone_miss_deg']:+.2f} deg), {r.branch} "
-           "branch")
-    return dataclasses.replace(unstable, message=msg, nearest=near,
+    msg = (f"{head}; the nearest stable wing found: {wing_words(wing)} gives "
+           f"{descent_words(r, t)}, {r.branch} branch")
+    return dataclasses.replace(unstable, message=msg, nearest=Trial(Wing.of(wing), r),
                                miss=tuple(float(x) for x in scaled_miss(r, t)),
                                steady_solves=ev.solves, wall_s=time.perf_counter() - t0)
 
 
-def with_capacity(r: DesignResult, base: Params, sp: Space, capacity_lbf: float) -> DesignResult:
-    """r with the lift-capacity bounds: at the largest span allowed, and at the span of its wing
-    (or of its nearest)."""
-    wing = r.wing
-    if wing is None and r.nearest is not None:
-        wing = {v.key: r.nearest[v.name] for v in VARIABLES}
-    return dataclasses.replace(r, lift_capacity_lbf=capacity_lbf,
-                               wing_lift_capacity_lbf=wing_capacity(base, r.targets, wing))
+def with_capacity(r: DesignResult, base: Params, capacity: float) -> DesignResult:
+    """r with the lift-capacity bounds, N: `capacity` (at the largest span allowed), and at the
+    span of its wing (or of its nearest)."""
+    wing = r.wing if r.wing is not None else (r.nearest.wing if r.nearest is not None else None)
+    return dataclasses.replace(r, lift_capacity=capacity,
+                               wing_lift_capacity=wing_capacity(base, r.targets, wing))
 
 
 def pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: float
          ) -> DesignResult:
     """The design with the smallest span; the other distinct ones become its alternatives."""
-    order = sorted(found, key=lambda r: r.wing["wing.span_in"])
+    order = sorted(found, key=lambda r: r.wing.span)
     apart: list[DesignResult] = []
     for r in order:
-        if all(distinct(Wing.of(r.wing), Wing.of(o.wing)) for o in apart):
+        if all(distinct(r.wing, o.wing) for o in apart):
             apart.append(r)
-    alts = tuple(nearest_dict(r.wing, r.achieved) for r in apart[1:])
+    alts = tuple(Trial(r.wing, r.achieved) for r in apart[1:])
     msg = apart[0].message + (
         f"; {len(alts)} other wing(s) also give the targets (see alternatives): the smallest span "
         "is returned" if alts else "")
@@ -427,7 +426,7 @@ def pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: flo
                                steady_solves=solves, wall_s=time.perf_counter() - t0)
 
 
-__all__ = ["CONE_ATOL_DEG", "DEFAULT_BOUNDS", "DesignResult", "Evaluator", "SINK_SPIN_RTOL",
-           "Space", "Targets", "VARIABLES", "base_params", "capacity_check", "finish",
-           "allowed_capacity", "lift_capacity", "meets", "nearest_dict", "pick", "scaled_miss",
-           "space", "stable_fallback", "wing_capacity", "with_capacity"]
+__all__ = ["CONE_ATOL_DEG", "DesignResult", "Evaluator", "SINK_SPIN_RTOL", "Space", "Targets",
+           "Trial", "allowed_capacity", "base_params", "capacity_check", "descent_words",
+           "finish", "lift_capacity", "meets", "pick", "scaled_miss", "space", "stable_fallback",
+           "wing_capacity", "with_capacity"]

@@ -24,10 +24,10 @@ from scipy.interpolate import RegularGridInterpolator
 from samara_mj.core.status import Status
 
 from .common import (CONE_ATOL_DEG, FAILED_MISS, POOL_TRIES, SINK_SPIN_RTOL, DesignResult,
-                     Evaluator, Space, Targets, base_params, capacity_check, finish, meets,
-                     nearest_dict, pick, scaled_miss, space, stable_fallback, with_capacity)
+                     Evaluator, Space, Targets, Trial, base_params, capacity_check, finish, meets,
+                     pick, scaled_miss, space, stable_fallback, with_capacity)
 from .newton import axis, candidates, matrix, matrix_ranges
-from .variables import KEYS
+from .variables import KEYS, Wing
 
 #: points of the first matrix along span, tip mass, c.g.
 MATRIX = {"wing.span_in": 6, "wing.tip_mass_lbm": 5, "wing.tip_cg_pct_chord": 6}
@@ -142,7 +142,7 @@ def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float,
     beyond, capacity = capacity_check(base, t, sp)
     r = _design(source, overrides, base, t, sp, method=method, levels=levels, workers=workers,
                 progress=progress, t0=t0, beyond=beyond)
-    return with_capacity(r, base, sp, capacity)
+    return with_capacity(r, base, capacity)
 
 
 def _design(source, overrides, base, t: Targets, sp: Space, *, method, levels, workers,
@@ -164,7 +164,7 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, levels, w
                             None, None, 1, ev.solves, time.perf_counter() - t0, **common)
     cell = np.array([(v.coord(float(axes[v.key][-1])) - v.coord(float(axes[v.key][0])))
                      / max(1, len(axes[v.key]) - 1) for v in sp.free_variables])
-    found, fallback, iterations = [], None, 0
+    found, fallback, fallback_wing, iterations = [], None, None, 0
     for i_best in firsts:
         ev.solved = []
         wing, r, level = _refine(ev, source, overrides, method, t, sp, res, axes, i_best, cell,
@@ -177,7 +177,7 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, levels, w
                 found.append(out)
                 continue
             if fallback is None or fallback.status is not Status.UNSTABLE:
-                fallback = out
+                fallback, fallback_wing = out, wing
         elif fallback is None or (r is not None and fallback.nearest is not None
                                   and fallback.status is not Status.UNSTABLE):
             inaccurate = r is not None and meets(r, t, rtol=0.02, cone_atol_deg=1.0)
@@ -187,14 +187,14 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, levels, w
                  f"{SINK_SPIN_RTOL:.1%} / {CONE_ATOL_DEG} deg (within 2 % / 1 deg)") if inaccurate
                 else "the matrices did not lead to the targets", None, None, iterations, ev.solves,
                 time.perf_counter() - t0, miss=tuple(scaled_miss(r, t)),
-                nearest=nearest_dict(wing, r), **common)
+                nearest=Trial(Wing.of(wing), r), **common)
     if found:
         return pick(found, iterations=iterations, solves=ev.solves, t0=t0)
     if fallback.status is Status.UNSTABLE:
         pool = [{**sp.fixed, **{k: res.value(i, k) for k in sp.free}}
                 for i in candidates(res, t, POOL_TRIES)]
         return stable_fallback(ev, sp, t, dataclasses.replace(fallback, iterations=iterations),
-                               pool, t0=t0)
+                               fallback_wing, pool, t0=t0)
     return dataclasses.replace(fallback, iterations=iterations, steady_solves=ev.solves,
                                wall_s=time.perf_counter() - t0)
 

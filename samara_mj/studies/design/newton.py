@@ -25,10 +25,10 @@ from samara_mj.core import units
 from samara_mj.core.status import Status
 from samara_mj.studies.sweep import execute, plan
 
-from .common import (DesignResult, Evaluator, Space, Targets, base_params, capacity_check,
-                     finish, nearest_dict, pick, scaled_miss, space, stable_fallback,
+from .common import (DesignResult, Evaluator, Space, Targets, Trial, base_params,
+                     capacity_check, finish, pick, scaled_miss, space, stable_fallback,
                      with_capacity)
-from .variables import BY_KEY
+from .variables import BY_KEY, Wing, wing_words
 
 #: the Newton stops when every scaled miss is below this (far inside the acceptance)
 MISS_TOL = 1e-6
@@ -207,7 +207,7 @@ def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: 
     beyond, capacity = capacity_check(base, t, sp)
     r = _design(source, overrides, base, t, sp, method=method, start=start, workers=workers,
                 progress=progress, max_starts=max_starts, t0=t0, beyond=beyond)
-    return with_capacity(r, base, sp, capacity)
+    return with_capacity(r, base, capacity)
 
 
 def _design(source, overrides, base, t: Targets, sp: Space, *, method, start, workers, progress,
@@ -244,7 +244,7 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, start, wo
             return DesignResult(False, Status.FAILED, "no point of the coarse matrix of "
                                 "solutions converged; give a start", None, None, 0, extra,
                                 time.perf_counter() - t0, **common)
-    best, other, found, iterations = None, None, [], 0
+    best, other, other_wing, found, iterations = None, None, None, [], 0
     for n, (z0, q0) in enumerate(starts):
         if n >= max(1, max_starts) and (found or other is None
                                         or other.status is not Status.UNSTABLE):
@@ -254,13 +254,14 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, start, wo
         run = _newton(ev, sp, z0, q0, t)
         iterations += run["iterations"]
         if np.max(np.abs(run["miss"])) <= MISS_TOL:
-            res_ = finish(ev, sp.to_x(run["z"]), t, name=name, method=method, approach="newton",
+            wing = sp.to_x(run["z"])
+            res_ = finish(ev, wing, t, name=name, method=method, approach="newton",
                           iterations=iterations, t0=t0, reference=run["result"], sp=sp)
             if res_.converged:
                 found.append(res_)
             elif other is None or (res_.status is Status.UNSTABLE
                                    and other.status is not Status.UNSTABLE):
-                other = res_
+                other, other_wing = res_, wing
             continue
         if best is None or run["cost"] < best["cost"]:
             best = run
@@ -270,29 +271,28 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, start, wo
     if other is not None:
         other = dataclasses.replace(other, iterations=iterations)
         if other.status is Status.UNSTABLE:
-            return stable_fallback(ev, sp, t, other, pool, t0=t0)
+            return stable_fallback(ev, sp, t, other, other_wing, pool, t0=t0)
         return dataclasses.replace(other, steady_solves=ev.solves,
                                    wall_s=time.perf_counter() - t0)
     wing = sp.to_x(best["z"])
     if best["result"] is None or not best["result"].converged:
         return DesignResult(False, Status.FAILED, "no lunar rotation found along the way to the "
                             "targets", None, None, iterations, ev.solves,
-                            time.perf_counter() - t0, nearest=nearest_dict(wing, None), **common)
+                            time.perf_counter() - t0, nearest=Trial(Wing.of(wing), None),
+                            **common)
     active = _active(sp, best["z"], best["active_mask"])
     r = best["result"]
-    near = nearest_dict(wing, r, t)
     stopped = ("stopped by " + "; ".join(active)) if active else (
         "no bound active: a local minimum of the miss" + (" with fixed " + ", ".join(sp.fixed)
                                                            if sp.fixed else ""))
     miss = best["miss"]
-    msg = (f"targets unreachable; nearest achievable descent: sink {near['sink_rate_ft_s']:.4g} "
-           f"ft/s ({miss[0]:+.1%}), spin {near['spin_rate_hz']:.4g} Hz ({miss[1]:+.1%}), cone "
-           f"{near['cone_angle_deg']:.4g} deg at span {wing['wing.span_in']:.4g} in, tip mass "
-           f"{wing['wing.tip_mass_lbm']:.4g} lbm, c.g. {wing['wing.tip_cg_pct_chord']:.4g} % "
-           f"chord; {stopped}")
+    msg = (f"targets unreachable; nearest achievable descent: sink "
+           f"{units.m_s_to_ft_s(r.sink_rate):.4g} ft/s ({miss[0]:+.1%}), spin "
+           f"{units.rad_s_to_hz(r.spin_rate):.4g} Hz ({miss[1]:+.1%}), cone "
+           f"{units.rad_to_deg(r.cone_angle):.4g} deg at {wing_words(wing)}; {stopped}")
     return DesignResult(False, Status.UNREACHABLE, msg, None, None, iterations, ev.solves,
                         time.perf_counter() - t0, miss=tuple(float(x) for x in miss),
-                        active_bounds=active, nearest=near, **common)
+                        active_bounds=active, nearest=Trial(Wing.of(wing), r), **common)
 
 
 __all__ = ["COARSE", "MISS_TOL", "axis", "candidates", "design", "matrix", "matrix_ranges"]

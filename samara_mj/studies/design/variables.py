@@ -10,7 +10,7 @@ The search runs on the configuration's values (the numbers a designer gives and 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 import numpy as np
@@ -92,19 +92,30 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {v.key: v.bounds for v in VARIA
 class Wing:
     """A wing of a design (SI): span, m; tip_mass, kg (the tip weight, without the half of the
     fabric that Params adds to it); tip_cg, the tip mass's c.g. as a fraction of the chord from
-    the leading edge."""
+    the leading edge.
+
+    given : the configuration values a wing of :meth:`of` was made of (the ones its steady state
+    was solved with), which :meth:`config` gives back as they were: a conversion to SI and back
+    can move the last digit (28 % -> 0.28 -> 28.000000000000004). Not compared, not copied by
+    ``dataclasses.replace``.
+    """
 
     span: float
     tip_mass: float
     tip_cg: float
+    given: tuple[float, ...] | None = field(default=None, init=False, repr=False, compare=False)
 
     @classmethod
     def of(cls, x: Mapping[str, float]) -> "Wing":
         """The wing of configuration values {key: value} (every key of :data:`KEYS`)."""
-        return cls(**{v.field: float(v.to_si(x[v.key])) for v in VARIABLES})
+        w = cls(**{v.field: float(v.to_si(x[v.key])) for v in VARIABLES})
+        object.__setattr__(w, "given", tuple(float(x[k]) for k in KEYS))
+        return w
 
     def config(self) -> dict[str, float]:
         """The configuration values {key: value}, in the order of :data:`KEYS`."""
+        if self.given is not None:
+            return dict(zip(KEYS, self.given))
         return {v.key: float(v.from_si(getattr(self, v.field))) for v in VARIABLES}
 
 
@@ -117,11 +128,6 @@ def distinct(a: Wing, b: Wing, tol: float = 1e-4) -> bool:
     return max(apart(v) for v in VARIABLES) > tol
 
 
-def si_values(x: Mapping[str, float]) -> dict[str, float]:
-    """Some of the variables' configuration values {key: value} in SI, by Wing field."""
-    return {BY_KEY[k].field: float(BY_KEY[k].to_si(v)) for k, v in x.items()}
-
-
 def wing_words(x: Mapping[str, float]) -> str:
     """A wing's configuration values in words: "span 10.58 in, tip mass 0.0774 lbm, c.g. 21.6 %
     chord"."""
@@ -129,4 +135,4 @@ def wing_words(x: Mapping[str, float]) -> str:
 
 
 __all__ = ["BY_FIELD", "BY_KEY", "DEFAULT_BOUNDS", "KEYS", "VARIABLES", "Variable", "Wing",
-           "distinct", "si_values", "wing_words"]
+           "distinct", "wing_words"]
