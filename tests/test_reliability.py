@@ -69,6 +69,14 @@ def strict_json(text: str):
     return json.loads(text, parse_constant=_no_constant)
 
 
+def default_stop_signals() -> None:
+    """preexec_fn of a child that a test stops by a signal: SIGINT, SIGTERM and SIGHUP at their
+    defaults, whatever the test runner was started with (a shell's background job ignores
+    SIGINT, nohup SIGHUP), so that the child's own handling is what is tested."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 def _samara() -> list[str]:
     """The installed console script (as a user runs it), or the module."""
     exe = Path(sys.executable).parent / ("samara.exe" if os.name == "nt" else "samara")
@@ -340,6 +348,36 @@ BAD_INPUT = [
 ]
 
 
+def _work_entries():
+    """(module, name) of every entry where a command's work begins: a steady solve (cold search
+    or warm Newton: the steady command, the sweep points and design trials run in this process),
+    a drop or comparison, a sweep's chunks (its workers), the figures and a dispersion study."""
+    import samara_mj.cli.sim as sim_cli
+    import samara_mj.cli.studies as studies_cli
+    import samara_mj.steady as steady_pkg
+    import samara_mj.studies.dispersion as dispersion
+    import samara_mj.studies.sweep as sweep_pkg
+    return ((steady_pkg, "branch_search"), (steady_pkg, "warm_solve"), (sim_cli, "run_drop"),
+            (sim_cli, "compare"), (sweep_pkg, "execute"), (studies_cli, "figures"),
+            (dispersion, "run_study"))
+
+
+def _forbid_the_work(mp) -> list[str]:
+    """Make every work entry record its call and raise (mp: a pytest MonkeyPatch); returns the
+    list of those called. A caller that catches the error still leaves its name in the list."""
+    started: list[str] = []
+
+    def forbidden(name):
+        def work(*args, **kw):
+            started.append(name)
+            raise AssertionError(f"{name} ran although the command was refused")
+        return work
+    for module, name in _work_entries():
+        assert callable(getattr(module, name)), name  # the entry is still where it is patched
+        mp.setattr(module, name, forbidden(f"{module.__name__}.{name}"))
+    return started
+
+
 def _write_files(root: Path) -> None:
     for name, make in FILES.items():
         if make is None:
@@ -361,9 +399,9 @@ def test_bad_input_one_line_exit_2_nothing_written(capsys, tmp_path, monkeypatch
     before = _tree(tmp_path)
     tmp = str(inputs)
     argv = [a.replace("{tmp}", tmp) for a in argv] + (["--json"] if as_json else [])
-    t0 = time.perf_counter()
+    started = _forbid_the_work(monkeypatch)
     code, out, err = run(capsys, *argv)
-    assert time.perf_counter() - t0 < 30.0  # refused up front, not after a simulation
+    assert started == []  # refused up front: no solve, drop, sweep or study began
     assert code == EXIT_BAD_INPUT, (code, err)
     assert out == ""
     assert err.endswith("\n") and err.count("\n") == 1, repr(err)
@@ -453,16 +491,30 @@ def _check_steady_outcome(key: str, value: str, code: int, out: str, err: str) -
 @example(key="centerbody.diameter_in", value="5e-324")
 @example(key="wing.span_in", value="1e+200")
 @example(key="air.density_slug_ft3", value="1e-308")
-@example(key="model.tip_rod_inertia_lb_in2", value="1e+308")  # once a 40 s solve
+@example(key="model.tip_rod_inertia_lb_in2", value="1e+308")  # once a 40 s solve, now refused
 @example(key="wing.tip_mass_lbm", value="0.001")  # no lunar rotation
 @example(key="model.strips", value="2")
 def test_any_value_at_any_numeric_key_gives_an_answer_or_a_reason(key, value):
+    import samara_mj.steady as steady_pkg
+
     out, err = io.StringIO(), io.StringIO()
-    t0 = time.perf_counter()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main(["steady", "model-5lb", "--json", "--set", f"{key}={value}"])
-    assert time.perf_counter() - t0 < 30.0, f"--set {key}={value!r} took too long"
+    solves = []
+
+    def counted(name, real):
+        def solve(*args, **kw):
+            solves.append(name)
+            return real(*args, **kw)
+        return solve
+    with pytest.MonkeyPatch.context() as mp:  # (hypothesis: no function-scoped fixture)
+        for name in ("branch_search", "warm_solve"):  # where every steady solve begins
+            mp.setattr(steady_pkg, name, counted(name, getattr(steady_pkg, name)))
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = cli.main(["steady", "model-5lb", "--json", "--set", f"{key}={value}"])
     _check_steady_outcome(key, value, code, out.getvalue(), err.getvalue())
+    if code == EXIT_BAD_INPUT:  # a value refused is refused before any solve begins
+        assert solves == [], f"--set {key}={value!r}: refused after {solves}"
+    else:  # an answer, or a reason, comes from the solve
+        assert solves, f"--set {key}={value!r}: exit {code} without a solve"
 
 
 def test_every_numeric_key_is_thrown_at():
@@ -648,9 +700,9 @@ def test_ctrl_c_during_a_drop_keeps_a_readable_recording(tmp_path):
     path = tmp_path / "x.rrd"
     proc = subprocess.Popen(samara + ["drop", "model-5lb", "--duration", "30", "--rrd", str(path),
                                       "--json"], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=default_stop_signals)
     try:
-        deadline = time.monotonic() + 300
+        deadline = time.monotonic() + 300  # bounds the wait only: a drop that never starts
         first = None
         while True:  # until the temporary file has grown: samples of the simulation are in it
             parts = [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
@@ -1196,7 +1248,7 @@ def test_a_stem_that_names_a_folder_is_refused_before_the_sweep(capsys, tmp_path
 
 
 def _must_not_run(*args, **kw):
-    raise AssertionError("the work ran although its output was refused")
+    raise AssertionError("the work ran although the command was refused")
 
 
 # an output that is one of the inputs
@@ -1271,10 +1323,8 @@ def test_a_read_only_out_folder_is_refused_before_the_work(capsys, tmp_path, mon
     monkeypatch.chdir(tmp_path)
     argv = (["sweep", "model-5lb", "--vary", "wing.span_in=5:10:3"] if command == "sweep"
             else ["figures"])
-    t0 = time.perf_counter()
     code, out, err = run(capsys, *argv, "--out", str(ro / "x"))
     assert code == EXIT_BAD_INPUT and "--out" in _one_line(err) and "not writable" in err
-    assert time.perf_counter() - t0 < 10
 
 
 @pytest.mark.parametrize("argv, flag", [
@@ -1384,7 +1434,6 @@ def _check_kept(path: Path, err: str):
 @pytest.mark.slow  # a fresh process (or several): seconds each
 def test_a_disk_that_fills_during_a_drop_stops_it_and_keeps_the_recording(tmp_path, tmpfs):
     disk = tmpfs("3m")  # the whole drop would need about 5 MB
-    t0 = time.monotonic()
     proc = subprocess.run(_samara() + ["drop", "model-5lb", "--duration", "60", "--rrd",
                                        str(disk / "d.rrd"), "--json"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
@@ -1393,7 +1442,7 @@ def test_a_disk_that_fills_during_a_drop_stops_it_and_keeps_the_recording(tmp_pa
     assert err.startswith(f"samara: cannot write {disk / 'd.rrd'}: the disk is full")
     t_kept = _check_kept(disk / "d.rrd", err)
     assert t_kept < 50  # it stopped early, not at the end of the 60 s asked for
-    assert os.listdir(disk) == ["d.rrd"] and time.monotonic() - t0 < 120
+    assert os.listdir(disk) == ["d.rrd"]
 
 
 @pytest.mark.slow  # a fresh process (or several): seconds each
@@ -1412,16 +1461,16 @@ def test_a_file_size_limit_during_a_drop_stops_it_and_keeps_the_recording(tmp_pa
     assert sorted(os.listdir(tmp_path)) == ["d.csv", "d.rrd"]
 
 
-@pytest.mark.slow  # a fresh process (or several): seconds each
-def test_a_full_disk_before_a_drop_is_one_line_at_once(tmp_path, tmpfs):
+def test_a_full_disk_before_a_drop_is_one_line_at_once(capsys, tmp_path, monkeypatch, tmpfs):
     disk = tmpfs("64k")
+    monkeypatch.chdir(tmp_path)
+    started = _forbid_the_work(monkeypatch)
     for argv in (["--rrd", str(disk / "d.rrd")], ["--no-rrd", "--csv", str(disk / "d.csv")]):
-        t0 = time.monotonic()
-        proc = subprocess.run(_samara() + ["drop", "model-5lb", "--duration", "60", *argv],
-                              cwd=tmp_path, capture_output=True, text=True, timeout=120)
-        assert proc.returncode == EXIT_FAILED and proc.stdout == ""
-        assert "the disk is full" in _one_line(proc.stderr) and str(disk) in proc.stderr
-        assert time.monotonic() - t0 < 30 and os.listdir(disk) == []
+        code, out, err = run(capsys, "drop", "model-5lb", "--duration", "60", *argv)
+        assert started == [], argv  # found before the drop, not after it
+        assert code == EXIT_FAILED and out == ""
+        assert "the disk is full" in _one_line(err) and str(disk) in err
+        assert os.listdir(disk) == []
 
 
 # bad input that once was an internal error
@@ -1457,7 +1506,8 @@ def test_dask_at_a_closed_port_or_an_unknown_host_is_one_line_at_once(capsys, tm
                            ("127.0.0.1:99999", "65535")):
         t0 = time.perf_counter()
         code, out, err = run(capsys, *argv, "--dask", address)
-        assert time.perf_counter() - t0 < 15, address  # not Dask's 20 s of retries
+        # a deadline is the property: one line at once, not after Dask's 20 s of retries
+        assert time.perf_counter() - t0 < 15, address
         assert code == EXIT_BAD_INPUT and out == ""
         assert _one_line(err).startswith("samara: error: --dask ") and words in err, err
 
@@ -1471,6 +1521,7 @@ def test_a_dask_scheduler_without_workers_is_a_bounded_wait_with_a_message(monke
         t0 = time.perf_counter()
         with pytest.raises(ValueError, match=r"--dask .*: the scheduler has no workers"):
             parallel.dask_client(cl.scheduler_address)
+        # a deadline is the property: the wait ends near DASK_TIMEOUT (1 s), never hangs
         assert time.perf_counter() - t0 < 10
 
 
@@ -1523,6 +1574,7 @@ def test_a_device_that_never_ends_as_a_configuration_is_refused_quickly(capsys, 
     t0 = time.perf_counter()
     code, out, err = run(capsys, "steady", str(devices["zero"]))
     assert code == EXIT_BAD_INPUT and "larger than" in _one_line(err)
+    # a deadline is the property: the read stops at the size limit, not after gigabytes
     assert time.perf_counter() - t0 < 10
 
 
