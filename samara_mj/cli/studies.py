@@ -5,13 +5,14 @@ targets, a sweep in which no point converged), 2 bad input (one line naming the 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from pathlib import Path
 
 from samara_mj.core.config import ConfigError
 from samara_mj.core.files import OutputRefused, check_folder, check_room
-from samara_mj.studies.design import design, design_by_matrix
+from samara_mj.studies.design import DesignOptions, design, design_by_matrix
 from samara_mj.studies.design.variables import KEYS
 from samara_mj.studies.figures import figures
 from samara_mj.studies.report import design_dict, design_table
@@ -165,15 +166,17 @@ def _pairs(items, flag: str, *, ranged: bool) -> dict:
 def cmd_design(args) -> int:
     fixed = _pairs(args.fix, "--fix", ranged=False)
     bounds = _pairs(args.bound, "--bound", ranged=True)
-    kw = dict(sink_ft_s=args.sink, spin_hz=args.spin, cone_deg=args.cone, method=args.method,
-              bounds=bounds, fixed=fixed)
+    targets = dict(sink_ft_s=args.sink, spin_hz=args.spin, cone_deg=args.cone)
+    # --workers is the matrices' (the Newton's coarse matrix runs in this process)
+    newton = DesignOptions(method=args.method, bounds=bounds, fixed=fixed)
+    matrix = dataclasses.replace(newton, workers=args.workers)
     try:
         if args.approach == "matrix":
-            result = design_by_matrix(args.config, args.overrides, workers=args.workers, **kw)
+            result = design_by_matrix(args.config, args.overrides, options=matrix, **targets)
             check = None
         else:
-            result = design(args.config, args.overrides, **kw)
-            check = (design_by_matrix(args.config, args.overrides, workers=args.workers, **kw)
+            result = design(args.config, args.overrides, options=newton, **targets)
+            check = (design_by_matrix(args.config, args.overrides, options=matrix, **targets)
                      if args.approach == "both" else None)
     except ConfigError:
         raise

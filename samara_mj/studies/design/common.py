@@ -14,7 +14,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from samara_mj.core import units
 from samara_mj.core.config import (ConfigError, axis_label, config_value, load_config, to_params,
                                    update_params)
 from samara_mj.core.params import Params
+from samara_mj.core.progress import ProgressArg
 from samara_mj.core.status import Status
 from samara_mj.steady import SteadyResult, steady_state
 
@@ -305,6 +306,82 @@ class DesignResult:
     unstable: Trial | None = None
 
 
+# --- the options and the problem ---------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class DesignOptions:
+    """How a design searches (keyword-only, each with its default).
+
+    method : the steady solver of the trial wings ("paper" or "mujoco"). bounds : {key: (lo,
+    hi)} narrowing DEFAULT_BOUNDS (config units). fixed : {key: value} held fixed. workers :
+    local worker processes for the matrices of solutions (None: the approach's own, 1 for the
+    Newton's coarse matrix, which runs in this process, and min(2, CPUs) for the paper's
+    matrices). progress : see :mod:`samara_mj.core.progress`. start : (Newton) an initial guess
+    {key: value} of the free variables (default: the best points of a coarse matrix).
+    max_starts : (Newton) matrix points tried (as many again where only unstable wings meet the
+    targets). levels : (matrix) the most matrix levels.
+    """
+
+    method: str = "paper"
+    bounds: Mapping[str, tuple[float, float]] | None = None
+    fixed: Mapping[str, float] | None = None
+    workers: int | None = None
+    progress: ProgressArg = False
+    start: Mapping[str, float] | None = None
+    max_starts: int = 4
+    levels: int = 8
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A design's checked inputs, what each of its steps reads: the configuration (source,
+    overrides) and its Params with a placeholder wing (base), the targets, the variables'
+    space, the options, the approach ("newton" or "matrix") and when it started
+    (time.perf_counter(), s)."""
+
+    source: Any
+    overrides: tuple[str, ...]
+    base: Params
+    targets: Targets
+    space: Space
+    options: DesignOptions
+    approach: str
+    t0: float
+
+    def elapsed(self) -> float:
+        """Seconds since the design started."""
+        return time.perf_counter() - self.t0
+
+    def result(self, status: Status, message: str, *, iterations: int, steady_solves: int,
+               wing: Wing | None = None, achieved: SteadyResult | None = None,
+               **rest) -> DesignResult:
+        """A DesignResult of this design (converged when `status` is CONVERGED), its wall time
+        up to now; `rest` : its other fields (miss, nearest, unstable, ...)."""
+        return DesignResult(status is Status.CONVERGED, status, message, wing, achieved,
+                            iterations, steady_solves, self.elapsed(), name=self.base.name,
+                            method=self.options.method, approach=self.approach,
+                            targets=self.targets, fixed=dict(self.space.fixed), **rest)
+
+
+def solve_design(search: Callable[[Problem], DesignResult], approach: str, source, overrides,
+                 targets: tuple[float, float, float], options: DesignOptions) -> DesignResult:
+    """A design by `search` (the approach's, on the Problem): the targets (sink ft/s, spin Hz,
+    cone deg) and the options checked (ValueError naming the flag), the configuration loaded
+    (ConfigError), the targets refused where they are beyond the lift capacity of the largest
+    span allowed; the result with its lift capacities."""
+    t0 = time.perf_counter()
+    t = Targets.from_user(*targets)
+    sp = space(options.bounds, options.fixed)
+    base = base_params(source, overrides)
+    beyond, capacity = capacity_check(base, t, sp)
+    pb = Problem(source, tuple(overrides or ()), base, t, sp, options, approach, t0)
+    if beyond is not None:
+        r = pb.result(Status.UNREACHABLE, f"targets unreachable: {beyond}", iterations=0,
+                      steady_solves=0)
+    else:
+        r = search(pb)
+    return with_capacity(r, base, capacity)
+
+
 def descent_words(r: SteadyResult, t: Targets | None = None) -> str:
     """A converged steady state's sink, spin and cone in words, with its misses when `t` is given:
     "sink 49.96 ft/s (-2.0 %), spin 46.88 Hz (-11.8 %), cone 35.14 deg (-1.14 deg)"."""
@@ -319,36 +396,33 @@ def descent_words(r: SteadyResult, t: Targets | None = None) -> str:
             f"{units.rad_to_deg(r.cone_angle):.4g} deg ({units.rad_to_deg(cone):+.2f} deg)")
 
 
-def finish(ev: Evaluator, wing: Mapping[str, float], t: Targets, *, name: str, method: str,
-           approach: str, iterations: int, t0: float, reference: SteadyResult | None,
-           sp: Space) -> DesignResult:
+def finish(pb: Problem, ev: Evaluator, wing: Mapping[str, float], *, iterations: int,
+           reference: SteadyResult | None) -> DesignResult:
     """Check a wing (config units) that met the targets (by continuation: `reference`) with a
     cold steady solve, and build the result (an UNSTABLE one carries the wing under
     ``unstable``; its nearest stable wing is :func:`stable_fallback`'s)."""
+    t = pb.targets
     cold = ev.solve(wing, cold=True)
-    common = dict(iterations=iterations, steady_solves=ev.solves, name=name, method=method,
-                  approach=approach, targets=t, fixed=dict(sp.fixed))
+    counts = dict(iterations=iterations, steady_solves=ev.solves)
     if meets(cold, t):
-        return DesignResult(True, Status.CONVERGED, "targets met; checked by a cold steady solve "
-                            "of the wing (the stable state a release reaches)", Wing.of(wing),
-                            cold, wall_s=time.perf_counter() - t0,
-                            miss=tuple(scaled_miss(cold, t)), **common)
+        return pb.result(Status.CONVERGED, "targets met; checked by a cold steady solve of the "
+                         "wing (the stable state a release reaches)", wing=Wing.of(wing),
+                         achieved=cold, miss=tuple(scaled_miss(cold, t)), **counts)
     if cold is not None and cold.status is Status.UNSTABLE:
         meet = [b for b in cold.branches if meets(b, t)]
         state = meet[0] if meet else reference
         mode = (state.stability.least_damped.describe()
                 if state is not None and state.stability is not None else cold.message)
-        return DesignResult(False, Status.UNSTABLE, "the state that gives the targets is "
-                            f"unstable: {mode}", None, None, wall_s=time.perf_counter() - t0,
-                            miss=tuple(scaled_miss(reference, t)),
-                            unstable=Trial(Wing.of(wing), state, mode), **common)
+        return pb.result(Status.UNSTABLE, f"the state that gives the targets is unstable: {mode}",
+                         miss=tuple(scaled_miss(reference, t)),
+                         unstable=Trial(Wing.of(wing), state, mode), **counts)
     what = (descent_words(cold) if cold is not None and cold.converged else
             "no stable lunar rotation")
-    return DesignResult(False, Status.OTHER_BRANCH, "the targets are met by continuation on the "
-                        f"{reference.branch if reference else '?'} branch, but a release of this "
-                        f"wing reaches another state ({what})", None, None,
-                        wall_s=time.perf_counter() - t0, miss=tuple(scaled_miss(reference, t)),
-                        nearest=Trial(Wing.of(wing), reference), **common)
+    return pb.result(Status.OTHER_BRANCH, "the targets are met by continuation on the "
+                     f"{reference.branch if reference else '?'} branch, but a release of this "
+                     f"wing reaches another state ({what})",
+                     miss=tuple(scaled_miss(reference, t)),
+                     nearest=Trial(Wing.of(wing), reference), **counts)
 
 
 # --- where only unstable wings meet the targets ------------------------------------------------
@@ -360,14 +434,15 @@ STABLE_ENDS = 3
 POOL_TRIES = 64
 
 
-def stable_fallback(ev: Evaluator, sp: Space, t: Targets, unstable: DesignResult,
-                    start: Mapping[str, float], pool: Sequence[Mapping[str, float]], *,
-                    t0: float) -> DesignResult:
+def stable_fallback(pb: Problem, ev: Evaluator, unstable: DesignResult,
+                    start: Mapping[str, float], pool: Sequence[Mapping[str, float]]
+                    ) -> DesignResult:
     """An UNSTABLE design with the nearest stable wing found: from the unstable wing that meets
     the targets (`start`, config units), toward each of the first STABLE_ENDS stable wings of
     `pool` (config units, best first; a wing is stable when its cold solve finds the stable
     state a release reaches), the stability boundary is bisected (BOUNDARY_STEPS); the stable
     end with the smallest scaled miss is the answer's ``nearest``."""
+    sp, t = pb.space, pb.targets
     zu = sp.to_z(start)
     ends = []
     for wing in list(pool)[:POOL_TRIES]:
@@ -393,13 +468,13 @@ def stable_fallback(ev: Evaluator, sp: Space, t: Targets, unstable: DesignResult
     if best is None:
         return dataclasses.replace(
             unstable, message=head + "; no stable wing found near them", nearest=None,
-            steady_solves=ev.solves, wall_s=time.perf_counter() - t0)
+            steady_solves=ev.solves, wall_s=pb.elapsed())
     _, wing, r = best
     msg = (f"{head}; the nearest stable wing found: {wing_words(wing)} gives "
            f"{descent_words(r, t)}, {r.branch} branch")
     return dataclasses.replace(unstable, message=msg, nearest=Trial(Wing.of(wing), r),
                                miss=tuple(float(x) for x in scaled_miss(r, t)),
-                               steady_solves=ev.solves, wall_s=time.perf_counter() - t0)
+                               steady_solves=ev.solves, wall_s=pb.elapsed())
 
 
 def with_capacity(r: DesignResult, base: Params, capacity: float) -> DesignResult:
@@ -410,7 +485,7 @@ def with_capacity(r: DesignResult, base: Params, capacity: float) -> DesignResul
                                wing_lift_capacity=wing_capacity(base, r.targets, wing))
 
 
-def pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: float
+def pick(pb: Problem, found: Sequence[DesignResult], *, iterations: int, solves: int
          ) -> DesignResult:
     """The design with the smallest span; the other distinct ones become its alternatives."""
     order = sorted(found, key=lambda r: r.wing.span)
@@ -423,10 +498,11 @@ def pick(found: Sequence[DesignResult], *, iterations: int, solves: int, t0: flo
         f"; {len(alts)} other wing(s) also give the targets (see alternatives): the smallest span "
         "is returned" if alts else "")
     return dataclasses.replace(apart[0], alternatives=alts, message=msg, iterations=iterations,
-                               steady_solves=solves, wall_s=time.perf_counter() - t0)
+                               steady_solves=solves, wall_s=pb.elapsed())
 
 
-__all__ = ["CONE_ATOL_DEG", "DesignResult", "Evaluator", "SINK_SPIN_RTOL", "Space", "Targets",
-           "Trial", "allowed_capacity", "base_params", "capacity_check", "descent_words",
-           "finish", "lift_capacity", "meets", "pick", "scaled_miss", "space", "stable_fallback",
-           "wing_capacity", "with_capacity"]
+__all__ = ["CONE_ATOL_DEG", "DesignOptions", "DesignResult", "Evaluator", "Problem",
+           "SINK_SPIN_RTOL", "Space", "Targets", "Trial", "allowed_capacity", "base_params",
+           "capacity_check", "descent_words", "finish", "lift_capacity", "meets", "pick",
+           "scaled_miss", "solve_design", "space", "stable_fallback", "wing_capacity",
+           "with_capacity"]

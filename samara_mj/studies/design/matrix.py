@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from typing import Sequence
 
 import numpy as np
@@ -22,10 +21,11 @@ from scipy import optimize
 from scipy.interpolate import RegularGridInterpolator
 
 from samara_mj.core.status import Status
+from samara_mj.studies.options import options_of
 
-from .common import (CONE_ATOL_DEG, FAILED_MISS, POOL_TRIES, SINK_SPIN_RTOL, DesignResult,
-                     Evaluator, Space, Targets, Trial, base_params, capacity_check, finish, meets,
-                     pick, scaled_miss, space, stable_fallback, with_capacity)
+from .common import (CONE_ATOL_DEG, FAILED_MISS, POOL_TRIES, SINK_SPIN_RTOL, DesignOptions,
+                     DesignResult, Evaluator, Problem, Space, Targets, Trial, finish, meets, pick,
+                     scaled_miss, solve_design, stable_fallback)
 from .newton import axis, candidates, matrix, matrix_ranges
 from .variables import KEYS, Wing
 
@@ -131,48 +131,36 @@ def _fitted_root(res, sp: Space, t: Targets, keep, centre, width):
 
 
 def design_by_matrix(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: float,
-                     cone_deg: float, method: str = "paper", bounds=None, fixed=None,
-                     levels: int = 8, workers: int | None = None, progress=False) -> DesignResult:
+                     cone_deg: float, options: DesignOptions | None = None,
+                     **given) -> DesignResult:
     """The wing that gives the targets the paper's way (see the module docstring); arguments as
-    :func:`samara_mj.studies.design.newton.design`."""
-    t0 = time.perf_counter()
-    t = Targets.from_user(sink_ft_s, spin_hz, cone_deg)
-    sp = space(bounds, fixed)
-    base = base_params(source, overrides)
-    beyond, capacity = capacity_check(base, t, sp)
-    r = _design(source, overrides, base, t, sp, method=method, levels=levels, workers=workers,
-                progress=progress, t0=t0, beyond=beyond)
-    return with_capacity(r, base, capacity)
+    :func:`samara_mj.studies.design.newton.design` (of the options: method, bounds, fixed,
+    workers for the matrices, progress, levels)."""
+    return solve_design(_design, "matrix", source, overrides, (sink_ft_s, spin_hz, cone_deg),
+                        options_of(DesignOptions, options, given))
 
 
-def _design(source, overrides, base, t: Targets, sp: Space, *, method, levels, workers,
-            progress, t0, beyond) -> DesignResult:
+def _design(pb: Problem) -> DesignResult:
     """:func:`design_by_matrix` once its inputs are checked (without the lift capacities)."""
-    ev = Evaluator(base, method)
-    common = dict(name=base.name, method=method, approach="matrix", targets=t,
-                  fixed=dict(sp.fixed))
-    if beyond is not None:
-        return DesignResult(False, Status.UNREACHABLE, f"targets unreachable: {beyond}", None,
-                            None, 0, 0, time.perf_counter() - t0, **common)
-    ranges = matrix_ranges(base, t, sp)
+    sp, t = pb.space, pb.targets
+    ev = Evaluator(pb.base, pb.options.method)
+    ranges = matrix_ranges(pb.base, t, sp)
     axes = {k: axis(k, *ranges[k], MATRIX[k]) for k in sp.free}
-    res = matrix(source, overrides, sp, axes, method, workers=workers, progress=progress)
+    res = matrix(pb, axes, workers=pb.options.workers)
     ev.solves += res.n_points
     firsts = candidates(res, t, 2)
     if not firsts:
-        return DesignResult(False, Status.FAILED, "no point of the matrix of solutions converged",
-                            None, None, 1, ev.solves, time.perf_counter() - t0, **common)
+        return pb.result(Status.FAILED, "no point of the matrix of solutions converged",
+                         iterations=1, steady_solves=ev.solves)
     cell = np.array([(v.coord(float(axes[v.key][-1])) - v.coord(float(axes[v.key][0])))
                      / max(1, len(axes[v.key]) - 1) for v in sp.free_variables])
     found, fallback, fallback_wing, iterations = [], None, None, 0
     for i_best in firsts:
         ev.solved = []
-        wing, r, level = _refine(ev, source, overrides, method, t, sp, res, axes, i_best, cell,
-                                 levels, workers, progress)
+        wing, r, level = _refine(pb, ev, res, axes, i_best, cell)
         iterations += level
         if meets(r, t):
-            out = finish(ev, wing, t, name=base.name, method=method, approach="matrix",
-                         iterations=iterations, t0=t0, reference=r, sp=sp)
+            out = finish(pb, ev, wing, iterations=iterations, reference=r)
             if out.converged:
                 found.append(out)
                 continue
@@ -181,28 +169,28 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, levels, w
         elif fallback is None or (r is not None and fallback.nearest is not None
                                   and fallback.status is not Status.UNSTABLE):
             inaccurate = r is not None and meets(r, t, rtol=0.02, cone_atol_deg=1.0)
-            fallback = DesignResult(
-                False, Status.INACCURATE if inaccurate else Status.FAILED,
+            fallback = pb.result(
+                Status.INACCURATE if inaccurate else Status.FAILED,
                 ("the interpolated wing misses the targets by more than "
                  f"{SINK_SPIN_RTOL:.1%} / {CONE_ATOL_DEG} deg (within 2 % / 1 deg)") if inaccurate
-                else "the matrices did not lead to the targets", None, None, iterations, ev.solves,
-                time.perf_counter() - t0, miss=tuple(scaled_miss(r, t)),
-                nearest=Trial(Wing.of(wing), r), **common)
+                else "the matrices did not lead to the targets", iterations=iterations,
+                steady_solves=ev.solves, miss=tuple(scaled_miss(r, t)),
+                nearest=Trial(Wing.of(wing), r))
     if found:
-        return pick(found, iterations=iterations, solves=ev.solves, t0=t0)
+        return pick(pb, found, iterations=iterations, solves=ev.solves)
     if fallback.status is Status.UNSTABLE:
         pool = [{**sp.fixed, **{k: res.value(i, k) for k in sp.free}}
                 for i in candidates(res, t, POOL_TRIES)]
-        return stable_fallback(ev, sp, t, dataclasses.replace(fallback, iterations=iterations),
-                               fallback_wing, pool, t0=t0)
+        return stable_fallback(pb, ev, dataclasses.replace(fallback, iterations=iterations),
+                               fallback_wing, pool)
     return dataclasses.replace(fallback, iterations=iterations, steady_solves=ev.solves,
-                               wall_s=time.perf_counter() - t0)
+                               wall_s=pb.elapsed())
 
 
-def _refine(ev, source, overrides, method, t, sp, res, axes, i_best, cell, levels, workers,
-            progress):
-    """Matrix levels on one branch from level-1 point i_best; returns (wing, its steady state,
-    levels used)."""
+def _refine(pb: Problem, ev: Evaluator, res, axes, i_best: int, cell):
+    """Matrix levels on one branch from level-1 point i_best (cell : the first matrix's spacing
+    in interpolation coordinates); returns (wing, its steady state, levels used)."""
+    sp, t = pb.space, pb.targets
     r0 = res.points[i_best].result
     branch = r0.branch
     est = {"wing": {**sp.fixed, **{k: res.value(i_best, k) for k in sp.free}}, "r": r0,
@@ -220,8 +208,8 @@ def _refine(ev, source, overrides, method, t, sp, res, axes, i_best, cell, level
         consider(wing, ev.solve(wing, start=est["r"]))
     width = cell.copy()
     level = 1
-    while level < levels and not meets(est["r"], t, rtol=SINK_SPIN_RTOL / 10,
-                                       cone_atol_deg=CONE_ATOL_DEG / 10):
+    while level < pb.options.levels and not meets(est["r"], t, rtol=SINK_SPIN_RTOL / 10,
+                                                  cone_atol_deg=CONE_ATOL_DEG / 10):
         level += 1
         centre = _coords(sp, est["wing"])
         local = {}
@@ -229,8 +217,8 @@ def _refine(ev, source, overrides, method, t, sp, res, axes, i_best, cell, level
             lo, hi = (v.coord(b) for b in sp.bounds[v.key])
             local[v.key] = v.value(np.linspace(max(lo, c - w), min(hi, c + w), MATRIX_FINE))
         before = dict(est["wing"])
-        loc = matrix(source, overrides, sp, local, method, workers=workers, progress=progress,
-                     start=est["r"], chunk_points=LOCAL_CHUNK_POINTS)
+        loc = matrix(pb, local, workers=pb.options.workers, start=est["r"],
+                     chunk_points=LOCAL_CHUNK_POINTS)
         ev.solves += loc.n_points
         for pt in loc.points:
             consider({**sp.fixed, **{k: loc.value(pt.index, k) for k in sp.free}}, pt.result)

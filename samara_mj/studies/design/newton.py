@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -23,11 +22,11 @@ from scipy import optimize
 
 from samara_mj.core import units
 from samara_mj.core.status import Status
+from samara_mj.studies.options import options_of
 from samara_mj.studies.sweep import execute, plan
 
-from .common import (DesignResult, Evaluator, Space, Targets, Trial, base_params,
-                     capacity_check, finish, pick, scaled_miss, space, stable_fallback,
-                     with_capacity)
+from .common import (DesignOptions, DesignResult, Evaluator, Problem, Space, Targets, Trial,
+                     finish, pick, scaled_miss, solve_design, stable_fallback)
 from .variables import BY_KEY, Wing, wing_words
 
 #: the Newton stops when every scaled miss is below this (far inside the acceptance)
@@ -78,17 +77,19 @@ def axis(key: str, lo: float, hi: float, n: int) -> np.ndarray:
     return np.geomspace(lo, hi, n) if n > 1 else np.array([math.sqrt(lo * hi)])
 
 
-def matrix(source, overrides, sp: Space, axes: Mapping[str, np.ndarray], method: str, *,
-           workers, progress, start=None, chunk_points: int = 100):
+def matrix(pb: Problem, axes: Mapping[str, np.ndarray], *, workers, start=None,
+           chunk_points: int = 100):
     """A SweepResult over the free variables (the fixed ones as overrides; no stability)."""
+    sp = pb.space
     fixed = [f"{k}={v!r}" for k, v in sp.fixed.items()]
     vary = [(k, tuple(float(x) for x in axes[k])) for k in sp.free]
     last = sp.free[-1]
     mid = float(axes[last][len(axes[last]) // 2])
-    pl = plan(source, list(overrides or ()) + fixed, vary, method=method,
+    pl = plan(pb.source, list(pb.overrides) + fixed, vary, method=pb.options.method,
               title="design matrix", start_value=mid, start=start, chunk_points=chunk_points,
               stability="none")
-    return execute([pl], workers=workers, progress=progress, label="design matrix")[0]
+    return execute([pl], workers=workers, progress=pb.options.progress,
+                   label="design matrix")[0]
 
 
 def candidates(res, t: Targets, n: int) -> list[int]:
@@ -184,69 +185,55 @@ def _active(sp: Space, z, mask) -> tuple[str, ...]:
 
 
 def design(source, overrides: Sequence[str] = (), *, sink_ft_s: float, spin_hz: float,
-           cone_deg: float, method: str = "paper", start=None, bounds=None, fixed=None,
-           workers: int = 1, progress=False, max_starts: int = 4) -> DesignResult:
+           cone_deg: float, options: DesignOptions | None = None, **given) -> DesignResult:
     """The wing whose steady descent has the targets (direct Newton).
 
     source, overrides : the configuration (its wing keys, if any, are ignored: the design finds
-    them). sink_ft_s, spin_hz, cone_deg : targets. method : steady solver. start : an initial
-    guess {key: value} of the free variables (default: the best points of a coarse matrix).
-    bounds : {key: (lo, hi)} narrowing DEFAULT_BOUNDS. fixed : {key: value} held fixed.
-    workers : for the coarse matrix. max_starts : matrix points tried (as many again where only
-    unstable wings meet the targets; then the nearest stable wing is searched, see
-    :func:`.common.stable_fallback`). Where more than one wing
-    gives the targets, the one with the smallest span is returned, the others listed in
-    ``alternatives``.
+    them). sink_ft_s, spin_hz, cone_deg : targets. options : a :class:`DesignOptions` (method,
+    bounds, fixed, workers for the coarse matrix, progress, start, max_starts), or its fields as
+    keywords (``design(..., fixed={"wing.span_in": 8.0})``). max_starts matrix points are tried
+    (as many again where only unstable wings meet the targets; then the nearest stable wing is
+    searched, see :func:`.common.stable_fallback`). Where more than one wing gives the targets,
+    the one with the smallest span is returned, the others listed in ``alternatives``.
 
-    Raises ConfigError / ValueError on bad input; every other outcome is a DesignResult.
+    Raises ConfigError / ValueError on bad input (TypeError on an unknown option); every other
+    outcome is a DesignResult.
     """
-    t0 = time.perf_counter()
-    t = Targets.from_user(sink_ft_s, spin_hz, cone_deg)
-    sp = space(bounds, fixed)
-    base = base_params(source, overrides)
-    beyond, capacity = capacity_check(base, t, sp)
-    r = _design(source, overrides, base, t, sp, method=method, start=start, workers=workers,
-                progress=progress, max_starts=max_starts, t0=t0, beyond=beyond)
-    return with_capacity(r, base, capacity)
+    return solve_design(_design, "newton", source, overrides, (sink_ft_s, spin_hz, cone_deg),
+                        options_of(DesignOptions, options, given))
 
 
-def _design(source, overrides, base, t: Targets, sp: Space, *, method, start, workers, progress,
-            max_starts, t0, beyond) -> DesignResult:
+def _design(pb: Problem) -> DesignResult:
     """:func:`design` once its inputs are checked (without the lift capacities)."""
-    name = base.name
-    ev = Evaluator(base, method)
-    common = dict(name=name, method=method, approach="newton", targets=t, fixed=dict(sp.fixed))
-    if beyond is not None:
-        return DesignResult(False, Status.UNREACHABLE, f"targets unreachable: {beyond}", None,
-                            None, 0, 0, time.perf_counter() - t0, **common)
+    sp, t, o = pb.space, pb.targets, pb.options
+    ev = Evaluator(pb.base, o.method)
     lo, hi = sp.z_bounds()
     starts: list[tuple[np.ndarray, Any]] = []
     pool: list[dict] = []  # converged matrix wings, best first: the far ends toward stability
     extra = 0
-    if start is not None:
-        guess = {**sp.fixed, **{k: float(v) for k, v in dict(start).items() if k in sp.free}}
+    if o.start is not None:
+        guess = {**sp.fixed, **{k: float(v) for k, v in dict(o.start).items() if k in sp.free}}
         missing = [k for k in sp.free if k not in guess]
         if missing:
             raise ValueError(f"start: give {', '.join(missing)}")
         starts.append((np.clip(sp.to_z(guess), lo, hi), None))
     else:
-        ranges = matrix_ranges(base, t, sp)
+        ranges = matrix_ranges(pb.base, t, sp)
         axes = {k: axis(k, *ranges[k], COARSE[k]) for k in sp.free}
-        res = matrix(source, overrides, sp, axes, method, workers=workers, progress=progress)
+        res = matrix(pb, axes, workers=1 if o.workers is None else o.workers)
         extra = res.n_points
         # the first max_starts; where only unstable wings come of them, as many again
         for n, i in enumerate(candidates(res, t, res.n_points)):
             wing = {**sp.fixed, **{k: res.value(i, k) for k in sp.free}}
-            if n < 2 * max(1, max_starts):
+            if n < 2 * max(1, o.max_starts):
                 starts.append((sp.to_z(wing), res.points[i].result))
             pool.append(wing)
         if not starts:
-            return DesignResult(False, Status.FAILED, "no point of the coarse matrix of "
-                                "solutions converged; give a start", None, None, 0, extra,
-                                time.perf_counter() - t0, **common)
+            return pb.result(Status.FAILED, "no point of the coarse matrix of solutions "
+                             "converged; give a start", iterations=0, steady_solves=extra)
     best, other, other_wing, found, iterations = None, None, None, [], 0
     for n, (z0, q0) in enumerate(starts):
-        if n >= max(1, max_starts) and (found or other is None
+        if n >= max(1, o.max_starts) and (found or other is None
                                         or other.status is not Status.UNSTABLE):
             break  # the extra starts only look for a stable wing where unstable ones met them
         z0 = np.clip(z0, lo + 1e-12 * np.abs(lo), hi - 1e-12 * np.abs(hi))
@@ -255,8 +242,7 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, start, wo
         iterations += run["iterations"]
         if np.max(np.abs(run["miss"])) <= MISS_TOL:
             wing = sp.to_x(run["z"])
-            res_ = finish(ev, wing, t, name=name, method=method, approach="newton",
-                          iterations=iterations, t0=t0, reference=run["result"], sp=sp)
+            res_ = finish(pb, ev, wing, iterations=iterations, reference=run["result"])
             if res_.converged:
                 found.append(res_)
             elif other is None or (res_.status is Status.UNSTABLE
@@ -267,19 +253,17 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, start, wo
             best = run
     ev.solves += extra
     if found:
-        return pick(found, iterations=iterations, solves=ev.solves, t0=t0)
+        return pick(pb, found, iterations=iterations, solves=ev.solves)
     if other is not None:
         other = dataclasses.replace(other, iterations=iterations)
         if other.status is Status.UNSTABLE:
-            return stable_fallback(ev, sp, t, other, other_wing, pool, t0=t0)
-        return dataclasses.replace(other, steady_solves=ev.solves,
-                                   wall_s=time.perf_counter() - t0)
+            return stable_fallback(pb, ev, other, other_wing, pool)
+        return dataclasses.replace(other, steady_solves=ev.solves, wall_s=pb.elapsed())
     wing = sp.to_x(best["z"])
     if best["result"] is None or not best["result"].converged:
-        return DesignResult(False, Status.FAILED, "no lunar rotation found along the way to the "
-                            "targets", None, None, iterations, ev.solves,
-                            time.perf_counter() - t0, nearest=Trial(Wing.of(wing), None),
-                            **common)
+        return pb.result(Status.FAILED, "no lunar rotation found along the way to the targets",
+                         iterations=iterations, steady_solves=ev.solves,
+                         nearest=Trial(Wing.of(wing), None))
     active = _active(sp, best["z"], best["active_mask"])
     r = best["result"]
     stopped = ("stopped by " + "; ".join(active)) if active else (
@@ -290,9 +274,9 @@ def _design(source, overrides, base, t: Targets, sp: Space, *, method, start, wo
            f"{units.m_s_to_ft_s(r.sink_rate):.4g} ft/s ({miss[0]:+.1%}), spin "
            f"{units.rad_s_to_hz(r.spin_rate):.4g} Hz ({miss[1]:+.1%}), cone "
            f"{units.rad_to_deg(r.cone_angle):.4g} deg at {wing_words(wing)}; {stopped}")
-    return DesignResult(False, Status.UNREACHABLE, msg, None, None, iterations, ev.solves,
-                        time.perf_counter() - t0, miss=tuple(float(x) for x in miss),
-                        active_bounds=active, nearest=Trial(Wing.of(wing), r), **common)
+    return pb.result(Status.UNREACHABLE, msg, iterations=iterations, steady_solves=ev.solves,
+                     miss=tuple(float(x) for x in miss), active_bounds=active,
+                     nearest=Trial(Wing.of(wing), r))
 
 
 __all__ = ["COARSE", "MISS_TOL", "axis", "candidates", "design", "matrix", "matrix_ranges"]
