@@ -5,9 +5,10 @@ stop a run the same way: exit 128 + the signal's number, one line on stderr, the
 the series files) finished with what ran. The pool workers of a sweep, a design or the figures
 die with their parent, so that ``$(samara ...)`` and ``communicate()`` return at once.
 
-Each case runs the installed command in a subprocess in a temporary folder, waits until it is
-demonstrably at work (its recording's temporary file exists, or its workers are up), sends the
-signal and checks what is left.
+Each case runs the installed command in a subprocess in a temporary folder, with the stop
+signals at their defaults whatever this process was started with, waits until it is demonstrably
+at work (its recording is open and it has used processor time since, or its workers have), sends
+the signal and checks what is left. No case waits a fixed time for the run to get somewhere.
 """
 from __future__ import annotations
 
@@ -22,9 +23,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from samara_mj import cli
+from samara_mj.core.signals import raise_terminated
 
-from .test_reliability import EXIT_FAILED, SAMPLE_DT, _samara, run
+from .test_reliability import EXIT_FAILED, SAMPLE_DT, _samara, default_stop_signals, run
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 
@@ -80,12 +81,20 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
-def _start(argv, cwd, **kw) -> subprocess.Popen:
+def _start(argv, cwd, *, then=None, **kw) -> subprocess.Popen:
+    """The command in a child whose stop signals are at their defaults (then `then()` in the
+    child before it starts: a test's own disposition, nohup's)."""
+    def dispositions():
+        default_stop_signals()
+        if then is not None:
+            then()
     return subprocess.Popen(_samara() + argv, cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kw)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=dispositions, **kw)
 
 
-def _wait_for(what, proc: subprocess.Popen, limit: float = 120.0):
+def _wait_for(what, proc: subprocess.Popen, limit: float = 300.0):
+    """Poll `what()` every 20 ms until it is true (returned); fails if the process exits first.
+    The limit bounds the wait only (a loaded machine is slow, a broken run never gets there)."""
     deadline = time.monotonic() + limit
     while True:
         got = what()
@@ -96,6 +105,35 @@ def _wait_for(what, proc: subprocess.Popen, limit: float = 120.0):
                                  f"{proc.communicate()}")
         assert time.monotonic() < deadline, "never got to work"
         time.sleep(0.02)
+
+
+def _wait_at_work(where: Path, proc: subprocess.Popen, cpu: float = 1.0) -> None:
+    """Wait until the run's recording is open (its temporary file in `where`) and the process
+    has used `cpu` s of processor time since: its drop is under way, a few simulated seconds in
+    (a comparison's two steady solves take about 0.3 s of it; a drop recorded at the _SLOW step
+    runs about 3 s of simulated time a second). Processor time, not a pause: on a loaded
+    machine the wait is longer and the work done the same."""
+    _wait_for(lambda: _recording_part(where), proc)
+    start = _cpu_seconds([proc.pid])
+    _wait_for(lambda: _cpu_seconds([proc.pid]) >= start + cpu, proc)
+
+
+def _cpu_seconds(pids) -> float:
+    """Processor time (user + system) the processes have used, s (those gone count 0)."""
+    total = 0.0
+    tick = os.sysconf("SC_CLK_TCK")
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+        except (OSError, IndexError, ValueError):
+            try:
+                import psutil
+                t = psutil.Process(pid).cpu_times()
+                total += t.user + t.system
+            except Exception:  # gone, or neither /proc nor psutil
+                pass
+    return total
 
 
 def _stop(proc: subprocess.Popen, sig, timeout: float = 60.0) -> tuple[str, str]:
@@ -144,8 +182,7 @@ def test_a_signal_keeps_the_recording_of_what_ran(tmp_path, warm, command, sig, 
     path = tmp_path / "x.rrd"
     extra = ["--csv", "x.csv", "--parquet", "x.parquet", "--png", "x.png"] if series else []
     proc = _start([command, "model-5lb", *_SLOW, "--rrd", str(path), *extra], tmp_path)
-    _wait_for(lambda: _recording_part(tmp_path), proc)
-    time.sleep(1.5)  # the drop runs (a few simulated seconds)
+    _wait_at_work(tmp_path, proc)
     out, err = _stop(proc, sig)
     assert proc.returncode == CODE[sig], (proc.returncode, err)
     _one_line(err)
@@ -169,11 +206,10 @@ def test_a_signal_keeps_the_recording_of_what_ran(tmp_path, warm, command, sig, 
 def test_a_second_signal_while_the_recording_is_finished_loses_nothing(tmp_path, warm):
     path = tmp_path / "x.rrd"
     proc = _start(["drop", "model-5lb", *_SLOW, "--rrd", str(path)], tmp_path)
-    _wait_for(lambda: _recording_part(tmp_path), proc)
-    time.sleep(1.5)
+    _wait_at_work(tmp_path, proc)
     proc.send_signal(signal.SIGTERM)
     for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):  # an impatient supervisor
-        time.sleep(0.01)
+        time.sleep(0.01)  # its interval between signals: the scenario, not a wait for the run
         try:
             proc.send_signal(sig)
         except ProcessLookupError:
@@ -189,10 +225,10 @@ def test_a_second_signal_while_the_recording_is_finished_loses_nothing(tmp_path,
 def test_a_hangup_ignored_by_nohup_stays_ignored(tmp_path, warm):
     path = tmp_path / "x.rrd"
     proc = _start(["drop", "model-5lb", *_SLOW, "--rrd", str(path)], tmp_path,
-                  preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
-    _wait_for(lambda: _recording_part(tmp_path), proc)
+                  then=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
+    _wait_at_work(tmp_path, proc, cpu=0.5)
     proc.send_signal(signal.SIGHUP)
-    time.sleep(1.0)
+    _wait_at_work(tmp_path, proc, cpu=0.5)  # it works on after the hangup (fails if it ends)
     assert proc.poll() is None, proc.communicate()  # still at work
     out, err = _stop(proc, signal.SIGTERM)
     assert proc.returncode == 143 and err.startswith("samara: stopped by SIGTERM"), err
@@ -230,10 +266,10 @@ def test_pool_workers_die_with_the_parent(tmp_path, warm, argv, sig):
                   tmp_path)
     workers = _wait_for(lambda: (lambda c: c if len(c) >= 2 else None)(_children(proc.pid)),
                         proc)
-    time.sleep(0.5)  # the workers are solving
-    t0 = time.monotonic()
-    out, err = _stop(proc, sig, timeout=30)  # returns: no worker holds the caller's pipes
-    assert time.monotonic() - t0 < 15
+    _wait_for(lambda: _cpu_seconds(workers) >= 0.5, proc)  # the workers are solving
+    # a deadline is the property: communicate() returns within it because no worker holds the
+    # caller's pipes (one that did would hold them until its work ended, minutes later)
+    out, err = _stop(proc, sig, timeout=30)
     assert proc.returncode == CODE[sig], (proc.returncode, err)
     _one_line(err)
     assert _gone(workers) == [], "workers outlived their parent"
@@ -271,19 +307,30 @@ def test_main_puts_every_signal_handler_back(capsys, monkeypatch, raised):
     import samara_mj.cli.steady as steady_cli
     from samara_mj.core.signals import Terminated
 
-    def stopped(args):
+    during = {}
+
+    def stopped(args):  # the command, stopped; it sees the handlers main() installed
+        during.update({s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)})
         if raised == "SIGTERM":
             raise Terminated(signal.SIGTERM, "at t = 1.000 s of simulated time")
         raise KeyboardInterrupt("interrupted at t = 1.000 s of simulated time")
     monkeypatch.setattr(steady_cli, "cmd_steady", stopped)
-    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-    code, out, err = run(capsys, "steady", "model-5lb")
+    stops = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    # SIGTERM and SIGHUP at their defaults, as a program starts from a shell: main() takes them
+    started_with = {s: signal.signal(s, signal.SIG_DFL) for s in stops[1:]}
+    try:
+        before = {s: signal.getsignal(s) for s in stops}
+        code, out, err = run(capsys, "steady", "model-5lb")
+        after = {s: signal.getsignal(s) for s in stops}
+    finally:
+        for s, handler in started_with.items():
+            signal.signal(s, handler)
     assert code == (143 if raised == "SIGTERM" else 130)
     assert err == ("samara: stopped by SIGTERM at t = 1.000 s of simulated time\n"
                    if raised == "SIGTERM" else "samara: interrupted at t = 1.000 s of simulated "
                    "time\n")
-    assert {s: signal.getsignal(s) for s in before} == before
-    assert cli.main is not None
+    assert during == {signal.SIGTERM: raise_terminated, signal.SIGHUP: raise_terminated}
+    assert after == before  # and put them back when the command ended
 
 
 # --- a dispersion study: the samples that finished are written ---------------------------------
@@ -295,8 +342,11 @@ def test_a_stopped_dispersion_study_writes_the_samples_that_finished(tmp_path, w
     # 200 short drops in chunks of 16 on two workers: chunks finish every second or two
     proc = _start(["dispersion", "model-5lb", "--n", "200", "--duration", "2", "--vary",
                    "wing.tip_mass_lbm=pct:2", "--workers", "2", "--out", str(out)], tmp_path)
-    _wait_for(lambda: len(_children(proc.pid)) >= 2, proc)
-    time.sleep(6.0)  # some chunks done, most of the study still to come
+    workers = _wait_for(lambda: (lambda c: c if len(c) >= 2 else None)(_children(proc.pid)),
+                        proc)
+    # some chunks done, most of the study still to come: a chunk of 16 drops is about 2 s of
+    # the workers' processor time, the 200 drops about 20 s
+    _wait_for(lambda: _cpu_seconds(workers) >= 6.0, proc)
     _, err = _stop(proc, sig)
     assert proc.returncode == CODE[sig], (proc.returncode, err)
     _one_line(err)
