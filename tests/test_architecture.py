@@ -3,18 +3,22 @@
 ``sim/`` and ``steady/`` are installed as ``samara_mj.sim`` and ``samara_mj.steady`` (a
 package-dir mapping), which import-linter cannot follow in the source tree: the test lays the
 package out as it is installed, in a temporary folder, and runs ``lint-imports`` on it with the
-contracts of pyproject.toml.
+contracts of pyproject.toml: the command import-linter declares (its console-script entry point),
+run by this interpreter, so that it is found wherever the package is installed (a virtual
+environment layered on another keeps it beside the other's interpreter, not this one's).
 """
 from __future__ import annotations
 
 import shutil
 import subprocess
 import sys
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+KERNELS = False  # the layers are read from the source: nothing is compiled
 
 
 def _installed_layout(tmp_path: Path) -> Path:
@@ -28,10 +32,19 @@ def _installed_layout(tmp_path: Path) -> Path:
     return pkg
 
 
+def _lint_command() -> list[str]:
+    """``lint-imports`` as this interpreter runs it: the entry point import-linter declares."""
+    found = entry_points(group="console_scripts", name="lint-imports")
+    assert found, "import-linter declares no lint-imports command"
+    (ep,) = found
+    call = (f"import sys; from {ep.module} import {ep.attr} as command; "
+            "sys.argv[0] = 'lint-imports'; sys.exit(command())")
+    return [sys.executable, "-c", call]
+
+
 def _lint(tmp_path: Path) -> subprocess.CompletedProcess:
-    lint = Path(sys.executable).with_name("lint-imports")
-    return subprocess.run([str(lint), "--config", str(tmp_path / "pyproject.toml")], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=300,
+    return subprocess.run(_lint_command() + ["--config", str(tmp_path / "pyproject.toml")],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300,
                           env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin",
                                "HOME": str(tmp_path)})
 
