@@ -1,4 +1,4 @@
-"""When a drop recording logs a scene frame: the frame rate against the spin, sample by sample or in bulk.
+"""When a drop recording logs a scene frame: the frame rate against the spin, per sample or in bulk.
 
 The scene is logged at ``frames_per_revolution`` frames per revolution of the spin (24 by default,
 never fewer than 20, so the wing's turn reads as motion, not as a strobe), at least

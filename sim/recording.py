@@ -1,4 +1,4 @@
-"""Rerun recordings of drops: :class:`DropRecorder` writes a drop's scene and series into one ``.rrd``.
+"""Rerun recordings of drops: :class:`DropRecorder` writes a drop's scene and series to an ``.rrd``.
 
 A drop hands the recorder its raw state every sample (``add_state``, the interface of
 :mod:`samara_mj.sim.series`), which is only copied into preallocated arrays; when the buffer is
@@ -28,21 +28,35 @@ Entities::
                                 (a frame that moves with the vehicle but keeps the world's axes)
     /world/vehicle/centerbody   Transform3D per frame: the centerbody's rotation; ./body its
                                 cylinder (static)
-    /world/vehicle/tip          Transform3D per frame relative to /world/vehicle; ./rod its capsule
+    /world/vehicle/turning      Transform3D per frame: the turn about the vertical by the
+                                centerbody's yaw (the turning view's origin)
+    /world/vehicle/tip          Transform3D per frame relative to /world/vehicle; ./rod its
+                                capsule
     /world/vehicle/cords        the four cords, LineStrips3D coloured by tension (relative, m)
     /world/vehicle/wing         the wing surface, a two-triangle Mesh3D (relative, m)
     /world/trail                the descent trail (the centerbody path): a segment a frame
-    /world/scan                 the sensor's ground scan (boresight hits on z = 0): a segment a frame
-    /world/sensor_ray           the boresight from the centerbody to the ground (empty when it misses)
+    /world/scan                 the sensor's ground scan (boresight hits on z = 0): a segment a
+                                frame
+    /world/sensor_ray           the boresight from the centerbody to the ground (empty when it
+                                misses)
     /series/<group>/<key>       Scalars; groups sink, spin, angles, tensions, inflow, other
     /series/strobe/rev_<key>    one point per whole revolution: the means over it (sink ft/s,
-                                spin Hz, cone deg), drawn as markers on the sink, spin and angle plots
+                                spin Hz, cone deg), markers on the sink, spin and angle plots
+    /series/<group>/steady_<key>
+                                the steady state of the same configuration (sink ft/s, spin Hz,
+                                cone deg), logged with each sample of <key>: a flat line on its
+                                plot
+    /__properties/samara        recording properties: the configuration (TOML), the overrides, the
+    /__properties/steady        command line, the versions; the steady state or why there is none
+                                (:mod:`samara_mj.sim.recording_about`)
 
 The blueprint (:func:`samara_mj.sim.blueprint.blueprint`): the main 3D view has its origin on
 ``/world/vehicle``, so it follows the vehicle (body-centred, world axes: the wing is seen spinning
 and coning in place and fills the view); a second 3D view on ``/world`` shows the trail and the
-scan; sink, spin, the angles, the cord tensions and the in-flow each have a time-series plot of
-their own (one unit per plot), legends in the lower right corner.
+scan; a third, beside them, has its origin on ``/world/vehicle/turning`` and shows the vehicle
+in a frame that turns with the centerbody's yaw (the wing stands still there, its flap and the
+tip's twist seen as they change); sink, spin, the angles, the cord tensions and the in-flow each
+have a time-series plot of their own (one unit per plot), legends in the lower right corner.
 
 Frames: at ``frames_per_revolution`` frames per revolution of the spin, between
 ``display_rate_hz`` and ``max_frame_rate_hz`` (:class:`samara_mj.sim.frame_clock.FrameRule`).
@@ -75,9 +89,11 @@ import rerun as rr
 
 from samara_mj.core.signals import deferred
 
-from .blueprint import (APPLICATION_ID, NS, SCAN, STROBE, TIMELINE, TRAIL, VEHICLE, blueprint,
-                        scene_styles, series_entity, series_group, series_label)
+from .about import RecordingAbout, SteadyReference
+from .blueprint import (APPLICATION_ID, NS, SCAN, STROBE, TIMELINE, TRAIL, TURNING, VEHICLE,
+                        blueprint, scene_styles, series_entity, series_group, series_label)
 from .frame_clock import FrameClock, FrameRule
+from .recording_about import send_properties
 from .rrd_file import (RECORDINGS_DIR, default_path, move_into_place, prepare_output,
                        temporary_path)
 from .scene_frames import FramePoses, SceneFrames
@@ -117,6 +133,10 @@ class DropRecorder:
         with them: each send has a fixed cost, so fewer and larger batches are cheaper) and,
         separately, the rows of :meth:`add_sample`. frame_batch : frames of :meth:`log_frame`
         buffered.
+    about : what the recording says about its drop (:class:`samara_mj.sim.about.RecordingAbout`:
+        the configuration, overrides, command line, versions), sent as recording properties when
+        it opens (None: nothing). The steady state of the configuration comes later, if at all
+        (:meth:`add_steady`).
 
     A drop feeds it through :meth:`start` and :meth:`add_state` (see :mod:`samara_mj.sim.series`):
     a sample costs a copy into the state buffer, and when that is full the series, the choice of
@@ -133,7 +153,8 @@ class DropRecorder:
     def __init__(self, path=None, *, name: str, recording_id: str | None = None,
                  frames: FrameRule = FrameRule(), vehicle_size_m: float | None = None,
                  tension_scale_n: float | None = None, trail_s: float | None = None,
-                 sample_batch: int = 8192, frame_batch: int = 120):
+                 sample_batch: int = 8192, frame_batch: int = 120,
+                 about: RecordingAbout | None = None):
         self._closed = True                  # until the stream is open (abort/__del__ safety)
         if not isinstance(frames, FrameRule):
             raise TypeError(f"frames must be a FrameRule, not {frames!r}")
@@ -153,6 +174,8 @@ class DropRecorder:
         self._states = _NoDrop("DropRecorder.add_state before start(layout)")
         self._n_states = 0                              # states processed (sent or pending)
         self.path_written: pathlib.Path | None = None
+        self.about = about
+        self.steady: SteadyReference | None = None
 
         batcher = rr.ChunkBatcherConfig(flush_tick=timedelta(days=3650), flush_num_bytes=1 << 20,
                                         flush_num_rows=4096)
@@ -172,6 +195,8 @@ class DropRecorder:
             raise OSError(f"cannot write recording {self.path}: {e}") from None
         self._closed = False
         self._rec.send_recording_name(self.name)
+        if about is not None:
+            send_properties(self._rec, about.properties())
         for entity, batches in scene_styles():
             self._rec.log(entity, batches, static=True)
 
@@ -258,6 +283,16 @@ class DropRecorder:
             self._frames.add_states(lay, tn[rows], b.qpos[rows], tensions[rows])
         self._n_states += n
         b.n = 0
+
+    def add_steady(self, reference: SteadyReference) -> None:
+        """The steady state of the recorded configuration (:class:`SteadyReference`), sent now as
+        the recording property ``steady``, and logged with each sample of sink, spin and cone
+        not yet sent (``steady_<key>``: a flat reference line on their plots); no line where it
+        did not converge (the property then holds the note saying why)."""
+        self._require_open()
+        self.steady = reference
+        send_properties(self._rec, reference.properties())
+        self._series.add_steady(dict(reference.values))
 
     # -- by hand ------------------------------------------------------------------------------
     def log_frame(self, t, *, poses: FramePoses, cord_ends, cord_tensions, wing_corners,
@@ -368,6 +403,6 @@ class DropRecorder:
             pass
 
 
-__all__ = ["APPLICATION_ID", "DropRecorder", "FramePoses", "FrameRule", "RECORDINGS_DIR", "SCAN",
-           "STROBE", "TIMELINE", "TRAIL", "VEHICLE", "blueprint", "default_path", "series_entity",
-           "series_group", "series_label"]
+__all__ = ["APPLICATION_ID", "DropRecorder", "FramePoses", "FrameRule", "RECORDINGS_DIR",
+           "RecordingAbout", "SCAN", "STROBE", "SteadyReference", "TIMELINE", "TRAIL", "TURNING",
+           "VEHICLE", "blueprint", "default_path", "series_entity", "series_group", "series_label"]

@@ -1,4 +1,4 @@
-"""Where a drop recording's ``.rrd`` file goes and how it is made whole: paths, checks, the final rename.
+"""Where a recording's ``.rrd`` file goes and how it is made whole: paths, checks, the final rename.
 
 A recording is written under a temporary name beside the target (``.NAME.PID.part``,
 :func:`temporary_path`), finished, checked by reading its manifest back (:func:`validate_rrd`),
@@ -15,16 +15,23 @@ import pathlib
 import re
 import warnings
 from glob import escape as glob_escape
+from typing import Sequence
 
 from rerun.chunk import RrdReader
+
+from .about import overrides_digest
 
 RECORDINGS_DIR = "recordings"
 
 
-def default_path(name: str) -> pathlib.Path:
-    """``recordings/<name>.rrd`` relative to the current directory (the name made file-safe)."""
+def default_path(name: str, overrides: Sequence[str] = ()) -> pathlib.Path:
+    """``recordings/<name>.rrd`` relative to the current directory (the name made file-safe);
+    with ``--set`` overrides, ``recordings/<name>-<digest>.rrd``, the digest of the overrides
+    (:func:`samara_mj.sim.about.overrides_digest`), so that a drop of a changed configuration
+    does not replace the nominal one's recording."""
     safe = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._") or "recording"
-    return pathlib.Path(RECORDINGS_DIR) / f"{safe}.rrd"
+    digest = overrides_digest(overrides)
+    return pathlib.Path(RECORDINGS_DIR) / (f"{safe}-{digest}.rrd" if digest else f"{safe}.rrd")
 
 
 def temporary_path(path: pathlib.Path) -> pathlib.Path:

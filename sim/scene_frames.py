@@ -4,7 +4,8 @@ A frame comes either from a drop's raw states (:meth:`SceneFrames.add_states`: t
 cord ends, wing corners and scan points of many frames at once, vectorized, from the layout's
 sites) or by hand (:meth:`SceneFrames.add_frame`, the poses as :class:`FramePoses`). Frames are
 kept in columnar blocks and sent with one ``send_columns`` per scene entity
-(:meth:`SceneFrames.send`).
+(:meth:`SceneFrames.send`). Each frame also turns the turning view's frame by the centerbody's
+yaw (:func:`yaw_quats`).
 
 Units: metres, world axes (+z up, the ground at z = 0). The vehicle's parts are logged relative to
 the centerbody c.m. (``/world/vehicle``), computed so, not as a difference of world points:
@@ -19,7 +20,7 @@ import numpy as np
 
 from samara_mj.core import geometry
 
-from .blueprint import SCAN, TRAIL, VEHICLE, body_styles
+from .blueprint import SCAN, TRAIL, TURNING, VEHICLE, body_styles
 from .rerun_columns import column, packed_rgba, row_offsets, strips_array, time_index
 from .series import DropLayout
 
@@ -115,6 +116,17 @@ def _quat_z_to(d: np.ndarray) -> np.ndarray:
     axis = np.cross(z, d)
     q = np.array([axis[0], axis[1], axis[2], 1.0 + c])
     return q / np.linalg.norm(q)
+
+
+def yaw_quats(q: np.ndarray) -> np.ndarray:
+    """The turns about the vertical (x, y, z, w) (n, 4) by the yaw of rotations q (n, 4)
+    (x, y, z, w): the heading of the body's x axis, atan2(R[1, 0], R[0, 0]), rad. Turned back by
+    it, a body's x axis points along +x, seen from above."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    half = 0.5 * np.arctan2(2.0 * (x * y + w * z), w * w + x * x - y * y - z * z)
+    out = np.zeros((len(q), 4))
+    out[:, 2], out[:, 3] = np.sin(half), np.cos(half)
+    return out
 
 
 def tension_colors(tensions: np.ndarray, scales: np.ndarray) -> np.ndarray:
@@ -240,6 +252,7 @@ class SceneFrames:
         ray = np.stack([x1[hit], scan[hit]], axis=1).astype(np.float32)       # (h, 2, 3)
         self.n_frames += len(tn)
         return {"tn": tn, "pos": np.asarray(x1, dtype=float), "q1": q1, "tip": tip, "q2": q2,
+                "yaw": yaw_quats(np.asarray(q1, dtype=float)),
                 "ends": np.asarray(ends, dtype=np.float32),
                 "colors": tension_colors(tensions, scale),
                 "corners": np.asarray(corners, dtype=np.float32),
@@ -275,6 +288,7 @@ class SceneFrames:
         rec.send_columns(VEHICLE, indexes=T, columns=[column("Transform3D:translation", cat("pos"))])
         rec.send_columns(f"{VEHICLE}/centerbody", indexes=T,
                          columns=[column("Transform3D:quaternion", cat("q1"))])
+        rec.send_columns(TURNING, indexes=T, columns=[column("Transform3D:quaternion", cat("yaw"))])
         rec.send_columns(f"{VEHICLE}/tip", indexes=T, columns=[
             column("Transform3D:translation", cat("tip")), column("Transform3D:quaternion", cat("q2"))])
         rec.send_columns(f"{VEHICLE}/cords", indexes=T, columns=[

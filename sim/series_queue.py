@@ -3,9 +3,11 @@
 Values come as rows by hand (:meth:`SeriesQueue.add_sample`, one call per sample time, keys in the
 units they name), as columns converted in bulk from a drop's states
 (:meth:`SeriesQueue.add_columns`), and as the per-revolution strobe
-(:meth:`SeriesQueue.revolution`). :meth:`SeriesQueue.send` sends all that is queued with one
-``send_columns`` per series entity (see :func:`samara_mj.sim.blueprint.series_entity`), each
-entity's static style logged once before its first values.
+(:meth:`SeriesQueue.revolution`); a steady reference (:meth:`SeriesQueue.add_steady`) is queued
+with each sample of the series it is the reference of, a flat line on its plot.
+:meth:`SeriesQueue.send` sends all that is queued with one ``send_columns`` per series entity
+(see :func:`samara_mj.sim.blueprint.series_entity`), each entity's static style logged once
+before its first values.
 """
 from __future__ import annotations
 
@@ -16,7 +18,8 @@ import numpy as np
 
 from samara_mj.core import units
 
-from .blueprint import COLOUR_INDEX, NS, STROBE, STROBE_STYLE, series_entity, series_style
+from .blueprint import (COLOUR_INDEX, NS, STEADY, STEADY_STYLE, STROBE, STROBE_STYLE,
+                        series_entity, series_style)
 from .rerun_columns import column, time_index
 
 _KEY = re.compile(r"^[A-Za-z0-9_]+$")
@@ -39,6 +42,7 @@ class SeriesQueue:
         self._keys_seen: set[str] = set()               # series keys styled
         self._colour_index = dict(COLOUR_INDEX)         # series key -> palette index
         self._valid_keys: set[str] = set()
+        self._steady: dict[str, float] = {}             # the drop's key -> its steady value
 
     def add_sample(self, tn: int, values: dict) -> bool:
         """One row of values at sim time tn (ns), checked: a key of letters, digits and
@@ -59,9 +63,25 @@ class SeriesQueue:
             self._valid_keys.add(k)
 
     def add_columns(self, tn: np.ndarray, columns: dict) -> None:
-        """Series columns at times tn (n,) ns: key -> values (n,), queued as they are."""
+        """Series columns at times tn (n,) ns: key -> values (n,), queued as they are (with their
+        steady references)."""
         for k, v in columns.items():
-            self._series.setdefault(k, []).append((tn, v))
+            self._queue(k, tn, v)
+
+    def _queue(self, key: str, tn: np.ndarray, values: np.ndarray) -> None:
+        """Queue values of `key` at times tn (ns); where `key` has a steady value, the reference
+        series ``steady_<key>`` gets it at the same times."""
+        self._series.setdefault(key, []).append((tn, values))
+        ref = self._steady.get(key)
+        if ref is not None:
+            self._series.setdefault(f"steady_{key}", []).append((tn, np.full(len(tn), ref)))
+
+    def add_steady(self, values: dict) -> None:
+        """A steady reference: the drop's series key (those of :data:`STEADY`) -> its steady
+        value in the key's unit, queued from now on with each sample of the key as the series
+        ``steady_<key>``: a flat line on the key's plot, as long as the key's own series."""
+        known = set(STEADY.values())
+        self._steady = {k: float(v) for k, v in values.items() if k in known}
 
     def revolution(self, tn: int, *, sink: float, spin: float, cone: float) -> None:
         """The end of a whole revolution at sim time tn (ns): the means over it, SI (sink m/s,
@@ -108,8 +128,8 @@ class SeriesQueue:
                     c[1].append(v)
             for k, (t, v) in per.items():
                 cols[k] = (np.asarray(t, dtype=np.int64), np.asarray(v, dtype=np.float64))
-        for k, tv in cols.items():
-            self._series.setdefault(k, []).append(tv)
+        for k, (t, v) in cols.items():
+            self._queue(k, t, v)
         self._rows = []
 
     def send(self) -> None:
@@ -119,13 +139,15 @@ class SeriesQueue:
 
     def _style(self, key: str) -> None:
         """The static style of a series entity, once: a line in its palette colour (by a fixed
-        key order, so a key's colour does not depend on when the batches went), or the strobe's
-        markers."""
+        key order, so a key's colour does not depend on when the batches went), the strobe's
+        markers, or the steady reference's line."""
         if key in self._keys_seen:
             return
         self._keys_seen.add(key)
         if key in STROBE:
             style = series_style(key, STROBE_STYLE)
+        elif key in STEADY:
+            style = series_style(key, STEADY_STYLE)
         else:
             style = series_style(key, self._colour_index.setdefault(key, len(self._colour_index)))
         self._rec.log(series_entity(key), style, static=True)

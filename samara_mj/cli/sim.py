@@ -5,6 +5,7 @@ import contextlib
 import errno
 import os
 import secrets
+import shlex
 import shutil
 import sys
 import tempfile
@@ -12,15 +13,18 @@ import time
 from pathlib import Path
 
 from samara_mj.core import units
-from samara_mj.core.config import load_params
+from samara_mj.core.config import dump_toml, load_config, load_params
 from samara_mj.core.files import (OutputRefused, check_room, is_stream, no_room, room,
                                   write_atomic)
+from samara_mj.sim.about import RecordingAbout, SteadyReference, overrides_digest
 from samara_mj.sim.drop import DropOptions, run_drop
 from samara_mj.sim.export import write_outputs
 from samara_mj.sim.series import SeriesLog, Tee, parse_channels
+from samara_mj.steady import steady_state
 from samara_mj.studies.compare import compare
 from samara_mj.studies.report import comparison_dict, drop_dict, drop_table
 
+from . import versions
 from .common import EXIT_FAILED, EXIT_OK, BadInput, cannot_write, emit, inputs, output_path
 from .view import open_recording
 
@@ -138,9 +142,29 @@ class Recording:
             shutil.rmtree(self._folder, ignore_errors=True)
 
 
+def about(args) -> RecordingAbout:
+    """What a recording says about the run: the configuration with its overrides resolved to
+    TOML (defaults filled in, derived values left to be derived, so that it reads back to the
+    same drop), the overrides, the command line of the process (``sys.argv``), the versions
+    (``samara --version``'s line)."""
+    overrides = tuple(args.overrides or ())
+    cfg = load_config(args.config, overrides, fill_derived=False)
+    argv = [os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "samara", *sys.argv[1:]]
+    return RecordingAbout(config_toml=dump_toml(cfg), overrides=overrides,
+                          command_line=shlex.join(argv), versions=versions())
+
+
+def steady_reference(params) -> SteadyReference:
+    """The steady state of the configuration (the paper's iteration, milliseconds), as the
+    reference a drop's recording draws beside the transient."""
+    return SteadyReference.of(steady_state(params))
+
+
 def recorder(args, params, label: str):
     """The recording the flags ask for (a :class:`Recording`, or None); a location that cannot
-    be written is bad input (exit 2), a full disk a failure (exit 1), both before the run."""
+    be written is bad input (exit 2), a full disk a failure (exit 1), both before the run.
+    The default file name carries a digest of the ``--set`` overrides when there are any
+    (``recordings/model-5lb-drop-3fa2c1.rrd``); the recording holds :func:`about` the run."""
     if args.no_rrd:
         return None
     if args.rrd is not None and args.rrd == "":
@@ -148,12 +172,15 @@ def recorder(args, params, label: str):
     # the recorder's module loads rerun (about 0.3 s): only a drop that records imports it
     from samara_mj.sim import recording
 
+    overrides = tuple(args.overrides or ())
     path = output_path(args, args.rrd if args.rrd else
-                       recording.default_path(f"{params.name[:100]}-{label}"), "--rrd")
+                       recording.default_path(f"{params.name[:100]}-{label}", overrides), "--rrd")
+    digest = overrides_digest(overrides)
     try:
-        return Recording(path, recording.DropRecorder, name=f"{params.name} {label}",
+        return Recording(path, recording.DropRecorder,
+                         name=f"{params.name} {label}" + (f" {digest}" if digest else ""),
                          recording_id=f"{params.name}-{label}-{run_id()}",
-                         vehicle_size_m=params.root_y + params.span)
+                         vehicle_size_m=params.root_y + params.span, about=about(args))
     except OSError as err:
         if err.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EIO):
             raise
@@ -241,9 +268,15 @@ def cmd_drop(args) -> int:
         raise BadInput("--open: there is no recording to open (--no-rrd)")
     rec = recorder(args, params, "drop")
     log = SeriesLog() if any(outputs["paths"].values()) else None
+
+    def drop(r):
+        # the steady state beside the transient in the recording: solved once every output has
+        # been checked, inside the recording's context
+        if r is not None:
+            r.add_steady(steady_reference(params))
+        return run_drop(params, options, recorder=_sink(r, log))
     try:
-        result, failed = _recorded(rec, lambda r: run_drop(params, options,
-                                                           recorder=_sink(r, log)))
+        result, failed = _recorded(rec, drop)
     except BaseException:
         _keep_series(args, params, log, outputs)
         raise
@@ -320,5 +353,5 @@ def compare_text(d: dict) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["cmd_compare", "cmd_drop",
-           "compare_text", "drop_options", "recorder", "run_id"]
+__all__ = ["about", "cmd_compare", "cmd_drop",
+           "compare_text", "drop_options", "recorder", "run_id", "steady_reference"]
