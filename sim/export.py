@@ -25,6 +25,7 @@ import pyarrow.parquet as pq
 
 from samara_mj.core.files import write_atomic, write_set
 
+from .about import SteadyReference
 from .series import SeriesLog
 
 #: unit of a column, from the end of its name (what Parquet's metadata and the plots say)
@@ -69,10 +70,41 @@ def parquet_writer(log: SeriesLog, channels: Sequence[str] | None = None, *, nam
     return write
 
 
-def figure(log: SeriesLog, *, title: str = ""):
+def _end_value(log: SeriesLog, key: str, mean: str | None) -> tuple[float, float] | None:
+    """(t s, value) at the end of the drop: the last window mean when there is one (what the
+    drop reports), else the last sample of `key`; None when neither was logged."""
+    for k in (mean, key):
+        if k is None:
+            continue
+        t, v = log.series(k)
+        if len(t):
+            return float(t[-1]), float(v[-1])
+    return None
+
+
+def _steady_line(ax, log: SeriesLog, key: str, mean: str | None, steady: SteadyReference) -> None:
+    """The steady value of `key` as a dashed line across the axis, the difference of the end of
+    the drop from it (in the key's unit, and relative) written beside the line's right end."""
+    ref = steady.value(key)
+    if ref is None:
+        return
+    ax.axhline(ref, ls="--", lw=1.0, color="0.2", label=f"steady state ({steady.method})")
+    end = _end_value(log, key, mean)
+    if end is None:
+        return
+    t, v = end
+    diff = v - ref
+    rel = f" ({100.0 * diff / ref:+.2f} %)" if ref != 0 else ""
+    ax.annotate(f"end - steady: {diff:+.3g} {unit_of(key)}{rel}", xy=(t, ref),
+                xytext=(-4, 4 if v >= ref else -4), textcoords="offset points", ha="right",
+                va="bottom" if v >= ref else "top", fontsize="small", color="0.2")
+
+
+def figure(log: SeriesLog, *, title: str = "", steady: SteadyReference | None = None):
     """A matplotlib Figure (no pyplot) of sink, spin, cone, tip twist and cord tensions against
     time, each on an axis of its unit; the per-revolution means as markers, the window means
-    dashed."""
+    dashed; with `steady` (converged), its sink, spin and cone as dark dashed lines, each with the
+    difference of the end of the drop from it beside it."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg  # ~0.3 s: only for --png
     from matplotlib.figure import Figure
     panels = (
@@ -100,6 +132,8 @@ def figure(log: SeriesLog, *, title: str = ""):
             t, v = log.series(mean)
             if len(t):
                 ax.plot(t, v, "--", lw=1.0, color="tab:red", label="window mean")
+        if steady is not None and len(keys) == 1:
+            _steady_line(ax, log, keys[0], mean, steady)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
@@ -111,9 +145,9 @@ def figure(log: SeriesLog, *, title: str = ""):
     return fig
 
 
-def png_writer(log: SeriesLog, *, title: str = ""):
+def png_writer(log: SeriesLog, *, title: str = "", steady: SteadyReference | None = None):
     """A callable writing :func:`figure` as a PNG at the path it is given (for write_atomic)."""
-    fig = figure(log, title=title)
+    fig = figure(log, title=title, steady=steady)
 
     def write(dest: Path) -> None:
         fig.savefig(str(dest), format="png", dpi=100)
@@ -122,12 +156,14 @@ def png_writer(log: SeriesLog, *, title: str = ""):
 
 def write_outputs(log: SeriesLog, *, csv=None, parquet=None, png=None,
                   channels: Sequence[str] | None = None, name: str = "",
-                  inputs: Iterable = ()) -> dict[str, Path | None]:
+                  inputs: Iterable = (), steady: SteadyReference | None = None
+                  ) -> dict[str, Path | None]:
     """Write the files asked for (paths; None: not written) as one set (all or none); returns
     ``{"csv": path or None, "parquet": ..., "png": ...}``, the paths written (a link's target).
 
     channels : the series of the CSV and the Parquet file (default: every one logged); the figure
-    always shows sink, spin, cone, tip twist and the tensions. Refusals raise OutputRefused.
+    always shows sink, spin, cone, tip twist and the tensions, and the steady state beside the
+    drop when `steady` is given. Refusals raise OutputRefused.
     """
     jobs: list[tuple[str, object, object]] = []
     if csv is not None:
@@ -135,7 +171,7 @@ def write_outputs(log: SeriesLog, *, csv=None, parquet=None, png=None,
     if parquet is not None:
         jobs.append(("parquet", parquet, parquet_writer(log, channels, name=name)))
     if png is not None:
-        jobs.append(("png", png, png_writer(log, title=name)))
+        jobs.append(("png", png, png_writer(log, title=name, steady=steady)))
     out: dict[str, Path | None] = {"csv": None, "parquet": None, "png": None}
     if len(jobs) == 1:
         key, path, content = jobs[0]

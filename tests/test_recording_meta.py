@@ -1,7 +1,7 @@
 """What a recording says about its drop, read back: the configuration, overrides, command line,
 versions (Rerun recording properties), the overrides' digest in the default file name, the steady
-state as a reference line on the sink, spin and cone plots, and the view that turns with the
-centerbody.
+state as a reference line on the sink, spin and cone plots (and on the ``--png`` figure), and the
+view that turns with the centerbody.
 """
 from __future__ import annotations
 
@@ -172,6 +172,39 @@ def test_a_view_turns_with_the_centerbody(tmp_path):
     psi = 2 * math.pi * (3.0 * t_turn / 1e9 + 0.5 * (t_turn / 1e9) ** 2)
     np.testing.assert_allclose(np.abs(np.sum(q_turn[:, 2:] * np.stack(
         [np.sin(psi / 2), np.cos(psi / 2)], axis=1), axis=1)), 1.0, atol=1e-6)
+
+
+def test_the_png_draws_the_steady_state_dashed_with_the_difference_at_the_end():
+    from samara_mj.sim import export
+    from samara_mj.sim.series import SeriesLog
+    log = SeriesLog()
+    for i in range(1, 101):
+        t = i * 0.01
+        log.add_sample(t, sink_rate_ft_s=25.0 + 1.0 / t, spin_rate_hz=3.0, cone_angle_deg=20.0 - t)
+        if i % 20 == 0:
+            log.add_sample(t, mean_sink_rate_ft_s=25.5 + 0.1 * (5 - i // 20))
+    steady = SteadyReference(values=(("sink_rate_ft_s", 25.0), ("spin_rate_hz", 3.2),
+                                     ("cone_angle_deg", 19.0)), method="paper")
+    fig = export.figure(log, title="x", steady=steady)
+    sink, spin, cone = fig.axes[:3]
+    for ax, ref, end in ((sink, 25.0, 25.5), (spin, 3.2, 3.0), (cone, 19.0, 19.0)):
+        dashed = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"
+                  and np.allclose(ln.get_ydata(), ref)]
+        assert len(dashed) == 1, ax.get_ylabel()
+        texts = [t.get_text() for t in ax.texts]
+        assert texts == [f"end - steady: {end - ref:+.3g} {export.unit_of(ax_key(ax))}"
+                         + (f" ({100 * (end - ref) / ref:+.2f} %)")], texts
+    # the end of the sink is its last window mean (what the drop reports), not its last sample
+    assert "+0.5 ft/s" in sink.texts[0].get_text()
+    plain = export.figure(log, title="x")
+    assert not plain.axes[0].texts and not any(
+        np.allclose(ln.get_ydata(), 25.0) for ln in plain.axes[0].get_lines())
+
+
+def ax_key(ax) -> str:
+    """The series key of one of the figure's first three axes, by its label."""
+    return {"sink rate (ft/s)": "sink_rate_ft_s", "spin rate (Hz)": "spin_rate_hz",
+            "cone angle (deg)": "cone_angle_deg"}[ax.get_ylabel()]
 
 
 def test_a_steady_reference_by_hand_follows_the_samples_of_its_key(tmp_path):

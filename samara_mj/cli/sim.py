@@ -156,7 +156,7 @@ def about(args) -> RecordingAbout:
 
 def steady_reference(params) -> SteadyReference:
     """The steady state of the configuration (the paper's iteration, milliseconds), as the
-    reference a drop's recording draws beside the transient."""
+    reference a drop's recording and figure draw beside the transient."""
     return SteadyReference.of(steady_state(params))
 
 
@@ -226,22 +226,24 @@ def _series_outputs(args) -> dict:
     return {"paths": paths, "channels": channels}
 
 
-def _write_series(args, params, log: SeriesLog, outputs: dict) -> dict:
-    """Write the series files of a drop; refusals found only now are bad input."""
+def _write_series(args, params, log: SeriesLog, outputs: dict,
+                  steady: SteadyReference | None = None) -> dict:
+    """Write the series files of a drop (the figure with the steady state beside the drop);
+    refusals found only now are bad input."""
     try:
         written = write_outputs(log, **outputs["paths"], channels=outputs["channels"],
-                                name=params.name, inputs=inputs(args))
+                                name=params.name, inputs=inputs(args), steady=steady)
     except OutputRefused as err:
         raise BadInput(str(err)) from None
     return {k: (str(v) if v is not None else None) for k, v in written.items()}
 
 
-def _keep_series(args, params, log, outputs) -> None:
+def _keep_series(args, params, log, outputs, steady=None) -> None:
     """A drop stopped (Ctrl-C, a signal, a full disk) or failed: keep the series of what ran,
     as the recording does."""
     if log is not None and len(log):
         try:
-            _write_series(args, params, log, outputs)
+            _write_series(args, params, log, outputs, steady)
         except (OSError, BadInput) as err:
             sys.stderr.write(f"samara: warning: the series files were not written: {err}\n")
 
@@ -268,21 +270,25 @@ def cmd_drop(args) -> int:
         raise BadInput("--open: there is no recording to open (--no-rrd)")
     rec = recorder(args, params, "drop")
     log = SeriesLog() if any(outputs["paths"].values()) else None
+    steady = None
 
     def drop(r):
-        # the steady state beside the transient in the recording: solved once every output has
-        # been checked, inside the recording's context
-        if r is not None:
-            r.add_steady(steady_reference(params))
+        # the steady state beside the transient where it is drawn (the recording, the figure):
+        # solved once every output has been checked, inside the recording's context
+        nonlocal steady
+        if r is not None or outputs["paths"]["png"] is not None:
+            steady = steady_reference(params)
+            if r is not None:
+                r.add_steady(steady)
         return run_drop(params, options, recorder=_sink(r, log))
     try:
         result, failed = _recorded(rec, drop)
     except BaseException:
-        _keep_series(args, params, log, outputs)
+        _keep_series(args, params, log, outputs, steady)
         raise
     d = drop_dict(result)
     d["rrd"] = str(rec.path) if rec is not None and failed is None else None
-    files = _write_series(args, params, log, outputs) if log is not None else {}
+    files = _write_series(args, params, log, outputs, steady) if log is not None else {}
     for key in ("csv", "parquet", "png"):
         d[key] = files.get(key)
     emit(args, d, drop_table(d))
