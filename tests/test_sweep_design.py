@@ -31,8 +31,8 @@ from samara_mj.steady.result import TOLERANCE
 from samara_mj.studies.design import design, design_by_matrix, lift_capacity, torque_free_lift
 from samara_mj.studies.design.common import Targets, base_params
 from samara_mj.studies.figures import FIGURES
-from samara_mj.studies.sweep import (CSV_COLUMNS, read_csv, rows, sweep, without_timing,
-                                     write_all)
+from samara_mj.studies.sweep import (CSV_COLUMNS, SweepOptions, read_csv, rows, sweep,
+                                     without_timing, write_all)
 from samara_mj.studies.sweep import run as run_mod
 from samara_mj.studies.sweep.plan import chunks, plan
 
@@ -103,6 +103,23 @@ def test_one_and_two_workers_give_identical_tables():
     b = sweep("model-5lb", [], vary, workers=2, progress=False, chunk_points=4)
     assert b.backend == "processes" and b.workers == 2
     assert without_timing(rows(a)) == without_timing(rows(b))
+
+
+def test_a_sweep_takes_its_options_whole_or_as_keywords(span_sweep):
+    # the module's sweep, again with a SweepOptions: the same points; a title only in the latter
+    o = SweepOptions(workers=1, progress=False, stability="none", title="spans")
+    again = sweep(*SPAN_SWEEP, options=o)
+    assert without_timing(rows(again)) == without_timing(rows(span_sweep))
+    assert again.title == "spans" != span_sweep.title
+    mixed = sweep("model-5lb", [], [("wing.span_in", 6.0, 6.5, 2)], options=o, chunk_points=1)
+    assert (mixed.stability, mixed.title, mixed.chunk_points, mixed.workers) == (
+        "none", "spans", 1, 1)
+    with pytest.raises(TypeError, match="'stabilty'.*SweepOptions"):
+        sweep(*SPAN_SWEEP, stabilty="none")
+    with pytest.raises(TypeError):
+        SweepOptions("paper")  # keyword-only
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        o.workers = 2
 
 
 def test_chunks_do_not_depend_on_workers_and_cover_the_grid():

@@ -16,7 +16,7 @@ from samara_mj.studies.design import DesignOptions, design, design_by_matrix
 from samara_mj.studies.design.variables import KEYS
 from samara_mj.studies.figures import figures
 from samara_mj.studies.report import design_dict, design_table
-from samara_mj.studies.sweep import sweep, to_dict, write_all
+from samara_mj.studies.sweep import SweepOptions, sweep, to_dict, write_all
 from samara_mj.studies.parallel import dask_client
 
 from .common import EXIT_FAILED, EXIT_OK, BadInput, emit, inputs, shown, too_large
@@ -105,9 +105,10 @@ def cmd_sweep(args) -> int:
     stem = stem_of(args.stem, "--stem") if args.stem else None
     _check_dask(args)
     try:
-        result = sweep(args.config, args.overrides, vary, method=args.method,
-                       workers=args.workers, dask_address=args.dask,
-                       start_value=args.start_from, stability=args.stability)
+        result = sweep(args.config, args.overrides, vary,
+                       options=SweepOptions(method=args.method, workers=args.workers,
+                                            dask_address=args.dask, start_value=args.start_from,
+                                            stability=args.stability))
     except ConfigError:
         raise
     except ValueError as err:
