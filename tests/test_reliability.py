@@ -1381,7 +1381,7 @@ def test_a_sweep_that_cannot_write_its_figure_leaves_none_of_its_files(capsys, t
 def test_a_drop_that_cannot_write_one_series_file_leaves_none(capsys, tmp_path, monkeypatch):
     import samara_mj.sim.export as export
 
-    def full(log, *, title=""):
+    def full(log, *, title="", steady=None):
         def write(dest):
             Path(dest).write_bytes(b"half")
             raise OSError(27, "File too large")
