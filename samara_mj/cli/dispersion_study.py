@@ -31,7 +31,7 @@ def _study(args, params) -> ds.Study:
                                         ds_plan.severity_w20_ft_s(args.turbulence))
         settle = dict(ds.SETTLE)
         settle["spread_cone"] = math.radians(args.wobble_deg)
-        settle["spread_spin"] = args.wobble_spin_pct / 100.0
+        settle["spread_spin"] = units.pct_to_fraction(args.wobble_spin_pct)
         budget = None if args.altitude_budget_ft is None else units.ft_to_m(args.altitude_budget_ft)
         return ds.Study(params, varies=varies, n=args.n, seed=args.seed, sampling=args.sampling,
                         release=args.release, budget=budget, duration=args.duration,

@@ -66,7 +66,7 @@ class Vary:
         if self.kind == "uniform":
             return self.a + (self.b - self.a) * u
         if self.kind == "pct":
-            return nominal * (1.0 + self.a / 100.0 * (2.0 * u - 1.0))
+            return nominal * (1.0 + units.pct_to_fraction(self.a) * (2.0 * u - 1.0))
         return self.a
 
     def describe(self) -> str:
