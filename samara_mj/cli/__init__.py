@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import atexit
+import contextlib
 import errno
 import os
 import signal
@@ -149,7 +150,10 @@ def main(argv: Sequence[str] | None = None, *, process: bool = False) -> int:
         if args.compiles and not numba_cache.is_warm():  # before the command loads its kernels
             _write_err("samara: compiling the aerodynamic kernels once (about a minute on "
                        "two cores; later runs load them from the cache)\n")
-        return int(parsers.run(args))
+        # what is compiling, every few seconds, while numba compiles (nothing from a warm cache)
+        with (numba_cache.compile_progress(_write_err) if args.compiles
+              else contextlib.nullcontext()):
+            return int(parsers.run(args))
     except (ConfigError, BadInput) as err:
         _write_err(f"samara: error: {err}\n")
         return EXIT_BAD_INPUT
