@@ -1,6 +1,6 @@
 """What both design approaches share: targets, the bounds and fixed values of the wing
-variables, the steady solves of trial wings (on Params), the lift-capacity bound, and the result
-record.
+variables, the options and the checked problem, the steady solves of trial wings (on Params), the
+lift-capacity bound, and the result record (SI, as the engines' results).
 
 The design finds the wing variables of :mod:`.variables` (span, tip mass, tip-mass c.g.; any of
 them may be held fixed or given tighter bounds) such that the steady lunar rotation a release

@@ -234,7 +234,7 @@ def _design(pb: Problem) -> DesignResult:
     best, other, other_wing, found, iterations = None, None, None, [], 0
     for n, (z0, q0) in enumerate(starts):
         if n >= max(1, o.max_starts) and (found or other is None
-                                        or other.status is not Status.UNSTABLE):
+                                          or other.status is not Status.UNSTABLE):
             break  # the extra starts only look for a stable wing where unstable ones met them
         z0 = np.clip(z0, lo + 1e-12 * np.abs(lo), hi - 1e-12 * np.abs(hi))
         ev.solved = []  # warm starts from this run's own solutions only (one branch)
