@@ -114,6 +114,63 @@ def _silence_stdout() -> None:
         pass
 
 
+def _quiet_stderr() -> None:
+    """Started with stderr closed (``2>&-``): file descriptor 2 and sys.stderr go to /dev/null,
+    so that the command runs as usual and ends with its own exit code (2 for bad input), and no
+    file the command opens later takes descriptor 2 and receives what MuJoCo, numba or Rerun
+    write there."""
+    try:
+        os.fstat(2)
+        free = False
+    except OSError:
+        free = True
+    try:
+        if free:
+            fd = os.open(os.devnull, os.O_WRONLY)
+            if fd != 2:
+                os.dup2(fd, 2)
+                os.close(fd)
+        sys.stderr = open(os.devnull, "w")  # noqa: SIM115 - the process's stderr from now on
+    except OSError:
+        pass
+
+
+#: MUJOCO_GL's values that MuJoCo accepts (any case, spaces around): its backends on this
+#: platform, the default ('', on, glfw), and those that switch OpenGL off
+_GL_OFF = ("disable", "disabled", "off", "false", "0")
+_GL_ON = ("enable", "enabled", "on", "true", "1", "glfw", "")
+_GL_PLATFORM = {"linux": ("egl", "osmesa", "glx"), "win32": ("wgl",), "darwin": ("cgl",)}
+
+
+def _gl_backends() -> tuple[str, ...]:
+    platform = "linux" if sys.platform.startswith("linux") else sys.platform
+    return ("glfw", *_GL_PLATFORM.get(platform, ()), "disable")
+
+
+def check_environment(env=None) -> None:
+    """The environment variables the libraries read at import, checked before any is imported
+    (each would otherwise stop the command with an internal error or a warning's traceback):
+    BadInput naming the variable and what it accepts. An empty NUMBA_NUM_THREADS is unset."""
+    env = os.environ if env is None else env
+    threads = env.get("NUMBA_NUM_THREADS")
+    if threads is not None and not threads.strip():
+        env.pop("NUMBA_NUM_THREADS")  # numba warns with a traceback on an empty value
+    elif threads is not None:
+        try:
+            n = int(threads)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise BadInput(f"NUMBA_NUM_THREADS: expected an integer >= 1 (the threads numba may "
+                           f"start), got {threads!r}")
+    gl = env.get("MUJOCO_GL")
+    if gl is not None:
+        platform = "linux" if sys.platform.startswith("linux") else sys.platform
+        if gl.strip().lower() not in _GL_OFF + _GL_ON + _GL_PLATFORM.get(platform, ()):
+            raise BadInput(f"MUJOCO_GL: expected one of {', '.join(_gl_backends())} (or unset), "
+                           f"got {gl!r}")
+
+
 def _debug() -> bool:
     return os.environ.get("SAMARA_DEBUG", "").strip().lower() in ("1", "true", "yes", "on")
 
@@ -125,9 +182,10 @@ def main(argv: Sequence[str] | None = None, *, process: bool = False) -> int:
         that draws nothing then tells MuJoCo, unless MUJOCO_GL says otherwise, to skip its
         OpenGL context (loading GLFW is ~40 ms of a start).
     """
-    if sys.stdout is None or sys.stderr is None:  # started with stdout (or stderr) closed
-        if sys.stderr is not None:
-            _write_err("samara: error: standard output is closed; nothing can be printed\n")
+    if sys.stderr is None:  # started with stderr closed: nothing can be said, all else runs
+        _quiet_stderr()
+    if sys.stdout is None:  # started with stdout closed
+        _write_err("samara: error: standard output is closed; nothing can be printed\n")
         return EXIT_FAILED
     for stream in (sys.stdout, sys.stderr):  # a non-ASCII name on an ASCII terminal
         try:
@@ -145,6 +203,7 @@ def main(argv: Sequence[str] | None = None, *, process: bool = False) -> int:
     try:
         args_list = list(sys.argv[1:] if argv is None else argv)
         args = build_parser().parse_args(args_list)
+        check_environment()
         if process and args.command != "view":
             os.environ.setdefault("MUJOCO_GL", "disable")
         if args.compiles and not numba_cache.is_warm():  # before the command loads its kernels
@@ -228,4 +287,4 @@ def run() -> NoReturn:
     os._exit(code)
 
 
-__all__ = ["Terminated", "build_parser", "main", "run"]
+__all__ = ["Terminated", "build_parser", "check_environment", "main", "run"]

@@ -9,13 +9,16 @@ viewer; and the display check that ``samara drop --open`` shares.
   starts again from release when it reaches the ground or blows up.
 
 Without a display (no DISPLAY or WAYLAND_DISPLAY, not macOS or Windows) nothing is started: one
-line says so (for a recording, how to open it elsewhere) and the command exits 1.
+line says so (for a recording, how to open it elsewhere) and the command exits 1; so does a
+display that cannot be opened (GLFW is asked first: MuJoCo's viewer would print its warnings and
+end the process). A ``.rrd`` that does not begin with Rerun's header is bad input (exit 2).
 """
 from __future__ import annotations
 
 import math
 import os
 import shlex
+import stat
 import sys
 import time
 from pathlib import Path
@@ -96,6 +99,25 @@ def _is_recording(target: str) -> bool:
     return target.lower().endswith(".rrd")
 
 
+#: the first bytes of a Rerun recording (RRF2 since Rerun 0.17; RRF0 and RRF1 before it)
+RRD_MAGICS = (b"RRF2", b"RRF1", b"RRF0")
+
+
+def check_recording(path: Path) -> None:
+    """BadInput unless `path` begins as a Rerun recording does (its 4-byte header): a file of
+    other bytes named .rrd is not handed to the viewer, nor advised to be."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4)
+    except OSError as err:
+        raise BadInput(f"view: cannot read {path}: {err.strerror or err}") from None
+    if not head:
+        raise BadInput(f"view: {path} is empty, not a Rerun recording")
+    if head not in RRD_MAGICS:
+        raise BadInput(f"view: {path} is not a Rerun recording (it does not begin with Rerun's "
+                       "header, RRF2)")
+
+
 def cmd_view(args) -> int:
     target = args.file
     if not target:
@@ -104,10 +126,17 @@ def cmd_view(args) -> int:
         if args.overrides:
             raise BadInput("--set: applies to a configuration, not to a recording")
         path = Path(target)
-        if path.is_dir():
+        try:
+            mode = path.stat().st_mode
+        except (FileNotFoundError, NotADirectoryError):
+            raise BadInput(f"view: {target}: no such recording") from None
+        except OSError as err:  # a name too long, a folder that cannot be searched
+            raise BadInput(f"view: cannot use {target}: {err.strerror or err}") from None
+        if stat.S_ISDIR(mode):
             raise BadInput(f"view: {target} is a directory, not a recording")
-        if not path.is_file():
+        if not stat.S_ISREG(mode):
             raise BadInput(f"view: {target}: no such recording")
+        check_recording(path)
         started, line = open_recording(path)
         if not started:
             _note(line)
@@ -167,10 +196,38 @@ def run_viewer(model, data, viewer, reset, *, speed: float = 1.0, clock=time.per
     return frames
 
 
+def display_refused() -> str | None:
+    """Why GLFW cannot open the display (``X11: Failed to open display :99``), or None when it
+    can (it is then left initialised, as MuJoCo's viewer would leave it). Asked before the
+    viewer starts: the viewer's own attempt prints GLFW's warning and MuJoCo's error on stderr
+    and ends the process."""
+    try:
+        import glfw
+    except ImportError:  # the viewer says what is missing
+        return None
+    reporting = glfw.ERROR_REPORTING
+    glfw.ERROR_REPORTING = "ignore"  # the reason is read below, not printed as a warning
+    try:
+        if glfw.init():
+            return None
+        code, why = glfw.get_error()
+    except Exception as err:  # noqa: BLE001 - a GLFW that cannot even be asked: one line
+        return " ".join(str(err).split()) or type(err).__name__
+    finally:
+        glfw.ERROR_REPORTING = reporting
+    if isinstance(why, bytes):
+        why = why.decode("utf-8", "replace")
+    return " ".join(str(why or "").split()) or f"GLFW error {code}"
+
+
 def fly_in_viewer(params) -> int:
     """Open MuJoCo's passive viewer on a still-air drop of `params` until its window is closed."""
     import mujoco.viewer  # GUI toolkit bindings, loaded only when a window is opened
 
+    refused = display_refused()
+    if refused is not None:
+        _note(f"cannot open the MuJoCo viewer: the display cannot be opened ({refused})")
+        return EXIT_FAILED
     model, data, reset = flight(params)
     try:
         handle = mujoco.viewer.launch_passive(model, data, show_left_ui=False, show_right_ui=False)
@@ -187,5 +244,6 @@ def fly_in_viewer(params) -> int:
     return EXIT_OK
 
 
-__all__ = ["cmd_view", "display_available", "flight", "fly_in_viewer",
-           "how_to_open", "open_recording", "rerun_executable", "run_viewer", "spawn_and_open"]
+__all__ = ["RRD_MAGICS", "check_recording", "cmd_view", "display_available", "display_refused",
+           "flight", "fly_in_viewer", "how_to_open", "open_recording", "rerun_executable",
+           "run_viewer", "spawn_and_open"]
