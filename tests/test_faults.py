@@ -1,6 +1,7 @@
-"""Faults in what the program is given besides its flags: environment variables the libraries
-read at import, a closed stderr, a display that cannot be opened, a file named .rrd that is no
-recording. Each is one line on stderr (none where stderr is closed) and exit 2 for bad
+"""Faults in what the program is given besides its flags, and in what it echoes: environment
+variables the libraries read at import, a closed stderr, a display that cannot be opened, a
+file named .rrd that is no recording, outputs named '-' or ending in a separator, and values
+too long to echo. Each is one line on stderr (none where stderr is closed) and exit 2 for bad
 input, 1 for a failure; never a traceback.
 
 Where the environment matters the command runs in a fresh process (``python -m samara_mj``).
@@ -15,7 +16,7 @@ import pytest
 
 from samara_mj import cli
 from samara_mj.cli import view
-from samara_mj.cli.common import BadInput
+from samara_mj.cli.common import ECHO_LIMIT, BadInput, capped
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -128,3 +129,68 @@ def test_view_of_a_file_that_is_not_a_recording_is_bad_input(tmp_path, capsys, m
     assert code == EXIT_BAD_INPUT and out == "" and opened == []
     assert err.count("\n") == 1 and err.startswith(f"samara: error: view: {path}")
     assert all(w in err for w in words) and "rerun " not in err
+
+
+# outputs named '-' or ending in a separator
+
+@pytest.mark.parametrize("argv, flag", [
+    (["drop", "model-5lb", "--duration", "0.05", "--no-rrd", "--csv", "-"], "--csv"),
+    (["drop", "model-5lb", "--duration", "0.05", "--no-rrd", "--parquet", "-"], "--parquet"),
+    (["drop", "model-5lb", "--duration", "0.05", "--rrd", "-"], "--rrd"),
+    (["mjcf", "model-5lb", "-o", "-"], "-o"),
+], ids=lambda v: v if isinstance(v, str) else None)
+def test_an_output_named_dash_is_refused_not_a_file_named_dash(tmp_path, capsys, monkeypatch,
+                                                               argv, flag):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *argv)
+    assert code == EXIT_BAD_INPUT and out == "" and err.count("\n") == 1, err
+    assert err.startswith(f"samara: error: {flag}: '-'") and "/dev/stdout" in err
+    assert not (tmp_path / "-").exists()
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["drop", "model-5lb", "--duration", "0.05", "--no-rrd", "--csv", "newdir/"], "--csv"),
+    (["drop", "model-5lb", "--duration", "0.05", "--rrd", "newdir/"], "--rrd"),
+    (["mjcf", "model-5lb", "-o", "newdir/"], "-o"),
+], ids=lambda v: v if isinstance(v, str) else None)
+def test_an_output_ending_in_a_separator_names_a_folder(tmp_path, capsys, monkeypatch, argv,
+                                                        flag):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *argv)
+    assert code == EXIT_BAD_INPUT and out == "" and err.count("\n") == 1, err
+    assert err.startswith(f"samara: error: {flag}: newdir/ names a folder"), err
+    assert not (tmp_path / "newdir").exists()
+
+
+# long values echoed
+
+LONG = "x" * 65_000
+
+
+@pytest.mark.parametrize("argv", [
+    ["drop", "model-5lb", "--duration", "0.05", "--no-rrd", "--csv", "o.csv", "--channels", LONG],
+    ["drop", "model-5lb", "--duration", "0.05", "--no-rrd", "--csv", "o.csv", "--channels",
+     LONG + ","],
+    ["steady", "model-5lb", "--set", f"{LONG}=3"],
+    ["steady", "c" * 250],  # a name the file system takes: not found, and not a built-in
+    ["steady", "model-5lb", "--method", LONG],
+    ["view", LONG + ".rrd"],
+    ["view", "v" * 250 + ".rrd"],
+], ids=["channel", "channels", "set-key", "config", "choice", "view-too-long", "view-missing"])
+def test_a_long_value_is_echoed_cut_short(tmp_path, capsys, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *argv)
+    assert code == EXIT_BAD_INPUT and out == "" and err.count("\n") == 1, err[:300]
+    assert len(err) < 600, err[:300]
+    assert "..." in err and "characters)" in err, err
+
+
+def test_capped_keeps_short_words_and_cuts_long_ones():
+    assert capped("--out: /a/b is not a directory") == "--out: /a/b is not a directory"
+    path = "/home/user/" + "deep/" * 20 + "model-5lb-drop.rrd"  # 129 characters
+    shown = capped(f"cannot write {path}: No space left on device")
+    assert shown.startswith("cannot write /home/user/deep/") and "drop.rrd" in shown
+    assert f"({len(path) + 1} characters)" in shown and shown.endswith("device")
+    word = capped("k " + "y" * 1000)
+    assert len(word) < ECHO_LIMIT + 30 and word.startswith("k yyy")
+    assert len(capped("a " * 50_000)) <= 2000

@@ -23,7 +23,7 @@ from samara_mj.core.config import ConfigError
 from samara_mj.core.signals import STOP_SIGNALS, Terminated, raise_terminated
 
 from . import parsers
-from .common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput, Parser, cannot_write
+from .common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput, Parser, cannot_write, capped
 
 
 #: the signals main() turns into Terminated (SIGINT stays Python's KeyboardInterrupt)
@@ -85,10 +85,11 @@ def _printable(text: str) -> str:
 
 
 def _write_err(text: str) -> None:
-    """One line on stderr (`text` ends with its newline); nothing when stderr is gone."""
+    """One line on stderr (`text` ends with its newline), long values the user gave cut short
+    (:func:`common.capped`); nothing when stderr is gone."""
     body, newline = (text[:-1], "\n") if text.endswith("\n") else (text, "")
     try:
-        sys.stderr.write(_printable(body) + newline)
+        sys.stderr.write(capped(_printable(body)) + newline)
         sys.stderr.flush()
     except (OSError, ValueError, AttributeError):
         pass

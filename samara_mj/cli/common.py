@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 from typing import Any
 
@@ -35,6 +36,31 @@ def shown(text: str, limit: int = 40) -> str:
     """Text the user gave, for a message: as typed, or its start and its length when long."""
     text = str(text)
     return text if len(text) <= limit else f"{text[:limit // 2]}... ({len(text)} characters)"
+
+
+#: the most characters of one word (a run without spaces: a value, a name or a path the user
+#: gave) that an error line echoes; a path of a deep folder is still shown whole
+ECHO_LIMIT = 120
+#: the most characters of a whole error line (a value of many words)
+LINE_LIMIT = 2000
+
+
+def capped(message: str, limit: int = ECHO_LIMIT, line: int = LINE_LIMIT) -> str:
+    """An error line with every word longer than `limit` characters cut to its start and its
+    end around '...', its length beside it (``'xxxxx...xxx' (65536 characters)``), and the whole
+    within `line` characters (its start and end kept). Every error of the command line passes
+    here, whichever module made it: a 65 KB flag's value is never echoed in full."""
+    head = (limit - 3) * 2 // 3
+    tail = limit - 3 - head
+
+    def cut(m: re.Match) -> str:
+        word = m.group(0)
+        return f"{word[:head]}...{word[-tail:]} ({len(word)} characters)"
+    out = re.sub(r"\S{%d,}" % (limit + 1), cut, message)
+    if len(out) > line:
+        keep = line - 5
+        out = f"{out[:keep * 2 // 3]} ... {out[-(keep - keep * 2 // 3):]}"
+    return out
 
 
 def too_large(text: str, v: float) -> bool:
@@ -130,8 +156,16 @@ def inputs(args) -> list[str]:
 
 
 def output_path(args, path, flag: str):
-    """The checked output path (a link's target); BadInput on a refusal (a directory, a device
-    that is not a character device, one of the inputs)."""
+    """The checked output path (a link's target); BadInput on a refusal (a directory, or a path
+    ending in a separator, which names one; '-', which is no file name here; a device that is
+    not a character device; one of the inputs)."""
+    text = os.fspath(path)
+    if text == "-":
+        raise BadInput(f"{flag}: '-' would be a file named '-'; give /dev/stdout to write to "
+                       "standard output")
+    if text.endswith(os.sep) or (os.altsep and text.endswith(os.altsep)):
+        raise BadInput(f"{flag}: {text} names a folder (it ends in {text[-1]!r}); give the "
+                       "file's name")
     try:
         return check_output(path, inputs=inputs(args), flag=flag)
     except OutputRefused as err:
@@ -176,6 +210,7 @@ def _json_default(o: Any):
     raise TypeError(f"cannot write {type(o).__name__} as JSON")
 
 
-__all__ = ["BadInput", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_OK", "Parser", "add_config",
-           "add_json", "angle", "cannot_write", "emit", "flag_number", "inputs", "number",
-           "output_path", "positive_int", "shown", "too_large", "write_stdout"]
+__all__ = ["BadInput", "ECHO_LIMIT", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_OK", "LINE_LIMIT",
+           "Parser", "add_config", "add_json", "angle", "cannot_write", "capped", "emit",
+           "flag_number", "inputs", "number", "output_path", "positive_int", "shown", "too_large",
+           "write_stdout"]
