@@ -94,8 +94,8 @@ def kernels(request):
     def say(line: str) -> None:  # to the terminal, past the capture of the test's setup
         with capture.global_and_fixture_disabled() if capture else contextlib.nullcontext():
             (reporter.write_line if reporter is not None else print)(line)
-    doing = ("loading the numba kernels from the cache" if warm else
-             "compiling the numba kernels (a cold cache: a minute or two on two cores)")
+    doing = ("loading the numba kernels from the cache (compiling any it lacks)" if warm else
+             "compiling the numba kernels (an empty cache: a minute or two on two cores)")
     say(f"conftest: {doing} ...")
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="samara-kernels-") as folder:
