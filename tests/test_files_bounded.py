@@ -141,3 +141,10 @@ def test_a_name_too_long_for_the_file_system_is_refused_before_the_work(tmp_path
     files.write_atomic(long, "ok")
     assert long.read_text() == "ok"
     assert len(files.temporary_beside(long).name.encode()) <= files.NAME_MAX
+
+
+def test_a_configuration_name_too_long_to_look_up_is_bad_input():
+    # the operating system refuses the name itself (ENAMETOOLONG): a ConfigError, one line
+    with pytest.raises(ConfigError, match="File name too long") as err:
+        load_config("x" * 300 + ".toml")
+    assert "\n" not in str(err.value)

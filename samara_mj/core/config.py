@@ -343,7 +343,7 @@ def _read_source(source: str | os.PathLike) -> tuple[dict, str, str]:
     except PermissionError:
         raise ConfigError(f"cannot read {label}: permission denied", source=label) from None
     except OSError as e:
-        if path.is_dir():
+        if os.path.isdir(path):  # (False, not a second error, for a name too long to look up)
             raise ConfigError(f"{label} is a directory, not a file", source=label) from None
         raise ConfigError(f"cannot read {label}: {e.strerror or e}", source=label) from None
     try:
