@@ -307,16 +307,27 @@ def test_real_ctrl_c(tmp_path):
     """SIGINT to a recording process: the file is complete and readable, nothing else is left."""
     import signal
     import time
+    from .test_reliability import default_stop_signals
+    from .test_reliability_signals import _cpu_seconds
+
     path = tmp_path / "sigint.rrd"
+    # SIGINT at its default in the child, whatever the runner has (a background job ignores it)
     proc = subprocess.Popen([sys.executable, "-c", _CTRL_C, str(path), str(Path(__file__).parent)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_stop_signals)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 60  # (bounds the waits only)
         while not any(n.endswith(".part") for n in os.listdir(tmp_path)):
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline
             time.sleep(0.05)
-        time.sleep(1.0)
+        # at work: a second of processor time into its recording (not a pause: the same work
+        # however loaded the machine is)
+        start = _cpu_seconds([proc.pid])
+        while _cpu_seconds([proc.pid]) < start + 1.0:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline + 60
+            time.sleep(0.02)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
