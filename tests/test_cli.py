@@ -357,7 +357,7 @@ def test_the_program_waits_for_a_thread_that_still_runs(tmp_path):
 
 @pytest.mark.slow  # fresh interpreters
 def test_the_program_does_not_wait_for_a_daemon_thread(tmp_path):
-    # a daemon (the steady search's idle helper is one) is left, as the interpreter leaves it
+    # a daemon thread is left, as the interpreter leaves it
     idle = "threading.Thread(target=lambda: time.sleep(60), daemon=True).start()"
     t0 = time.perf_counter()
     proc = _program(tmp_path, ["defaults", "--json"], setup=idle)
