@@ -66,6 +66,20 @@ ground), and the world view shows each of the two entities over a visible time r
 release (or ``trail_s`` seconds back) to the time cursor, so the whole line up to the cursor is
 drawn without any frame re-sending what came before.
 
+Live: ``connect`` streams the recording to a running Rerun viewer as it is made, and ``serve``
+makes this process a gRPC server that viewers connect to (:func:`serve_address`); both are extra
+sinks beside the file (``rr.set_sinks(rr.FileSink(tmp), rr.GrpcSink(url), ...)``), so the
+``.rrd`` gets exactly what an offline recording gets. A viewer that is not there never holds the
+drop up: its port is tried first (:func:`probe_viewer`, a TCP connect of at most
+``PROBE_TIMEOUT_S``), and where nothing answers the recording goes to the file only and
+:attr:`DropRecorder.live_notes` says why (Rerun itself would wait 5 s to connect and 5 s more at
+the end). A viewer lost during the drop costs the stream, never the file: the end of the
+recording waits at most ``LIVE_FLUSH_S`` for the viewer and :attr:`DropRecorder.live_error`
+says what happened. The server is a second stream of the same recording id that logs nothing
+and only holds Rerun's gRPC server (``rr.GrpcServerSink``); the recording streams into it as into
+any viewer, so the file is finished when the drop ends while the server, which keeps everything
+it received in memory for viewers that connect late, serves on until :meth:`stop_serving`.
+
 Determinism: the recording id is deterministic (the name unless given), the SDK's wall-clock
 ``log_time`` timeline and the recording start-time property are turned off and the batcher has no
 time trigger, so two identical runs decode to identical data (``reader.content_digest``). The
@@ -81,8 +95,10 @@ import math
 import os
 import pathlib
 import shutil
+import socket
 import sys
 from datetime import timedelta
+from urllib.parse import urlsplit
 
 import numpy as np
 import rerun as rr
@@ -105,6 +121,98 @@ from .series_queue import SeriesQueue
 from .rrd_file import validate_rrd as _validate_rrd
 from .scene_frames import HIGH_RGB as _HIGH_RGB, SLACK_RGB as _SLACK_RGB  # noqa: F401
 from .scene_frames import Trail as _Trail, quats_xyzw as _quats_xyzw  # noqa: F401
+
+
+#: where a Rerun viewer listens by default (``rerun`` started with no arguments)
+DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
+#: the port of Rerun's gRPC server by default, and of a URL that names none
+DEFAULT_PORT = 9876
+#: seconds the probe of a viewer's port waits for an answer
+PROBE_TIMEOUT_S = 1.0
+#: seconds the end of a recording waits for a live viewer to take what is left
+LIVE_FLUSH_S = 10.0
+
+
+def viewer_url(text: str) -> str:
+    """The gRPC URL of a viewer: a port number alone is ``rerun+http://127.0.0.1:PORT/proxy``
+    (as ``rerun --connect PORT`` reads it); anything else must be a URL that Rerun accepts
+    (``rerun+http://HOST:PORT/proxy``, ``rerun+https://``, ``rerun://``). ValueError naming what
+    is wrong."""
+    text = str(text).strip()
+    if not text:
+        raise ValueError("the URL is empty")
+    if text.isdigit():
+        port = int(text)
+        if not 1 <= port <= 65535:
+            raise ValueError(f"a port is a number from 1 to 65535, got {text}")
+        return f"rerun+http://127.0.0.1:{port}/proxy"
+    try:
+        rr.GrpcSink(text)                # Rerun's own parser: the scheme, the host, /proxy
+    except Exception as e:  # noqa: BLE001 - the bindings raise RuntimeError; any is a bad URL
+        why = " ".join(str(e).split())
+        raise ValueError(f"{why} (give rerun+http://HOST:PORT/proxy or a port)") from None
+    return text
+
+
+def viewer_address(url: str) -> tuple[str, int]:
+    """(host, port) of a viewer's URL (:func:`viewer_url`); Rerun's port where it names none."""
+    parts = urlsplit(url)
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    return parts.hostname or "127.0.0.1", port or DEFAULT_PORT
+
+
+def probe_viewer(url: str, timeout: float = PROBE_TIMEOUT_S) -> str | None:
+    """None when something accepts a TCP connection on the viewer's port, else why not (one
+    phrase: 'connection refused', 'no answer within 1 s', ...)."""
+    host, port = viewer_address(url)
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            return None
+    except socket.timeout:
+        return f"no answer within {timeout:g} s"
+    except socket.gaierror as e:
+        return f"the host {host} is not known ({e.strerror or e})"
+    except OSError as e:
+        return (e.strerror or str(e) or type(e).__name__).lower()
+
+
+def serve_address(text: str) -> tuple[str, int]:
+    """(bind address, port) of ``PORT``, ``HOST:PORT`` or ``[IPv6]:PORT``; the address is
+    127.0.0.1 unless given (this machine only: give 0.0.0.0 to listen on every interface).
+    ValueError naming what is wrong."""
+    text = str(text).strip()
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = "127.0.0.1", text
+    host = host.strip("[]") or "127.0.0.1"
+    if not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise ValueError(f"expected PORT or HOST:PORT with a port from 1 to 65535, got {text!r}")
+    return host, int(port)
+
+
+def check_serve_address(host: str, port: int) -> None:
+    """Raise an OSError (one line naming the address) unless a server can listen on host:port
+    now (Rerun's server only logs a failure to listen, so it is tried here first)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as s:
+            if os.name != "nt":
+                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds
+            s.bind((host, port))
+    except OSError as e:
+        why = (e.strerror or str(e)).lower()
+        raise type(e)(f"cannot listen on {host}:{port}: {why}") from None
+
+
+def _local_url(host: str, port: int) -> str:
+    """The URL this machine reaches a server bound to host:port by."""
+    if host in ("0.0.0.0", "", "::"):
+        host = "127.0.0.1" if host != "::" else "::1"
+    return f"rerun+http://[{host}]:{port}/proxy" if ":" in host else \
+        f"rerun+http://{host}:{port}/proxy"
 
 
 def _sigint_deferred():
@@ -137,6 +245,11 @@ class DropRecorder:
         the configuration, overrides, command line, versions), sent as recording properties when
         it opens (None: nothing). The steady state of the configuration comes later, if at all
         (:meth:`add_steady`).
+    connect : a viewer's URL or port (:func:`viewer_url`) to stream the recording to as well;
+        where nothing answers there the recording goes to the file only and
+        :attr:`live_notes` says so. serve : (address, port) to serve the recording on over gRPC
+        (:func:`serve_address`; :attr:`serve_url` is what a viewer connects to) until
+        :meth:`stop_serving`. See the module docstring (Live).
 
     A drop feeds it through :meth:`start` and :meth:`add_state` (see :mod:`samara_mj.sim.series`):
     a sample costs a copy into the state buffer, and when that is full the series, the choice of
@@ -154,8 +267,10 @@ class DropRecorder:
                  frames: FrameRule = FrameRule(), vehicle_size_m: float | None = None,
                  tension_scale_n: float | None = None, trail_s: float | None = None,
                  sample_batch: int = 8192, frame_batch: int = 120,
-                 about: RecordingAbout | None = None):
+                 about: RecordingAbout | None = None, connect: str | None = None,
+                 serve: tuple[str, int] | None = None):
         self._closed = True                  # until the stream is open (abort/__del__ safety)
+        self._server = None                  # the stream that holds the gRPC server (serve)
         if not isinstance(frames, FrameRule):
             raise TypeError(f"frames must be a FrameRule, not {frames!r}")
         if tension_scale_n is not None and not (math.isfinite(tension_scale_n) and tension_scale_n > 0):
@@ -176,6 +291,34 @@ class DropRecorder:
         self.path_written: pathlib.Path | None = None
         self.about = about
         self.steady: SteadyReference | None = None
+        #: the viewer the recording streams to (None: none), what a viewer connects to when
+        #: this process serves, what kept the stream from a viewer, and how a stream ended badly
+        self.connect_url: str | None = None
+        self.serve_url: str | None = None
+        self.live_notes: list[str] = []
+        self.live_error: str | None = None
+        live = []                            # the gRPC URLs streamed to
+        if connect is not None:
+            url = viewer_url(connect)
+            why = probe_viewer(url)
+            if why is None:
+                self.connect_url = url
+                live.append(url)
+            else:
+                self.live_notes.append(f"the stream could not reach a Rerun viewer at {url} "
+                                       f"({why}); the drop is recorded to {self.path} only")
+        if serve is not None:
+            host, port = serve
+            check_serve_address(host, port)
+            local = _local_url(host, port)
+            if local in live:
+                raise ValueError(f"serve: {local} is the viewer the recording streams to")
+            self._server = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id,
+                                              send_properties=False)
+            rr.set_sinks(rr.GrpcServerSink(bind_ip=host, port=port), recording=self._server)
+            self.serve_url = local
+            live.append(local)
+        self._live = bool(live)
 
         batcher = rr.ChunkBatcherConfig(flush_tick=timedelta(days=3650), flush_num_bytes=1 << 20,
                                         flush_num_rows=4096)
@@ -186,12 +329,18 @@ class DropRecorder:
         self._series = SeriesQueue(self._rec, self._sample_batch)
         self._frames = SceneFrames(self._rec, tension_scale_n, frame_batch)
         try:
-            self._rec.save(self._tmp, default_blueprint=blueprint(vehicle_size_m, trail_s))
+            view = blueprint(vehicle_size_m, trail_s)
+            if live:                     # the file and the viewers get the same stream
+                rr.set_sinks(rr.FileSink(str(self._tmp)), *(rr.GrpcSink(u) for u in live),
+                             default_blueprint=view, recording=self._rec)
+            else:
+                self._rec.save(self._tmp, default_blueprint=view)
         except Exception as e:
             with contextlib.suppress(Exception):
                 self._rec.disconnect()
             with contextlib.suppress(OSError):
                 self._tmp.unlink()
+            self.stop_serving()
             raise OSError(f"cannot write recording {self.path}: {e}") from None
         self._closed = False
         self._rec.send_recording_name(self.name)
@@ -351,8 +500,7 @@ class DropRecorder:
             try:
                 self._send_all()
                 self._states = _NoDrop(f"the recording {self.path} is closed")
-                self._rec.flush()
-                self._rec.disconnect()
+                self._finish_stream()
                 _validate_rrd(self._tmp, self.recording_id)
                 move_into_place(self._tmp, self.path)
             except Exception as e:
@@ -368,9 +516,35 @@ class DropRecorder:
         self.path_written = self.path
         return self.path
 
+    def _finish_stream(self) -> None:
+        """Flush the stream into its sinks and close them (the file gets its footer). A live
+        viewer that does not take the rest within LIVE_FLUSH_S, or has gone, is noted in
+        :attr:`live_error`: the file sink is flushed and finished all the same."""
+        if self._live:
+            try:
+                self._rec.flush(timeout_sec=LIVE_FLUSH_S)
+            except RuntimeError as e:
+                self.live_error = " ".join(str(e).split())
+        else:
+            self._rec.flush()
+        self._rec.disconnect()
+
+    def stop_serving(self) -> None:
+        """Shut the gRPC server down (serve); idempotent. The viewers keep what they got."""
+        server, self._server = self._server, None
+        if server is not None:
+            with contextlib.suppress(Exception):
+                server.disconnect()
+
+    @property
+    def serving(self) -> bool:
+        """Whether this recording's gRPC server is up (serve, not yet stopped)."""
+        return self._server is not None
+
     def abort(self) -> None:
         """Drop the recording: close the stream and remove the temporary file (no output)."""
         if self._closed:
+            self.stop_serving()
             return
         self._closed = True
         self._states = _NoDrop(f"the recording {self.path} is closed")
@@ -381,6 +555,7 @@ class DropRecorder:
             self._rec.disconnect()
         with contextlib.suppress(OSError):
             self._tmp.unlink()
+        self.stop_serving()
 
     def __enter__(self) -> DropRecorder:
         return self
@@ -403,6 +578,8 @@ class DropRecorder:
             pass
 
 
-__all__ = ["APPLICATION_ID", "DropRecorder", "FramePoses", "FrameRule", "RECORDINGS_DIR",
-           "RecordingAbout", "SCAN", "STROBE", "SteadyReference", "TIMELINE", "TRAIL", "TURNING",
-           "VEHICLE", "blueprint", "default_path", "series_entity", "series_group", "series_label"]
+__all__ = ["APPLICATION_ID", "DEFAULT_PORT", "DEFAULT_VIEWER_URL", "DropRecorder", "FramePoses",
+           "FrameRule", "LIVE_FLUSH_S", "PROBE_TIMEOUT_S", "RECORDINGS_DIR", "RecordingAbout",
+           "SCAN", "STROBE", "SteadyReference", "TIMELINE", "TRAIL", "TURNING", "VEHICLE",
+           "blueprint", "check_serve_address", "default_path", "probe_viewer", "serve_address",
+           "series_entity", "series_group", "series_label", "viewer_address", "viewer_url"]
