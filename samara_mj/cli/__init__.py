@@ -205,8 +205,8 @@ def main(argv: Sequence[str] | None = None, *, process: bool = False) -> int:
         args_list = list(sys.argv[1:] if argv is None else argv)
         args = build_parser().parse_args(args_list)
         check_environment()
-        if process and args.command != "view":
-            os.environ.setdefault("MUJOCO_GL", "disable")
+        if process and args.command != "view" and not getattr(args, "draws", False):
+            os.environ.setdefault("MUJOCO_GL", "disable")  # (a drop with --mp4 draws)
         if args.compiles and not numba_cache.is_warm():  # before the command loads its kernels
             _write_err("samara: compiling the aerodynamic kernels once (about a minute on "
                        "two cores; later runs load them from the cache)\n")

@@ -10,6 +10,9 @@ no MuJoCo, compiled kernel or scipy. The choices the flags offer come from
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import sys
 
 from samara_mj.core.choices import DROP_DT, STABILITY_MODES, STEADY_METHODS
 from samara_mj.sim.series import CHANNELS
@@ -26,6 +29,8 @@ def run(args) -> int:
     if command == "steady":
         from . import steady as body
     elif command in ("drop", "compare"):
+        if getattr(args, "draws", False):
+            headless_gl(args)    # before the drop stack imports mujoco, which reads MUJOCO_GL
         from . import sim as body
     elif command == "mjcf":
         from . import mjcf as body
@@ -85,15 +90,113 @@ def add_output_flags(p: argparse.ArgumentParser) -> None:
                         + ", ".join(CHANNELS))
 
 
+#: where a Rerun viewer listens by default: samara_mj.sim.recording.DEFAULT_VIEWER_URL (the
+#: parsers load no rerun)
+VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
+#: the port --serve listens on without one (Rerun's)
+SERVE_PORT = "9876"
+#: seconds --serve keeps serving once the drop has ended, unless --serve-for says otherwise
+SERVE_FOR_S = 600.0
+#: the kinds of video of --mp4-mode: samara_mj.sim.video.MODES (the parsers load no MuJoCo)
+VIDEO_MODES = ("strobe", "slow")
+
+
+def add_live_flags(p: argparse.ArgumentParser) -> None:
+    """Watching the drop while it runs: streamed to a viewer, or served to viewers."""
+    p.add_argument("--connect", nargs="?", const=VIEWER_URL, metavar="URL",
+                   help="also stream the recording, as it is made, to a running Rerun viewer "
+                        f"(default {VIEWER_URL}; a port alone is one on this machine); where "
+                        "none answers, a warning and the file only")
+    p.add_argument("--serve", nargs="?", const=SERVE_PORT, metavar="[HOST:]PORT",
+                   help="serve the recording over gRPC while the drop runs and after it "
+                        f"(default port {SERVE_PORT} on 127.0.0.1; 0.0.0.0:PORT for every "
+                        "interface): prints the URL to open with `rerun URL`")
+    p.add_argument("--serve-for", type=number(strict=False, limit=86400.0), metavar="S",
+                   help=f"with --serve, seconds to keep serving once the drop has ended (default "
+                        f"{SERVE_FOR_S:g}; 0: stop with the drop); Ctrl-C or SIGTERM stops sooner")
+
+
+class _Draws(argparse.Action):
+    """Store the value and note that the command draws with MuJoCo's renderer, so that it gets
+    an OpenGL backend (:func:`headless_gl`)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        namespace.draws = True
+
+
+class _DrawsAppend(argparse.Action):
+    """Append the value (a repeatable flag) and note that the command draws, as :class:`_Draws`."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, [*(getattr(namespace, self.dest, None) or []), values])
+        namespace.draws = True
+
+
+def snapshot(text: str) -> tuple[float, str]:
+    """argparse type of --snapshot: 'T:FILE' as (T s, FILE), T a finite number >= 0."""
+    head, sep, path = str(text).partition(":")
+    try:
+        t = float(head) if sep else math.nan
+    except ValueError:
+        t = math.nan
+    if not sep or not path or not (math.isfinite(t) and t >= 0.0):
+        raise argparse.ArgumentTypeError(
+            f"expected T:FILE (T the simulated time, s, a number >= 0; FILE a .png), got "
+            f"{text if len(text) <= 40 else text[:20] + '...'!r}")
+    return t, path
+
+
+def add_video_flags(p: argparse.ArgumentParser) -> None:
+    """The drop drawn by MuJoCo's offscreen renderer: a video, pictures."""
+    p.add_argument("--mp4", metavar="FILE", action=_Draws,
+                   help="draw the drop into an H.264 video (640x480, 30 frames a second) with "
+                        "MuJoCo's offscreen renderer (EGL without a display)")
+    p.add_argument("--mp4-mode", choices=VIDEO_MODES, default="strobe",
+                   help="strobe (default): one frame a revolution, the spin standing still; slow: "
+                        "16 frames a revolution, in slow motion")
+    p.add_argument("--snapshot", type=snapshot, action=_DrawsAppend, metavar="T:FILE",
+                   help="a PNG of the vehicle at T s of simulated time (repeatable), e.g. "
+                        "--snapshot 2.5:at-2.5s.png")
+    p.set_defaults(draws=False)
+
+
+def display_available(env=None) -> bool:
+    """Whether a window system is there: DISPLAY or WAYLAND_DISPLAY set (Linux and the other
+    Unixes), or macOS or Windows."""
+    env = os.environ if env is None else env
+    if sys.platform == "darwin" or sys.platform.startswith("win"):
+        return True
+    return bool(env.get("DISPLAY", "").strip() or env.get("WAYLAND_DISPLAY", "").strip())
+
+
+def headless_gl(args, env=None, modules=None) -> None:
+    """Give a command that draws an OpenGL backend before MuJoCo is imported (it reads
+    MUJOCO_GL once, then): without a display and with MUJOCO_GL unset, EGL (or the platform
+    PYOPENGL_PLATFORM names, egl or osmesa). ``args.gl_chosen`` records the backend chosen here
+    (None: MUJOCO_GL was the user's, or MuJoCo's default with a display). Nothing changes once
+    mujoco is loaded (a call from Python that has imported it already; modules: sys.modules)."""
+    env = os.environ if env is None else env
+    modules = sys.modules if modules is None else modules
+    args.gl_chosen = None
+    if "mujoco" in modules or env.get("MUJOCO_GL") is not None or display_available(env):
+        return
+    platform = env.get("PYOPENGL_PLATFORM", "").strip().lower()
+    env["MUJOCO_GL"] = args.gl_chosen = platform if platform in ("egl", "osmesa") else "egl"
+
+
 def add_sim(sub) -> None:
     dr = sub.add_parser("drop", help="a MuJoCo drop until lunar rotation, recorded for Rerun")
     add_config(dr)
     add_drop_flags(dr)
+    add_live_flags(dr)
     add_output_flags(dr)
+    add_video_flags(dr)
     cp = sub.add_parser("compare", help="paper iteration, MuJoCo Newton and a drop side by side, "
                         "with stability and scan pattern")
     add_config(cp)
     add_drop_flags(cp)
+    add_live_flags(cp)
     cp.add_argument("--cant", type=angle, default=0.0, metavar="DEG",
                     help="sensor boresight cant from the centerbody axis, deg (default 0)")
     mj = sub.add_parser("mjcf", help="the MuJoCo model (MJCF XML); with --json a summary")
@@ -240,5 +343,7 @@ def add_dispersion(sub) -> None:
     p.set_defaults(progress=None)
 
 
-__all__ = ["add_defaults", "add_dispersion", "add_drop_flags", "add_output_flags", "add_sim",
-           "add_steady", "add_studies", "add_view", "run"]
+__all__ = ["SERVE_FOR_S", "SERVE_PORT", "VIDEO_MODES", "VIEWER_URL", "add_defaults",
+           "add_dispersion", "add_drop_flags", "add_live_flags", "add_output_flags", "add_sim",
+           "add_steady", "add_studies", "add_video_flags", "add_view", "display_available",
+           "headless_gl", "run", "snapshot"]
