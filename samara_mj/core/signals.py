@@ -1,9 +1,14 @@
 """Stopping a run by a signal the way Ctrl-C stops it: what ran is kept.
 
-The command line turns SIGTERM (``timeout``, a CI cancel, ``kill``) and SIGHUP (a closed terminal
-or ssh session) into :class:`Terminated`, an exception that unwinds like ``KeyboardInterrupt``:
-a recording is finished with what ran, series files are written, pool workers are stopped, and
-the command exits 128 + the signal's number (143, 129; 130 for Ctrl-C).
+The command line turns the stop signals other than SIGINT into :class:`Terminated`, an
+exception that unwinds like ``KeyboardInterrupt``: a recording is finished with what ran, series
+files and a study's finished work are written, pool workers are stopped, and the command exits
+128 + the signal's number (130 for Ctrl-C). They are SIGTERM (``timeout``, a CI cancel,
+``kill``), SIGHUP (a closed terminal or ssh session) and the ones batch schedulers send before
+they end a job: SIGXCPU (a processor-time limit reached: ``ulimit -S -t``, a queue's soft CPU
+limit), SIGUSR1 and SIGUSR2 (the warnings of Slurm's ``--signal``, Grid Engine's ``-notify``, LSF
+and others) and SIGALRM (a time limit's alarm). SIGQUIT (Ctrl-\\) keeps its default: it is the
+way to end a process at once, with a core dump, when a stop is not wanted.
 
 :func:`deferred` holds these signals off while a file is being finished, so a second signal
 cannot cut a recording in half; the signal is delivered when the block ends.
@@ -14,13 +19,14 @@ import contextlib
 import signal
 import threading
 
-#: the signals that stop a run (those the platform has)
-STOP_SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None),
-                                 getattr(signal, "SIGHUP", None)) if s is not None)
+#: the signals that stop a run, keeping what ran (those the platform has)
+STOP_SIGNALS = tuple(s for s in (signal.SIGINT, *(getattr(signal, name, None) for name in (
+    "SIGTERM", "SIGHUP", "SIGXCPU", "SIGUSR1", "SIGUSR2", "SIGALRM"))) if s is not None)
 
 
 class Terminated(BaseException):
-    """A run stopped by SIGTERM or SIGHUP (handled like Ctrl-C: what ran is kept).
+    """A run stopped by one of the STOP_SIGNALS other than SIGINT (handled like Ctrl-C: what ran
+    is kept).
 
     signum : the signal's number. detail : where the run was (e.g. ``at t = 1.234 s of simulated
     time``), or ""."""
@@ -36,14 +42,15 @@ class Terminated(BaseException):
 
 
 def raise_terminated(signum, frame):  # noqa: ARG001 - a signal handler's signature
-    """The handler of SIGTERM and SIGHUP: raise :class:`Terminated` in the main thread."""
+    """The handler of the stop signals other than SIGINT: raise :class:`Terminated` in the main
+    thread."""
     raise Terminated(signum)
 
 
 @contextlib.contextmanager
 def deferred():
-    """Hold off the stop signals that Python handles (Ctrl-C, and SIGTERM, SIGHUP where the
-    command line handles them) for the block; the first that came is delivered at its end."""
+    """Hold off the stop signals that Python handles (Ctrl-C, and the others where the command
+    line handles them) for the block; the first that came is delivered at its end."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
