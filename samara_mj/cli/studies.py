@@ -1,13 +1,17 @@
 """``samara sweep``, ``samara design`` and ``samara figures``.
 
 Exit codes as the rest of the command line: 0 success, 1 not converged (a design that misses its
-targets, a sweep in which no point converged), 2 bad input (one line naming the flag or key).
+targets, a sweep in which no point converged) or a worker lost, 2 bad input (one line naming the
+flag or key). A study that ends early (Ctrl-C, a stop signal, a lost worker) writes the work
+that finished under names of its own (``STEM-partial.csv``, ...), never over a whole study's
+files, and its one line says where.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 import re
+import sys
 from pathlib import Path
 
 from samara_mj.core.config import ConfigError
@@ -16,10 +20,11 @@ from samara_mj.studies.design import DesignOptions, design, design_by_matrix
 from samara_mj.studies.design.variables import KEYS
 from samara_mj.studies.figures import figures
 from samara_mj.studies.report import design_dict, design_table
-from samara_mj.studies.sweep import SweepOptions, sweep, to_dict, write_all
-from samara_mj.studies.parallel import dask_client
+from samara_mj.studies.stops import PARTIAL, STOPS, keep_partial
+from samara_mj.studies.sweep import SweepOptions, results_table, sweep, to_dict, write_all
+from samara_mj.studies.parallel import WorkerLost, close_client, dask_client
 
-from .common import EXIT_FAILED, EXIT_OK, BadInput, emit, inputs, shown, too_large
+from .common import EXIT_FAILED, EXIT_OK, BadInput, capped, emit, inputs, shown, too_large
 
 _EXAMPLE = "e.g. --vary wing.span_in=5:10:11"
 #: the most points a sweep from the command line may have, all --vary together (planning alone
@@ -95,6 +100,22 @@ def _check_dask(args) -> None:
     args.dask = client  # reuse the checked connection
 
 
+def _close_dask(args) -> None:
+    if getattr(args, "dask", None) is not None and not isinstance(args.dask, str):
+        close_client(args.dask)
+
+
+def lost(err: WorkerLost) -> int:
+    """The one line of a study whose worker was lost (after what finished is written): exit 1."""
+    text = " ".join(str(err).split())
+    try:
+        sys.stderr.write(f"samara: {capped(text)}\n")
+        sys.stderr.flush()
+    except (OSError, ValueError, AttributeError):  # stderr gone: the exit code still says it
+        pass
+    return EXIT_FAILED
+
+
 def cmd_sweep(args) -> int:
     vary = [parse_vary(v) for v in args.vary]
     n_points = math.prod(n for _, _, _, n in vary)
@@ -113,9 +134,16 @@ def cmd_sweep(args) -> int:
         raise
     except ValueError as err:
         raise BadInput(str(err)) from None
+    except STOPS as err:  # what finished is written under its own name
+        part = err.partial[0]
+        name = (stem or safe_stem(part.name)) + PARTIAL
+        keep_partial(err, part.n_points, "point", lambda: ", ".join(
+            str(v) for v in write_all(part, out, name, inputs=inputs(args)).values()))
+        if isinstance(err, WorkerLost):
+            return lost(err)
+        raise
     finally:
-        if getattr(args, "dask", None) is not None and not isinstance(args.dask, str):
-            args.dask.close()
+        _close_dask(args)
     stem = stem or safe_stem(result.name)
     try:
         files = write_all(result, out, stem, inputs=inputs(args))
@@ -124,7 +152,8 @@ def cmd_sweep(args) -> int:
     payload = {"converged": result.n_failed < result.n_points, "n_points": result.n_points,
                "n_failed": result.n_failed, "files": {k: str(v) for k, v in files.items()},
                **to_dict(result)}
-    lines = [result.title, f"  {result.n_points} points, {result.n_points - result.n_failed} "
+    lines = [result.title, *results_table(result),
+             f"  {result.n_points} points, {result.n_points - result.n_failed} "
              f"converged, {result.n_failed} not ({result.backend}, {result.workers} worker(s), "
              f"{result.wall_s:.2f} s; stability: {result.stability})"]
     jumps = [pt for pt in result.points if pt.jump]
@@ -183,6 +212,8 @@ def cmd_design(args) -> int:
         raise
     except ValueError as err:
         raise BadInput(str(err)) from None
+    except WorkerLost as err:  # a design's matrix is not a result of its own: nothing to keep
+        return lost(err)
     payload = design_dict(result)
     text = design_table(payload)
     ok = result.converged
@@ -213,12 +244,15 @@ def cmd_figures(args) -> int:
         paths = figures(out, workers=args.workers, dask_address=args.dask, method=args.method)
     except OutputRefused as err:
         raise BadInput(str(err)) from None
+    except STOPS as err:  # figures() wrote what finished under its own names
+        if isinstance(err, WorkerLost):
+            return lost(err)
+        raise
     finally:
-        if getattr(args, "dask", None) is not None and not isinstance(args.dask, str):
-            args.dask.close()
+        _close_dask(args)
     emit(args, {"converged": True, "out": str(out), "files": [str(p) for p in paths]},
          "wrote " + "\n      ".join(str(p) for p in paths))
     return EXIT_OK
 
 
-__all__ = ["cmd_design", "cmd_figures", "cmd_sweep", "design_dict", "parse_vary"]
+__all__ = ["cmd_design", "cmd_figures", "cmd_sweep", "design_dict", "lost", "parse_vary"]

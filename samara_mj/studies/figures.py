@@ -26,6 +26,7 @@ from typing import Sequence
 
 from samara_mj.core.config import axis_label
 from samara_mj.core.files import write_set
+from samara_mj.studies.stops import PARTIAL, STOPS, keep_partial
 from samara_mj.studies.sweep import execute, plan
 from samara_mj.studies.sweep.plot import plot_png
 from samara_mj.studies.sweep.write import csv_text, json_text
@@ -103,21 +104,41 @@ def figures(out_dir, *, workers: int | None = None, dask_address=None, progress=
             method: str = "paper", specs: Sequence[FigureSpec] = FIGURES) -> list[Path]:
     """Compute the nine figures and write figNN.csv, figNN.png, figNN.json and index.html under
     out_dir, as one set (all or none). Returns the paths written (CSV and PNG of each figure,
-    then the index)."""
-    results = execute(plans(specs, method=method), workers=workers, dask_address=dask_address,
-                      progress=progress, label="figures")
+    then the index).
+
+    Stopped by Ctrl-C or a stop signal, or by a lost worker, the figures write what finished
+    as a partial set of its own (figNN-partial.csv, .png, .json of each figure with a point
+    solved, and index-partial.html), never over a whole set, and raise the stop again, its line
+    saying where."""
     out = Path(out_dir)
+    try:
+        results = execute(plans(specs, method=method), workers=workers,
+                          dask_address=dask_address, progress=progress, label="figures")
+    except STOPS as err:
+        partial = err.partial
+        keep_partial(err, sum(r.n_points for r in partial), "point",
+                     lambda: str(_write(out, specs, partial, PARTIAL)[-1]))
+        raise
+    return _write(out, specs, results, "")
+
+
+def _write(out: Path, specs, results, suffix: str) -> list[Path]:
+    """The figures' files as one set: CSV, PNG and JSON of each figure (of a partial set, each
+    figure with a point solved), then the index; returns the CSV and PNG paths and the index."""
     files = []
     for spec, res in zip(specs, results):
-        files.append((out / f"{spec.stem}.csv", csv_text(res)))
-        files.append((out / f"{spec.stem}.png", lambda p, r=res: plot_png(r, p)))
-        files.append((out / f"{spec.stem}.json", json_text(res)))
-    files.append((out / "index.html", _index_html(specs, results)))
+        if not res.n_points:
+            continue
+        stem = f"{spec.stem}{suffix}"
+        files.append((out / f"{stem}.csv", csv_text(res)))
+        files.append((out / f"{stem}.png", lambda p, r=res: plot_png(r, p)))
+        files.append((out / f"{stem}.json", json_text(res)))
+    files.append((out / f"index{suffix}.html", _index_html(specs, results, suffix)))
     written = write_set(files, flag="--out")
     return [w for w, (path, _) in zip(written, files) if path.suffix in (".csv", ".png")] + [written[-1]]
 
 
-def _index_html(specs, results) -> str:
+def _index_html(specs, results, suffix: str = "") -> str:
     e = html.escape
     parts = ["<!doctype html>", "<html><head><meta charset='utf-8'>",
              "<title>samara_mj: computed curves of Crimi's Figs. 6-14</title>",
@@ -134,14 +155,27 @@ def _index_html(specs, results) -> str:
              "red crosses: no steady state found (kept in the CSV as converged=false); "
              "a jump to another branch is not joined. Reproduce with "
              "<code>samara figures --out DIR</code>.</p>"]
+    stopped = next((r.stopped for r in results if r.stopped), "")
+    if stopped:
+        parts.append(f"<p><b>A partial set</b>: the run was stopped ({e(stopped)}); each figure "
+                     "shows the points solved before, and a figure without one is left "
+                     "out.</p>")
     for spec, res in zip(specs, results):
+        stem = f"{spec.stem}{suffix}"
+        caption = (f"<b>Fig. {spec.number}</b>: {e(spec.caption)}. Varied "
+                   f"{e(axis_label(spec.key))} (<code>{e(spec.key)}</code>) "
+                   f"{spec.start:g}-{spec.stop:g} ({spec.n} points); {e(spec.note)}. ")
+        if not res.n_points:
+            parts.append(f"<figure><figcaption>{caption}Not computed: stopped before any point "
+                         "was solved.</figcaption></figure>")
+            continue
+        counted = (f"{res.n_points - res.n_failed} of {res.n_points} converged" if not res.stopped
+                   else f"{res.n_points} of {res.n_planned} points solved, "
+                        f"{res.n_points - res.n_failed} converged")
         parts.append(
-            f"<figure><a href='{spec.stem}.png'><img src='{spec.stem}.png' alt='Fig. {spec.number}'>"
-            f"</a><figcaption><b>Fig. {spec.number}</b>: {e(spec.caption)}. Varied "
-            f"{e(axis_label(spec.key))} (<code>{e(spec.key)}</code>) {spec.start:g}-{spec.stop:g} "
-            f"({spec.n} points); "
-            f"{e(spec.note)}. {res.n_points - res.n_failed} of {res.n_points} converged. "
-            f"<a href='{spec.stem}.csv'>CSV</a> · <a href='{spec.stem}.json'>JSON</a>"
+            f"<figure><a href='{stem}.png'><img src='{stem}.png' alt='Fig. {spec.number}'>"
+            f"</a><figcaption>{caption}{counted}. "
+            f"<a href='{stem}.csv'>CSV</a> · <a href='{stem}.json'>JSON</a>"
             "</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"

@@ -12,7 +12,8 @@ from samara_mj.studies.parallel import default_workers
 
 from .plan import CHUNK_POINTS, SweepPlan, grid_values, plan
 from .run import SweepPoint, SweepResult, execute
-from .write import CSV_COLUMNS, TIMING_KEYS, read_csv, rows, to_dict, without_timing, write_all
+from .write import (CSV_COLUMNS, TIMING_KEYS, read_csv, results_table, rows, to_dict,
+                    without_timing, write_all)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,5 +61,5 @@ def sweep(source, overrides=(), vary=(), *, options: SweepOptions | None = None,
 
 
 __all__ = ["CHUNK_POINTS", "CSV_COLUMNS", "SweepOptions", "SweepPlan", "SweepPoint", "SweepResult",
-           "TIMING_KEYS", "default_workers", "execute", "grid_values", "plan", "read_csv", "rows",
-           "sweep", "to_dict", "without_timing", "write_all"]
+           "TIMING_KEYS", "default_workers", "execute", "grid_values", "plan", "read_csv",
+           "results_table", "rows", "sweep", "to_dict", "without_timing", "write_all"]

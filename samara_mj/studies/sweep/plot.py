@@ -101,10 +101,17 @@ def figure(result: SweepResult, *, title: str | None = None):
 
     x = np.asarray(result.values[-1], dtype=float)
     curves = int(np.prod(result.shape[:-1], dtype=np.int64)) if len(result.shape) > 1 else 1
-    pts = [pt.result for pt in result.points]
-    stalled = np.array([r.branch == "stalled" for r in pts]).reshape(curves, -1)
-    unstable = np.array([r.stable is False for r in pts]).reshape(curves, -1)
-    ok = result.converged.reshape(curves, -1)
+    # every grid point, by its index: a stopped sweep's points not solved are drawn as nothing
+    # (neither a point nor a failure), and no curve crosses them
+    solved = np.zeros(curves * x.size, dtype=bool)
+    stalled, unstable, ok = solved.copy(), solved.copy(), solved.copy()
+    for pt in result.points:
+        solved[pt.index] = True
+        stalled[pt.index] = pt.result.branch == "stalled"
+        unstable[pt.index] = pt.result.stable is False
+        ok[pt.index] = pt.result.converged
+    solved, stalled, unstable, ok = (a.reshape(curves, -1) for a in (solved, stalled, unstable,
+                                                                     ok))
     broken = _broken(result, curves)
     fig = Figure(figsize=(7.5, 8.8))
     FigureCanvasAgg(fig)
@@ -112,7 +119,7 @@ def figure(result: SweepResult, *, title: str | None = None):
     cmap = colormaps["viridis"]
     outer = list(np.ndindex(*result.shape[:-1])) if len(result.shape) > 1 else [()]
     for ax, (attr, conv, label) in zip(axes, PLOTTED):
-        y = conv(result.column(attr)).reshape(curves, -1)
+        y = conv(result.grid(attr)).reshape(curves, -1)
         for c, idx in enumerate(outer):
             colour = "C0" if curves == 1 else cmap(c / max(1, curves - 1))
             name = ", ".join(f"{axis_label(k)} {result.values[d][i]:g}" for d, (k, i) in
@@ -134,14 +141,14 @@ def figure(result: SweepResult, *, title: str | None = None):
                                 mfc="none", zorder=3)
                     else:
                         ax.plot(x[sel], y[c][sel], marker, color=colour, ms=4.0, mfc=colour)
-            bad = ~ok[c]
+            bad = solved[c] & ~ok[c]
             if bad.any():
                 tr = blended_transform_factory(ax.transData, ax.transAxes)
                 ax.plot(x[bad], np.full(bad.sum(), 0.04), "x", color=BAD, ms=7, mew=2,
                         transform=tr, clip_on=False)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-    kinds = _marker_legend(stalled & ok, ~stalled & ok, unstable & ok, ~ok)
+    kinds = _marker_legend(stalled & ok, ~stalled & ok, unstable & ok, solved & ~ok)
     if kinds:  # what the markers are, on the last axes (the first holds the curves' names)
         axes[-1].legend(handles=kinds, fontsize=7, loc="best", framealpha=0.8)
     if 1 < curves <= 8:
@@ -157,12 +164,15 @@ def figure(result: SweepResult, *, title: str | None = None):
             + ("" if result.stability == "all" else
                f" (stability computed at {'no point' if result.stability == 'none' else 'cold starts and jumps'})")
             + (f"; red x: not converged ({result.n_failed} of {result.n_points})"
-               if result.n_failed else ""))
+               if result.n_failed else "")
+            + (f"\na partial sweep, stopped ({result.stopped}): the points not solved are left "
+               "out" if result.stopped else ""))
     head = textwrap.fill(title or result.title, 90)
     fig.suptitle(f"{head}\n{result.method} method; {note}", fontsize=8.5)
     with warnings.catch_warnings():  # the colorbar's axes: tight_layout lays out the rest and
         warnings.simplefilter("ignore", UserWarning)  # would say so on stderr
-        fig.tight_layout(rect=(0, 0, 0.82 if 1 < curves <= 8 else 1, 0.95))
+        fig.tight_layout(rect=(0, 0, 0.82 if 1 < curves <= 8 else 1,
+                               0.935 if result.stopped else 0.95))
     return fig
 
 

@@ -9,6 +9,10 @@ neighbour in the plot, and the stability is computed there (mode "changes"), at 
 
 Results cross process boundaries as :class:`SweepPoint` records holding SI SteadyResults; units
 are converted only when the sweep is written (:mod:`samara_mj.studies.sweep.write`).
+
+A sweep stopped by Ctrl-C or a stop signal, or one that loses a worker, keeps the chunks that
+finished: its exception carries them as ``partial``, one SweepResult per plan holding the points
+solved (``stopped`` says what happened and when).
 """
 from __future__ import annotations
 
@@ -27,6 +31,7 @@ from samara_mj.core.status import Status
 from samara_mj.steady import SteadyResult, stability, steady_state
 
 from samara_mj.studies.parallel import default_workers, run_on_dask, run_on_pool
+from samara_mj.studies.stops import STOPS, restated
 
 from .plan import SweepPlan
 
@@ -61,7 +66,9 @@ class SweepResult:
     name, source, overrides, method, keys, values, shape, title, chunk_points, start_value,
     stability : as the plan. points : one SweepPoint per grid point in C order (the last key
     fastest). backend : "serial", "processes" or "dask"; workers : workers used; wall_s : wall
-    time of the sweep.
+    time of the sweep. stopped : "" for a whole sweep; for one that ended early (a stop signal,
+    a lost worker), what ended it and when: `points` then holds the points solved, in C order,
+    of the `planned` ones.
     """
 
     name: str
@@ -79,10 +86,18 @@ class SweepResult:
     wall_s: float = 0.0
     start_value: float | None = None
     stability: str = "changes"
+    stopped: str = ""
+    planned: int | None = None
 
     @property
     def n_points(self) -> int:
+        """Points solved (all of the grid's, unless the sweep was stopped)."""
         return len(self.points)
+
+    @property
+    def n_planned(self) -> int:
+        """Points of the grid."""
+        return len(self.points) if self.planned is None else self.planned
 
     @property
     def converged(self) -> np.ndarray:
@@ -106,8 +121,11 @@ class SweepResult:
                          for pt in self.points])
 
     def grid(self, attr: str) -> np.ndarray:
-        """A column shaped like the grid (`shape`)."""
-        return self.column(attr).reshape(self.shape)
+        """A column shaped like the grid (`shape`), NaN where a point did not converge or (a
+        stopped sweep) was not solved."""
+        out = np.full(int(np.prod(self.shape, dtype=np.int64)), np.nan)
+        out[[pt.index for pt in self.points]] = self.column(attr)
+        return out.reshape(self.shape)
 
     def value(self, index: int, key: str) -> float:
         """The value of varied `key` at flat index `index`."""
@@ -248,7 +266,11 @@ def _crash(params, method: str, message: str) -> SteadyResult:
 
 def execute(plans: Sequence[SweepPlan], *, workers=None, dask_address=None,
             progress: ProgressArg = None, label: str = "sweep") -> list[SweepResult]:
-    """Run the chunks of all plans (serially, on local processes or on Dask); one result each."""
+    """Run the chunks of all plans (serially, on local processes or on Dask); one result each.
+
+    Stopped by Ctrl-C or a stop signal (KeyboardInterrupt, Terminated), or by a lost worker
+    (WorkerLost), the exception is raised again saying how many points were solved, with
+    `partial`: one SweepResult a plan of the chunks that finished."""
     t0 = time.perf_counter()
     tasks, owners = [], []
     for pi, plan in enumerate(plans):
@@ -258,40 +280,55 @@ def execute(plans: Sequence[SweepPlan], *, workers=None, dask_address=None,
             owners.append(pi)
     total = sum(len(t[2]) for t in tasks)
     results: list[Any] = [None] * len(tasks)
-    with Progress(total, label, unit="pt", progress=progress) as bar:
-        failed = [0]
+    n = default_workers() if workers is None else int(workers)
+    if dask_address is None and n < 1:
+        raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
+    n = min(n, len(tasks))
+    backend = "dask" if dask_address is not None else "serial" if n <= 1 else "processes"
+    n_workers = 1 if backend == "serial" else n
+    try:
+        with Progress(total, label, unit="pt", progress=progress) as bar:
+            failed = [0]
 
-        def done(k, res):
-            results[k] = res
-            failed[0] += sum(1 for pt in res if not pt.result.converged)
-            bar.advance(len(res), f"{failed[0]} failed")
+            def done(k, res):
+                results[k] = res
+                failed[0] += sum(1 for pt in res if not pt.result.converged)
+                bar.advance(len(res), f"{failed[0]} failed")
 
-        if dask_address is not None:
-            backend, n_workers = "dask", run_on_dask(run_chunk, tasks, dask_address, done)
-        else:
-            n = default_workers() if workers is None else int(workers)
-            if n < 1:
-                raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
-            n = min(n, len(tasks))
-            if n <= 1:
-                backend, n_workers = "serial", 1
+            if backend == "dask":
+                n_workers = run_on_dask(run_chunk, tasks, dask_address, done)
+            elif backend == "serial":
                 for k, task in enumerate(tasks):
                     done(k, run_chunk(task))
             else:
-                backend = "processes"
                 n_workers = run_on_pool(run_chunk, tasks, n, done, plans[0].params[0])
-    wall = time.perf_counter() - t0
+    except STOPS as err:  # the chunks that finished are kept
+        partial = _results(plans, results, owners, backend, n_workers,
+                           time.perf_counter() - t0, complete=False)
+        solved = sum(r.n_points for r in partial)
+        new, name = restated(err, f"after {solved} of {total} points")
+        new.partial = [dataclasses.replace(r, stopped=f"{name} after {solved} of {total} "
+                                           "points") for r in partial]
+        raise new from None
+    return _results(plans, results, owners, backend, n_workers, time.perf_counter() - t0)
+
+
+def _results(plans, results, owners, backend: str, n_workers: int, wall: float, *,
+             complete: bool = True) -> list[SweepResult]:
+    """One SweepResult a plan from the chunks' results (None: a chunk not finished)."""
     out = []
     for pi, plan in enumerate(plans):
         points: list[Any] = [None] * plan.n_points
         for k, res in enumerate(results):
-            if owners[k] == pi:
+            if owners[k] == pi and res is not None:
                 for pt in res:
                     points[pt.index] = pt
+        if not complete:
+            points = [pt for pt in points if pt is not None]
         out.append(SweepResult(plan.name, plan.source, plan.overrides, plan.method, plan.keys,
                                plan.values, plan.shape, tuple(points), plan.title,
                                plan.chunk_points, backend, n_workers, wall, plan.start_value,
-                               plan.stability))
+                               plan.stability, planned=None if complete else plan.n_points))
     return out
 
 
