@@ -10,9 +10,11 @@ alone, at any thread count.
 """
 from __future__ import annotations
 
+import itertools
+import math
 import time
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Iterable
 
 import mujoco
 import numba
@@ -91,43 +93,59 @@ def _triage(active, before, sim_time, track, warning, bad_warnings, grounded, t_
     return flagged
 
 
-def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
+def run_batch(cases: Iterable[DropCase], *, nthread: int | None = None,
               progress: ProgressArg = None, persistent: bool = False,
-              slots: int | None = None) -> list[DropResult]:
+              slots: int | None = None,
+              on_result: Callable[[int, DropResult], None] | None = None,
+              total: int | None = None) -> list[DropResult]:
     """Run the drops `cases` together; returns their results in order.
 
-    nthread : threads stepping the drops (default: the cores this process may use; 1 steps
-        them one after another in this thread). progress : see :mod:`samara_mj.core.progress`
-        (counts finished drops). persistent : one MjData per drop instead of one per thread
-        (more memory; the results are the same). slots : how many drops are in flight at once
-        (default all); a finished drop's slot takes the next case, so memory stays bounded and
-        every thread stays busy to the end.
+    cases : a sequence of DropCase, or any iterable of them (a generator that plans each drop
+        when a slot takes it) with `slots` given: its cases are then checked as they are taken,
+        and `total`, how many it will give where that is known, is what the progress counts
+        to. nthread : threads stepping the drops (default: the cores this process may use; 1
+        steps them one after another in this thread). progress : see
+        :mod:`samara_mj.core.progress` (counts finished drops). persistent : one MjData per drop
+        instead of one per thread (more memory; the results are the same). slots : how many
+        drops are in flight at once (default all); a finished drop's slot takes the next case,
+        so memory stays bounded and every thread stays busy to the end. on_result : called with
+        (the case's index, its result) as each drop finishes, before the progress is told: what
+        finished is the caller's even when the batch is stopped later (Ctrl-C, a stop signal),
+        which ends it without a return.
 
     A result's ``wall_s`` is the wall time of the batch until that drop finished.
     """
-    cases = list(cases)
-    if not cases:
-        raise ValueError("cases: no drops to run")
-    for i, c in enumerate(cases):
-        if not isinstance(c, DropCase):
-            raise TypeError(f"cases[{i}]: expected a DropCase, got {type(c).__name__}")
-    dt, sample_dt = cases[0].options.dt, cases[0].options.sample_dt
-    for i, c in enumerate(cases):
-        if c.options.dt != dt or c.options.sample_dt != sample_dt:
-            raise ValueError(f"cases[{i}]: dt {c.options.dt:g} s and sample_dt "
-                             f"{c.options.sample_dt:g} s differ from the first case's ({dt:g}, "
-                             f"{sample_dt:g}); a batch steps its drops together")
+    if hasattr(cases, "__len__"):
+        cases = list(cases)
+        if not cases:
+            raise ValueError("cases: no drops to run")
+        for i, c in enumerate(cases):
+            _check(i, c, cases[0])
+        n: int | None = len(cases)
+        source = iter(cases)
+    else:
+        if slots is None:
+            raise ValueError("slots: needed when the cases are not a sequence")
+        source = iter(cases)
+        head = next(source, None)
+        if head is None:
+            raise ValueError("cases: no drops to run")
+        _check(0, head, head)
+        source = itertools.chain([head], source)
+        n = total
     if nthread is None:
         nthread = default_threads()
     if not (isinstance(nthread, int) and nthread >= 1):
         raise ValueError(f"nthread: must be a whole number >= 1, got {nthread!r}")
-    n = len(cases)
     if slots is not None and not (isinstance(slots, int) and slots >= 1):
         raise ValueError(f"slots: must be a whole number >= 1, got {slots!r}")
-    k = n if slots is None else min(slots, n)
-    flights: list[Flight | None] = [None] * n
-    results: list[DropResult | None] = [None] * n
-    first = _flight(cases[0])
+    k = n if slots is None else slots if n is None else max(1, min(slots, n))
+    taken = enumerate(source)
+    i0, c0 = next(taken)
+    first_case = c0
+    flights: dict[int, Flight] = {}
+    results: dict[int, DropResult] = {}
+    first = _flight(first_case)
     batch = Batch(first.model, k, nthread=min(nthread, k), persistent=persistent)
     track = np.zeros((k, K_SIZE))
     winds = np.zeros((k, W_SIZE))
@@ -139,17 +157,17 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
     windy = np.zeros(k, dtype=bool)
     models: list = [first.model] * k
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    queue = iter(range(n))
+    queue = itertools.chain([(i0, c0)], taken)
 
     def load(slot: int) -> bool:
         """Start the next case in `slot`; False when there is none."""
-        i = next(queue, None)
+        i, c = next(queue, (None, None))
         if i is None:
             owner[slot] = -1
             return False
-        f = first if i == 0 else _flight(cases[i])
+        _check(i, c, first_case)
+        f = first if i == 0 else _flight(c)
         flights[i] = f
-        c = cases[i]
         track[slot] = new_track([[c.params.body_mass, c.params.tip_mass]])[0]
         winds[slot] = 0.0
         data = mujoco.MjData(f.model)
@@ -168,12 +186,13 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
     qpos, qvel, user = batch.bind("qpos"), batch.bind("qvel"), batch.bind("userdata")
     sim_time, ten_length = batch.bind("time"), batch.bind("ten_length")
     substeps, step_dt = first.substeps, first.sample_dt
-    active = np.arange(k, dtype=np.int64)
+    active = np.flatnonzero(owner >= 0).astype(np.int64)  # fewer cases than slots: some idle
     finished = 0
     bad_warnings = np.array(_BAD, dtype=np.int64)
     flag_rows = np.empty(k, dtype=np.int64)  # _triage writes every entry it is given
     warnings_seen: list[str] = []
-    bar = Progress(n, f"{n} drops", unit="drop", progress=progress)
+    bar = Progress(n if n is not None else math.nan, f"{n} drops" if n is not None else "drops",
+                   unit="drop", progress=progress if n is not None or callable(progress) else False)
     wall0 = time.perf_counter()
     try:
         with callback.installed(), collect_warnings(warnings_seen):
@@ -213,18 +232,33 @@ def run_batch(cases: Sequence[DropCase], *, nthread: int | None = None,
                     if f.status not in (Status.DIVERGED, Status.GROUND):
                         f.t, f.steps = float(sim_time[slot]), int(steps[slot])
                     results[i] = f.result(time.perf_counter() - wall0, qpos[slot], qvel[slot])
-                    flights[i] = None  # its model and state are no longer needed
+                    del flights[i]  # its model and state are no longer needed
                     finished += 1
+                    if on_result is not None:
+                        on_result(i, results[i])
                     refilled |= load(slot)
                 bar.set(finished)
                 if refilled:
                     batch.set_models(models)
                 active = np.flatnonzero(owner >= 0).astype(np.int64)
     except KeyboardInterrupt:
-        raise KeyboardInterrupt(f"interrupted with {finished} of {n} drops finished") from None
+        of = f" of {n}" if n is not None else ""
+        raise KeyboardInterrupt(f"interrupted with {finished}{of} drops finished") from None
     finally:
         bar.close()
-    return results
+    return [results[i] for i in range(len(results))]
+
+
+def _check(i: int, case, first) -> None:
+    """TypeError for a case that is not a DropCase, ValueError for one whose steps differ from
+    the first case's (a batch steps its drops together)."""
+    if not isinstance(case, DropCase):
+        raise TypeError(f"cases[{i}]: expected a DropCase, got {type(case).__name__}")
+    dt, sample_dt = first.options.dt, first.options.sample_dt
+    if case.options.dt != dt or case.options.sample_dt != sample_dt:
+        raise ValueError(f"cases[{i}]: dt {case.options.dt:g} s and sample_dt "
+                         f"{case.options.sample_dt:g} s differ from the first case's ({dt:g}, "
+                         f"{sample_dt:g}); a batch steps its drops together")
 
 
 def _flight(case: DropCase) -> Flight:

@@ -206,7 +206,8 @@ def test_a_sample_carries_its_revolutions_and_its_last_cone_as_its_drop_counts_t
 
 @pytest.mark.parametrize("stop", ["KeyboardInterrupt", "SIGTERM"])
 def test_a_stopped_study_keeps_the_samples_that_finished(stop):
-    # the stop lands while the third drop finishes: the first chunk (two samples) is kept
+    # the stop lands as the third drop finishes: the three drops that finished are kept (the
+    # batch hands each back as it finishes, not a chunk at a time)
     from samara_mj.core.signals import Terminated
 
     study = ds.Study(params("model-5lb"), varies=(ds.parse_vary("release.spin_hz=uniform:4:8"),),
@@ -220,12 +221,12 @@ def test_a_stopped_study_keeps_the_samples_that_finished(stop):
         ds.run_study(study, workers=1, chunk=2, progress=progress)
     partial = info.value.partial
     name = "SIGINT" if stop == "KeyboardInterrupt" else "SIGTERM"
-    assert partial.stopped == f"{name} after 2 of 6 samples"
-    assert "after 2 of 6 samples" in str(info.value)
+    assert partial.stopped == f"{name} after 3 of 6 samples"
+    assert "after 3 of 6 samples" in str(info.value)
     whole = ds.run_study(study, workers=1, chunk=2, progress=False)
-    assert partial.results == whole.results[:2]  # the same samples, exactly as a whole study
+    assert partial.results == whole.results[:3]  # the same samples, exactly as a whole study
     d = ds.summary_dict(partial, ds.summarize(partial))
-    assert (d["samples"], d["study"]["n"], d["stopped"]) == (2, 6, partial.stopped)
+    assert (d["samples"], d["study"]["n"], d["stopped"]) == (3, 6, partial.stopped)
     full = ds.summary_dict(whole, ds.summarize(whole))
     assert "stopped" not in full
     # the outcome classes count every sample, each with its interval

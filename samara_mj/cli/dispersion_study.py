@@ -8,16 +8,16 @@ import math
 from samara_mj.core import units
 from samara_mj.core.config import load_params
 from samara_mj.core.files import OutputRefused
-from samara_mj.core.signals import Terminated, deferred
 from samara_mj.sim.drop import run_drop
 from samara_mj.sim.recording import DropRecorder
 from samara_mj.studies import dispersion as ds
 from samara_mj.studies.dispersion import plan as ds_plan
 from samara_mj.studies.dispersion.summary import UNITS
-from samara_mj.studies.parallel import dask_client
+from samara_mj.studies.parallel import WorkerLost, close_client, dask_client
+from samara_mj.studies.stops import PARTIAL, STOPS, keep_partial
 
 from .common import EXIT_FAILED, EXIT_OK, BadInput, emit, inputs
-from .studies import out_dir, safe_stem, stem_of
+from .studies import lost, out_dir, safe_stem, stem_of
 
 _ROWS = ("sink_rate", "spin_rate", "cone_angle", "time_to_steady", "altitude_lost",
          "scan_pitch", "drift_speed", "max_tension")
@@ -44,7 +44,7 @@ def _record(args, study: ds.Study, out, stem: str) -> str | None:
     """Drop sample --record again with a recorder (the same drop: it depends on nothing else)."""
     if args.record is None:
         return None
-    sample = ds.samples(study)[args.record]
+    sample = ds_plan.sample(study, args.record)
     if sample.case is None:
         raise BadInput(f"--record {args.record}: that sample has no drop ({sample.error})")
     path = out / f"{stem}-sample{args.record}.rrd"
@@ -114,32 +114,18 @@ def _pct(x) -> str:
 
 
 def _write_partial(err: BaseException, args, out, stem: str) -> None:
-    """A study stopped by a signal: write the samples that finished (the files of a whole study,
-    their summary marked "stopped"), with further signals held off, and say so in the stop's
-    one line."""
+    """A study that ended early (a stop signal, a lost worker): write the samples that finished
+    (the files of a whole study under STEM-partial-..., their summary marked "stopped"), never
+    over a whole study's files, and say so in the one line."""
     partial = getattr(err, "partial", None)
     if partial is None:
         return
-    if not partial.results:
-        _add_detail(err, "; no sample had finished, nothing written")
-        return
-    with deferred():
-        try:
-            files = ds.write_all(partial, ds.summarize(partial), out, stem, inputs=inputs(args))
-        except (OSError, OutputRefused) as e:
-            _add_detail(err, f"; the finished samples could not be written ({e})")
-            return
-    _add_detail(err, f"; wrote the {len(partial.results)} finished samples: {files['csv']}, "
-                     f"{files['parquet']}, {files['json']} (and the pictures)")
 
-
-def _add_detail(err: BaseException, text: str) -> None:
-    """Append to what the stop's one line says (Terminated.detail, or KeyboardInterrupt's
-    message)."""
-    if isinstance(err, Terminated):
-        err.detail += text
-    else:
-        err.args = ((err.args[0] if err.args else "interrupted") + text,)
+    def write() -> str:
+        files = ds.write_all(partial, ds.summarize(partial), out, stem + PARTIAL,
+                             inputs=inputs(args))
+        return f"{files['csv']}, {files['parquet']}, {files['json']} (and the pictures)"
+    keep_partial(err, len(partial.results), "sample", write)
 
 
 def cmd_dispersion(args) -> int:
@@ -165,12 +151,14 @@ def cmd_dispersion(args) -> int:
         result = ds.run_study(study, method=args.method, workers=args.workers, dask=client,
                               chunk=args.chunk, check=args.check_drops,
                               with_stability=args.stability, progress=args.progress)
-    except (KeyboardInterrupt, Terminated) as err:
+    except STOPS as err:
         _write_partial(err, args, out, stem)
+        if isinstance(err, WorkerLost):
+            return lost(err)
         raise
     finally:
         if client is not None:
-            client.close()
+            close_client(client)
     summary = ds.summarize(result)
     try:
         files = ds.write_all(result, summary, out, stem, inputs=inputs(args))

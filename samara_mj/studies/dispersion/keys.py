@@ -32,8 +32,10 @@ STUDY_KEYS: dict[str, tuple[float | None, str]] = {
 #: every revolution the spin varies by less than 1 % and the cone by less than 0.5 deg.
 SETTLE = {"rel_tol": 2e-3, "cone_tol": math.radians(0.1), "spread_spin": 1e-2,
           "spread_cone": math.radians(0.5)}
-#: the most samples a study runs
-MAX_SAMPLES = 1_000_000
+#: the most samples a study runs, as many as a sweep's points from the command line: every
+#: sample's result is held until the study is written, and writing it takes about 3 KB a sample
+#: more (its rows, its tables): about 300 MB for 100,000 samples, a few GB for a million
+MAX_SAMPLES = 100_000
 
 
 #: how each sample is answered: dropped, or by its steady state (the fast path)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 from scipy.special import ndtri
@@ -260,26 +260,44 @@ def turbulence_key(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index]).generate_state(1, np.uint64)[0])
 
 
-def samples(study: Study) -> list[Sample]:
-    """Every sample of the study, with its drop (a sample whose configuration is invalid keeps
-    its values and the reason, and no drop)."""
+def sample_maker(study: Study) -> Callable[[int], Sample]:
+    """A function of a sample's index that makes that sample (its drop planned then, not
+    before): a study of many samples starts at once and holds only the samples in flight. The
+    unit-cube coordinates of all of them are drawn first (8 bytes a dimension a sample)."""
     u = unit_samples(study)
     spread = study.spread_keys
     p0 = study.params
     nominal = {v.key: nominal_value(p0, v.key) for v in study.varies}
-    out = []
-    for i in range(study.n):
-        values = {}
-        for v in study.varies:
-            values[v.key] = v.value(float(u[i, spread.index(v)]) if v.spread else 0.5,
-                                    nominal[v.key])
+    column = {v.key: spread.index(v) for v in spread}
+
+    def make(i: int) -> Sample:
+        values = {v.key: v.value(float(u[i, column[v.key]]) if v.spread else 0.5,
+                                 nominal[v.key]) for v in study.varies}
         tumble = u[i, len(spread):] if study.release == "tumble" else None
         try:
-            case = _case(study, i, values, tumble)
-            out.append(Sample(i, values, case))
+            return Sample(i, values, _case(study, i, values, tumble))
         except (ConfigError, ValueError) as err:
-            out.append(Sample(i, values, None, " ".join(str(err).split())))
-    return out
+            return Sample(i, values, None, " ".join(str(err).split()))
+    return make
+
+
+def iter_samples(study: Study) -> Iterator[Sample]:
+    """Every sample of the study in order, each planned when it is asked for."""
+    make = sample_maker(study)
+    return (make(i) for i in range(study.n))
+
+
+def samples(study: Study) -> list[Sample]:
+    """Every sample of the study, with its drop (a sample whose configuration is invalid keeps
+    its values and the reason, and no drop)."""
+    return list(iter_samples(study))
+
+
+def sample(study: Study, index: int) -> Sample:
+    """Sample `index` of the study alone (the same as samples(study)[index])."""
+    if not 0 <= index < study.n:
+        raise IndexError(f"sample {index}: the study has samples 0 to {study.n - 1}")
+    return sample_maker(study)(index)
 
 
 def _key(values: Mapping[str, float], p: Params, key: str) -> float:
@@ -362,5 +380,6 @@ def with_fixed(varies: Sequence[Vary], key: str, value: float) -> tuple[Vary, ..
 
 
 __all__ = ["KINDS", "MAX_SAMPLES", "PlanError", "RELEASES", "SAMPLINGS", "SETTLE", "STUDY_KEYS",
-           "Sample", "Study", "Vary", "check_key", "nominal_value", "parse_vary", "saltelli_base",
-           "samples", "severity_w20_ft_s", "turbulence_key", "unit_samples", "with_fixed"]
+           "Sample", "Study", "Vary", "check_key", "iter_samples", "nominal_value", "parse_vary",
+           "sample", "sample_maker", "saltelli_base", "samples", "severity_w20_ft_s",
+           "turbulence_key", "unit_samples", "with_fixed"]

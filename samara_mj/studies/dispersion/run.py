@@ -6,11 +6,17 @@ on a pool of local worker processes (one per core), or one chunk per Dask task. 
 bit-identical to the same drop alone, and every sample is fixed by the seed and its index, so
 the results do not depend on the chunking, the worker count or where the chunks run.
 
+The samples are planned as their drops are sent (a study of 100,000 samples starts at once), and
+a study that is stopped (Ctrl-C, a stop signal) or loses a worker keeps every drop that finished:
+in this process the batch hands each drop back as it finishes; a task of the local pool is one
+drop unless ``chunk`` says otherwise, so a stop loses only the drops in flight.
+
 Results are SI :class:`SampleResult` records; units are converted when the study is written.
 """
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -19,24 +25,25 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from samara_mj.core.progress import Progress, ProgressArg
-from samara_mj.core.signals import Terminated
 from samara_mj.core.status import Status
 from samara_mj.sim.batch import DropCase, default_threads, run_batch
 from samara_mj.sim.drop import DropResult
 from samara_mj.steady import steady_state
 from samara_mj.studies.parallel import run_on_dask, run_on_pool
+from samara_mj.studies.stops import STOPS, restated
 
 from .keys import METHODS
-from .plan import Sample, Study, samples
+from .plan import Sample, Study, sample_maker
 
 #: drops per chunk (a Dask task): many, so that a task's overhead is small against its drops
 DEFAULT_CHUNK = 64
 #: drops in flight at once per thread: a finished drop's slot takes the next, so every thread
 #: stays busy to the end and memory stays bounded (about 0.3 MB a drop)
 SLOTS_PER_THREAD = 8
-#: drops per task of the local process pool at most (smaller chunks balance the workers' load
-#: at the end of a study; each task is one 1-thread batch)
-LOCAL_CHUNK = 16
+#: drops per task of the local process pool: one, so that a study that is stopped keeps every
+#: drop that finished (the drops a worker has not handed back are lost with it) and the workers'
+#: load is balanced to the end; a batch of several slots steps its drops a few per cent faster
+LOCAL_CHUNK = 1
 
 
 @dataclass(frozen=True)
@@ -96,8 +103,9 @@ class Agreement:
 class DispersionResult:
     """A study and its samples' results; backend "serial", "processes", "dask" or "steady"; wall_s s.
 
-    stopped : "" for a whole study; for one stopped by a signal, which and when (e.g. "SIGTERM
-    after 412 of 1000 samples"): `results` then holds the samples that finished, in order.
+    stopped : "" for a whole study; for one stopped by a signal or a lost worker, which and when
+    (e.g. "SIGTERM after 412 of 1000 samples"): `results` then holds the samples that finished,
+    in order.
     """
 
     study: Study
@@ -111,15 +119,11 @@ class DispersionResult:
 
 
 def _stopped(err: BaseException, partial: DispersionResult) -> BaseException:
-    """The stop signal's exception again (KeyboardInterrupt or Terminated, so that it unwinds
-    and exits as before), saying how far the study came, with the finished samples as its
-    `partial` (a DispersionResult) for the caller to write."""
+    """The stop's exception again (KeyboardInterrupt, Terminated or WorkerLost, so that it
+    unwinds and exits as before), saying how far the study came, with the finished samples as
+    its `partial` (a DispersionResult) for the caller to write."""
     where = f"after {len(partial.results)} of {partial.study.n} samples"
-    if isinstance(err, Terminated):
-        new: BaseException = Terminated(err.signum, where)
-        name = err.name
-    else:
-        new, name = KeyboardInterrupt(f"interrupted {where}"), "SIGINT"
+    new, name = restated(err, where)
     new.partial = dataclasses.replace(partial, stopped=f"{name} {where}")
     return new
 
@@ -157,8 +161,12 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
         batch's threads: processes have no serial part between sample steps, and they scale at
         least as well (``benchmarks/batch.py`` times both). dask : a Dask scheduler address
         (or Client) to run the chunks on instead. chunk : drops per chunk (default: one batch
-        in this process with one worker; up to LOCAL_CHUNK per task of a local pool;
-        DEFAULT_CHUNK per Dask task).
+        in this process with one worker, its drops planned as its slots free up; LOCAL_CHUNK
+        per task of a local pool; DEFAULT_CHUNK per Dask task).
+
+    A study stopped by Ctrl-C or a stop signal raises KeyboardInterrupt or Terminated, and one
+    that loses a worker WorkerLost, each with `partial`: a DispersionResult of the samples that
+    finished (its ``stopped`` says what happened and when).
     check : on the fast path, drop this many samples too and report how they agree.
     with_stability : on the fast path, the stability of each sample's state (about 0.1 s each).
     """
@@ -166,44 +174,37 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
         raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
     if chunk is not None and not (isinstance(chunk, int) and chunk >= 1):
         raise ValueError(f"chunk: expected a whole number >= 1, got {chunk!r}")
-    plan = samples(study)
     t0 = time.perf_counter()
+    results: list[SampleResult | None] = [None] * study.n
     if method == "steady":
         if not study.tolerance_only:
             raise ValueError("method steady: only a study that varies the configuration alone "
                              "(no release or wind key, no tumble) has a steady answer per sample;"
                              " drop the samples instead")
-        results = _steady(study, plan, with_stability, progress)
-        agreement = _check(plan, results, check, workers) if check > 0 else None
+        try:
+            _steady(study, results, with_stability, progress)
+            agreement = _check(study, results, check, workers) if check > 0 else None
+        except STOPS as err:  # keep what was solved
+            finished = tuple(r for r in results if r is not None)
+            raise _stopped(err, DispersionResult(study, method, finished, "steady", 1,
+                                                 time.perf_counter() - t0)) from None
         return DispersionResult(study, method, tuple(results), "steady", 1,
                                 time.perf_counter() - t0, agreement)
-    results: list[SampleResult | None] = [None] * len(plan)
-    for s in plan:
-        if s.case is None:
-            results[s.index] = _invalid(s)
-    todo = [s for s in plan if s.case is not None]
     n_workers = default_threads() if workers is None else int(workers)
     if dask is None and n_workers < 1:
         raise ValueError(f"workers: expected a whole number >= 1, got {workers!r}")
     if dask is not None:
-        size = DEFAULT_CHUNK if chunk is None else chunk
-    elif n_workers > 1:  # enough tasks to keep every worker busy to the end
-        size = min(LOCAL_CHUNK, max(1, -(-len(todo) // n_workers))) if chunk is None else chunk
-    else:  # one batch whose slots refill as drops finish, unless chunks are asked for
-        size = max(1, len(todo)) if chunk is None else chunk
-    chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
-    if dask is not None:
-        backend = "dask"
-    elif n_workers > 1 and len(chunks) > 1:
-        backend = "processes"
-    else:
-        backend, n_workers = "serial", 1
+        backend, size = "dask", DEFAULT_CHUNK if chunk is None else chunk
+    elif n_workers > 1 and study.n > (LOCAL_CHUNK if chunk is None else chunk):
+        backend, size = "processes", LOCAL_CHUNK if chunk is None else chunk
+        n_workers = min(n_workers, -(-study.n // size))  # at most one a chunk
+    else:  # in this process: one batch whose slots refill as drops finish (or the chunks asked)
+        backend, size, n_workers = "serial", chunk, 1
     label = f"{study.params.name} dispersion"
     try:
-        with Progress(len(plan), label, unit="drop", progress=progress) as bar:
-            n_workers = _run_drops(backend, chunks, len(plan) - len(todo), results, n_workers,
-                                   dask, bar)
-    except (KeyboardInterrupt, Terminated) as err:  # keep the samples that finished
+        with Progress(study.n, label, unit="drop", progress=progress) as bar:
+            n_workers = _run_drops(backend, study, size, results, n_workers, dask, bar)
+    except STOPS as err:  # keep the samples that finished
         finished = tuple(r for r in results if r is not None)
         raise _stopped(err, DispersionResult(study, method, finished, backend, n_workers,
                                              time.perf_counter() - t0)) from None
@@ -211,29 +212,73 @@ def run_study(study: Study, *, method: str = "drop", workers: int | None = None,
                             time.perf_counter() - t0)
 
 
-def _run_drops(backend: str, chunks, finished: int, results: list, n_workers: int, dask,
-               bar) -> int:
-    """Drop every chunk on the backend, filling results[index] as each chunk finishes (so that
-    a stopped study keeps them); `finished` samples need no drop. Returns the workers used."""
-    counts = [finished, 0]  # samples finished, of them in lunar rotation
-    bar.set(counts[0])
+def _run_drops(backend: str, study: Study, size: int | None, results: list, n_workers: int,
+               dask, bar) -> int:
+    """Drop every sample of `study` on the backend in chunks of `size` (None: in one batch
+    here), planned as they are sent, filling results[index] as each drop (in this process) or
+    each chunk (elsewhere) finishes, so that a stopped study keeps them; a sample whose
+    configuration is invalid is recorded as it is planned. Returns the workers used."""
+    counts = [0, 0]  # samples finished, of them in lunar rotation
+    held: dict = {}  # what was sent and is not yet back: samples (one batch) or chunks
+    bar.set(0)
 
-    def done(k: int, drops: list[DropResult]) -> None:
-        for s, r in zip(chunks[k], drops):
-            results[s.index] = from_drop(s, r)
-            counts[1] += r.converged
-        counts[0] += len(drops)
+    def record(s: Sample, r: SampleResult, reached: bool) -> None:
+        results[s.index] = r
+        counts[0] += 1
+        counts[1] += reached
         bar.set(counts[0], f"{counts[1]} in lunar rotation")
 
-    cases = [[s.case for s in c] for c in chunks]
+    def dropped():
+        """The samples with a drop, in order, each planned when it is asked for."""
+        make = sample_maker(study)
+        for i in range(study.n):
+            s = make(i)
+            if s.case is None:
+                record(s, _invalid(s), False)
+            else:
+                yield s
+
+    def chunks():
+        piece: list[Sample] = []
+        for s in dropped():
+            piece.append(s)
+            if len(piece) == size:
+                yield piece
+                piece = []
+        if piece:
+            yield piece
+
+    def tasks():
+        for k, piece in enumerate(chunks()):
+            held[k] = piece
+            yield [s.case for s in piece]
+
+    def done(k: int, drops: list[DropResult]) -> None:
+        for s, r in zip(held.pop(k), drops):
+            record(s, from_drop(s, r), r.converged)
+
     if backend == "dask":
-        return run_on_dask(run_cases, cases, dask, done)
+        return run_on_dask(run_cases, tasks(), dask, done)
     if backend == "processes":
-        return _on_processes(cases, n_workers, done)
-    for k, c in enumerate(cases):
-        base = counts[0]
-        done(k, run_batch(c, nthread=1, slots=SLOTS_PER_THREAD,
-                          progress=lambda d, _t, b=base: bar.set(b + d)))
+        return run_on_pool(run_cases, tasks(), n_workers, done, study.params)
+    if size is None:  # one batch, its cases planned as its slots free up
+        def cases():
+            for j, s in enumerate(dropped()):
+                held[j] = s
+                yield s.case
+
+        def handed(j: int, r: DropResult) -> None:
+            s = held.pop(j)
+            record(s, from_drop(s, r), r.converged)
+        planned = cases()
+        head = next(planned, None)
+        if head is not None:  # (every sample invalid: no drop to run)
+            run_batch(itertools.chain([head], planned), nthread=1, slots=SLOTS_PER_THREAD,
+                      progress=False, on_result=handed)
+        return 1
+    for piece in chunks():
+        run_batch([s.case for s in piece], nthread=1, slots=SLOTS_PER_THREAD, progress=False,
+                  on_result=lambda j, r, c=piece: record(c[j], from_drop(c[j], r), r.converged))
     return 1
 
 
@@ -244,17 +289,17 @@ def _on_processes(chunks: list[list[DropCase]], n_workers: int, done) -> int:
     return run_on_pool(run_cases, chunks, n_workers, done, chunks[0][0].params)
 
 
-def _steady(study: Study, plan: list[Sample], with_stability: bool,
-            progress: ProgressArg) -> list[SampleResult]:
-    """Each sample's steady state, warm-started from the nominal one, else from the last
-    converged neighbour, else cold."""
+def _steady(study: Study, out: list, with_stability: bool, progress: ProgressArg) -> None:
+    """Each sample's steady state, warm-started from the nominal one, else cold, into
+    out[index] as it is solved (so that a stopped study keeps them)."""
     nominal = steady_state(study.params)
-    out = []
-    with Progress(len(plan), f"{study.params.name} dispersion (steady)", unit="pt",
+    make = sample_maker(study)
+    with Progress(study.n, f"{study.params.name} dispersion (steady)", unit="pt",
                   progress=progress) as bar:
-        for s in plan:
+        for i in range(study.n):
+            s = make(i)
             if s.case is None:
-                out.append(_invalid(s))
+                out[i] = _invalid(s)
                 bar.advance()
                 continue
             p = s.case.params
@@ -263,21 +308,21 @@ def _steady(study: Study, plan: list[Sample], with_stability: bool,
             stable = r.stability.stable if (with_stability and r.stability is not None) else None
             reached = bool(r.converged and (stable is None or stable))
             reason = "" if reached else ("unstable" if r.converged else "no_state")
-            out.append(SampleResult(
+            out[i] = SampleResult(
                 index=s.index, values=dict(s.values), reached=reached, status=r.status,
                 reason=reason, message=r.message,
                 sink_rate=r.sink_rate if r.converged else None,
                 spin_rate=r.spin_rate if r.converged else None,
                 cone_angle=r.cone_angle if r.converged else None,
-                max_tension=float(np.max(r.cord_tensions)) if r.converged else None))
+                max_tension=float(np.max(r.cord_tensions)) if r.converged else None)
             bar.advance()
-    return out
 
 
-def _check(plan: list[Sample], results: list[SampleResult], n: int,
+def _check(study: Study, results: list[SampleResult], n: int,
            workers: int | None) -> Agreement | None:
     """Drop the first n samples with a steady state and compare."""
-    picked = [s for s in plan if s.case is not None and results[s.index].sink_rate is not None][:n]
+    make = sample_maker(study)
+    picked = [make(r.index) for r in results if r.sink_rate is not None][:n]
     if not picked:
         return None
     n_workers = min(workers or default_threads(), len(picked))
@@ -305,5 +350,5 @@ def _check(plan: list[Sample], results: list[SampleResult], n: int,
     return Agreement(len(used), sink, spin, cone, tuple(used))
 
 
-__all__ = ["Agreement", "DEFAULT_CHUNK", "SLOTS_PER_THREAD", "DispersionResult", "METHODS", "SampleResult",
-           "from_drop", "run_cases", "run_study"]
+__all__ = ["Agreement", "DEFAULT_CHUNK", "LOCAL_CHUNK", "SLOTS_PER_THREAD",
+           "DispersionResult", "METHODS", "SampleResult", "from_drop", "run_cases", "run_study"]

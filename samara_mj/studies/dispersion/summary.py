@@ -44,6 +44,8 @@ IN_LUNAR_ROTATION = "lunar rotation"
 BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 2000, 0
 #: the confidence level of the shares' intervals
 CONFIDENCE = 0.95
+#: bootstrap draws (sample indices) made at once (8 bytes each)
+_DRAWS_AT_ONCE = 1 << 22
 
 
 @dataclass(frozen=True)
@@ -69,11 +71,17 @@ def class_shares(labels, *, resamples: int = BOOTSTRAP_RESAMPLES,
     if n == 0:
         return {}
     names = sorted(set(labels.tolist()), key=lambda c: (c != IN_LUNAR_ROTATION, c))
-    draws = np.random.default_rng(seed).integers(0, n, size=(resamples, n))
+    hits = {name: labels == name for name in names}
+    boots = {name: np.empty(resamples) for name in names}
+    rng = np.random.default_rng(seed)
+    rows = max(1, _DRAWS_AT_ONCE // n)  # the draws a block at a time: the same numbers as all
+    for a in range(0, resamples, rows):  # at once, in bounded memory
+        draws = rng.integers(0, n, size=(min(rows, resamples - a), n))
+        for name in names:
+            boots[name][a:a + draws.shape[0]] = hits[name][draws].mean(axis=1)
     out = {}
     for name in names:
-        hit = labels == name
-        boot = hit[draws].mean(axis=1)
+        hit, boot = hits[name], boots[name]
         lo, hi = np.quantile(boot, [(1 - CONFIDENCE) / 2, (1 + CONFIDENCE) / 2])
         out[name] = Share(int(hit.sum()), float(hit.mean()), float(lo), float(hi))
     return out

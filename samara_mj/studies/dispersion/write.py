@@ -127,8 +127,8 @@ def summary_dict(result: DispersionResult, summary: Summary) -> dict[str, Any]:
                         "notes": list(summary.notes)},
         "backend": result.backend, "workers": result.workers, "wall_s": result.wall_s,
     }
-    if result.stopped:  # the samples that finished before a stop signal, not the whole plan
-        d["stopped"] = result.stopped
+    if result.stopped:  # the samples that finished before a stop or a lost worker, not the
+        d["partial"], d["stopped"] = True, result.stopped  # whole plan
     if result.agreement is not None:
         a = result.agreement
         d["drop_check"] = {"samples": a.n, "indices": list(a.indices),
