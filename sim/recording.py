@@ -95,10 +95,8 @@ import math
 import os
 import pathlib
 import shutil
-import socket
-import sys
+import threading
 from datetime import timedelta
-from urllib.parse import urlsplit
 
 import numpy as np
 import rerun as rr
@@ -109,6 +107,8 @@ from .about import RecordingAbout, SteadyReference
 from .blueprint import (APPLICATION_ID, NS, SCAN, STROBE, TIMELINE, TRAIL, TURNING, VEHICLE,
                         blueprint, scene_styles, series_entity, series_group, series_label)
 from .frame_clock import FrameClock, FrameRule
+from .live import (DEFAULT_PORT, DEFAULT_VIEWER_URL, PROBE_TIMEOUT_S, _local_url,
+                   check_serve_address, probe_viewer, serve_address, viewer_address, viewer_url)
 from .recording_about import send_properties
 from .rrd_file import (RECORDINGS_DIR, default_path, move_into_place, prepare_output,
                        temporary_path)
@@ -123,96 +123,31 @@ from .scene_frames import HIGH_RGB as _HIGH_RGB, SLACK_RGB as _SLACK_RGB  # noqa
 from .scene_frames import Trail as _Trail, quats_xyzw as _quats_xyzw  # noqa: F401
 
 
-#: where a Rerun viewer listens by default (``rerun`` started with no arguments)
-DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
-#: the port of Rerun's gRPC server by default, and of a URL that names none
-DEFAULT_PORT = 9876
-#: seconds the probe of a viewer's port waits for an answer
-PROBE_TIMEOUT_S = 1.0
 #: seconds the end of a recording waits for a live viewer to take what is left
 LIVE_FLUSH_S = 10.0
+#: seconds the end of a recording waits for Rerun's file writer (a writer that died on a full
+#: disk would otherwise be waited on for ever)
+FILE_FLUSH_S = 120.0
 
 
-def viewer_url(text: str) -> str:
-    """The gRPC URL of a viewer: a port number alone is ``rerun+http://127.0.0.1:PORT/proxy``
-    (as ``rerun --connect PORT`` reads it); anything else must be a URL that Rerun accepts
-    (``rerun+http://HOST:PORT/proxy``, ``rerun+https://``, ``rerun://``). ValueError naming what
-    is wrong."""
-    text = str(text).strip()
-    if not text:
-        raise ValueError("the URL is empty")
-    if text.isdigit():
-        port = int(text)
-        if not 1 <= port <= 65535:
-            raise ValueError(f"a port is a number from 1 to 65535, got {text}")
-        return f"rerun+http://127.0.0.1:{port}/proxy"
-    try:
-        rr.GrpcSink(text)                # Rerun's own parser: the scheme, the host, /proxy
-    except Exception as e:  # noqa: BLE001 - the bindings raise RuntimeError; any is a bad URL
-        why = " ".join(str(e).split())
-        raise ValueError(f"{why} (give rerun+http://HOST:PORT/proxy or a port)") from None
-    return text
+def _within(fn, seconds: float, what: str) -> None:
+    """fn() on a thread of its own, waited on at most `seconds`: OSError naming `what` when it
+    has not returned by then (the thread is a daemon, left to the process's exit)."""
+    failed: list[BaseException] = []
 
+    def call():
+        try:
+            fn()
+        except BaseException as err:  # handed to the caller
+            failed.append(err)
 
-def viewer_address(url: str) -> tuple[str, int]:
-    """(host, port) of a viewer's URL (:func:`viewer_url`); Rerun's port where it names none."""
-    parts = urlsplit(url)
-    try:
-        port = parts.port
-    except ValueError:
-        port = None
-    return parts.hostname or "127.0.0.1", port or DEFAULT_PORT
-
-
-def probe_viewer(url: str, timeout: float = PROBE_TIMEOUT_S) -> str | None:
-    """None when something accepts a TCP connection on the viewer's port, else why not (one
-    phrase: 'connection refused', 'no answer within 1 s', ...)."""
-    host, port = viewer_address(url)
-    try:
-        with socket.create_connection((host, port), timeout=timeout):
-            return None
-    except socket.timeout:
-        return f"no answer within {timeout:g} s"
-    except socket.gaierror as e:
-        return f"the host {host} is not known ({e.strerror or e})"
-    except OSError as e:
-        return (e.strerror or str(e) or type(e).__name__).lower()
-
-
-def serve_address(text: str) -> tuple[str, int]:
-    """(bind address, port) of ``PORT``, ``HOST:PORT`` or ``[IPv6]:PORT``; the address is
-    127.0.0.1 unless given (this machine only: give 0.0.0.0 to listen on every interface).
-    ValueError naming what is wrong."""
-    text = str(text).strip()
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        host, port = "127.0.0.1", text
-    host = host.strip("[]") or "127.0.0.1"
-    if not port.isdigit() or not 1 <= int(port) <= 65535:
-        raise ValueError(f"expected PORT or HOST:PORT with a port from 1 to 65535, got {text!r}")
-    return host, int(port)
-
-
-def check_serve_address(host: str, port: int) -> None:
-    """Raise an OSError (one line naming the address) unless a server can listen on host:port
-    now (Rerun's server only logs a failure to listen, so it is tried here first)."""
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    try:
-        with socket.socket(family, socket.SOCK_STREAM) as s:
-            if os.name != "nt":
-                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds
-            s.bind((host, port))
-    except OSError as e:
-        why = (e.strerror or str(e)).lower()
-        raise type(e)(f"cannot listen on {host}:{port}: {why}") from None
-
-
-def _local_url(host: str, port: int) -> str:
-    """The URL this machine reaches a server bound to host:port by."""
-    if host in ("0.0.0.0", "", "::"):
-        host = "127.0.0.1" if host != "::" else "::1"
-    return f"rerun+http://[{host}]:{port}/proxy" if ":" in host else \
-        f"rerun+http://{host}:{port}/proxy"
+    th = threading.Thread(target=call, name=f"samara-{what}", daemon=True)
+    th.start()
+    th.join(seconds)
+    if th.is_alive():
+        raise OSError(f"Rerun's file writer did not finish {what} within {seconds:g} s")
+    if failed:
+        raise failed[0]
 
 
 def _sigint_deferred():
@@ -262,6 +197,10 @@ class DropRecorder:
     exit and on any exception (KeyboardInterrupt included) :meth:`close` keeps the complete
     recording of what ran, then the exception propagates.
     """
+
+    #: why the file could not be finished when the recorder was left by an exception (the
+    #: exception itself goes on; there is then no file), else None
+    close_error: OSError | None = None
 
     def __init__(self, path=None, *, name: str, recording_id: str | None = None,
                  frames: FrameRule = FrameRule(), vehicle_size_m: float | None = None,
@@ -526,8 +465,11 @@ class DropRecorder:
             except RuntimeError as e:
                 self.live_error = " ".join(str(e).split())
         else:
-            self._rec.flush()
-        self._rec.disconnect()
+            try:
+                self._rec.flush(timeout_sec=FILE_FLUSH_S)
+            except RuntimeError as e:  # a file writer that cannot finish (a full disk)
+                raise OSError(" ".join(str(e).split())) from None
+        _within(self._rec.disconnect, FILE_FLUSH_S, "closing the file")
 
     def stop_serving(self) -> None:
         """Shut the gRPC server down (serve); idempotent. The viewers keep what they got."""
@@ -551,8 +493,8 @@ class DropRecorder:
         self._discard()
 
     def _discard(self) -> None:
-        with contextlib.suppress(Exception):
-            self._rec.disconnect()
+        with contextlib.suppress(Exception):  # (bounded: a writer stuck on a full disk)
+            _within(self._rec.disconnect, FILE_FLUSH_S, "closing the file")
         with contextlib.suppress(OSError):
             self._tmp.unlink()
         self.stop_serving()
@@ -566,8 +508,8 @@ class DropRecorder:
             return
         try:
             self.close()
-        except OSError as e:     # keep the original exception; say why there is no file
-            print(f"warning: {e}", file=sys.stderr)
+        except OSError as e:     # keep the original exception; the caller says there is no file
+            self.close_error = e
 
     def __del__(self):
         if getattr(self, "_closed", True):  # closed, or never opened: nothing to release (and
@@ -578,8 +520,9 @@ class DropRecorder:
             pass
 
 
-__all__ = ["APPLICATION_ID", "DEFAULT_PORT", "DEFAULT_VIEWER_URL", "DropRecorder", "FramePoses",
-           "FrameRule", "LIVE_FLUSH_S", "PROBE_TIMEOUT_S", "RECORDINGS_DIR", "RecordingAbout",
+__all__ = ["APPLICATION_ID", "DEFAULT_PORT", "DEFAULT_VIEWER_URL", "DropRecorder", "FILE_FLUSH_S",
+           "FramePoses", "FrameRule", "LIVE_FLUSH_S", "PROBE_TIMEOUT_S", "RECORDINGS_DIR",
+           "RecordingAbout",
            "SCAN", "STROBE", "SteadyReference", "TIMELINE", "TRAIL", "TURNING", "VEHICLE",
            "blueprint", "check_serve_address", "default_path", "probe_viewer", "serve_address",
            "series_entity", "series_group", "series_label", "viewer_address", "viewer_url"]

@@ -127,8 +127,10 @@ class Recording:
             size = 0
         free, why = room(tmp if tmp is not None else self.path, size)
         if free < self._need + _RESERVE + size // 16:
-            raise no_room(self.path, free, why, f"the drop stopped at t = {float(self._t):.3f} s "
+            err = no_room(self.path, free, why, f"the drop stopped at t = {float(self._t):.3f} s "
                           "and the recording keeps what ran until then")
+            err.stopped_at = float(self._t)
+            raise err
 
     def __enter__(self) -> "Recording":
         return self
@@ -136,6 +138,17 @@ class Recording:
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
             self.rec.__exit__(exc_type, exc, tb)   # finishes the file with what ran
+            failed = getattr(self.rec, "close_error", None)
+            if exc_type is not None and failed is not None:
+                # the file could not be finished either (the disk filled while it was written):
+                # one line, and the truth about what was kept
+                stopped = getattr(exc, "stopped_at", None)
+                when = (f"the drop stopped at t = {stopped:.3f} s; " if stopped is not None
+                        else "")
+                free, why = room(self.path)
+                cause = failed.__cause__ or failed  # (Rerun's own words, not the wrapper's)
+                raise no_room(self.path, free, why, f"{when}no recording was kept (it could not "
+                              f"be finished: {' '.join(str(cause).split())})") from None
             if self._folder is not None and self.rec.path_written is not None:
                 try:
                     write_atomic(self.path, Path(self.rec.path_written), flag="--rrd")
