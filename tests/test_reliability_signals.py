@@ -339,13 +339,13 @@ def test_main_puts_every_signal_handler_back(capsys, monkeypatch, raised):
 @pytest.mark.slow  # a fresh process: seconds
 def test_a_stopped_dispersion_study_writes_the_samples_that_finished(tmp_path, warm, sig):
     out = tmp_path / "out"
-    # 200 short drops in chunks of 16 on two workers: chunks finish every second or two
+    # 200 short drops, one a task, on two workers: a drop finishes every fraction of a second
     proc = _start(["dispersion", "model-5lb", "--n", "200", "--duration", "2", "--vary",
                    "wing.tip_mass_lbm=pct:2", "--workers", "2", "--out", str(out)], tmp_path)
     workers = _wait_for(lambda: (lambda c: c if len(c) >= 2 else None)(_children(proc.pid)),
                         proc)
-    # some chunks done, most of the study still to come: a chunk of 16 drops is about 2 s of
-    # the workers' processor time, the 200 drops about 20 s
+    # some drops done, most of the study still to come: the 200 drops are about 20 s of the
+    # workers' processor time
     _wait_for(lambda: _cpu_seconds(workers) >= 6.0, proc)
     _, err = _stop(proc, sig)
     assert proc.returncode == CODE[sig], (proc.returncode, err)
@@ -358,9 +358,10 @@ def test_a_stopped_dispersion_study_writes_the_samples_that_finished(tmp_path, w
         assert "nothing written" in err and not list(out.glob("*"))
         return
     assert f"wrote the {k} finished samples" in err, err
-    rows = (out / "model-5lb-dispersion-samples.csv").read_text().splitlines()
+    # a stopped study's set has a name of its own (a complete one there is never replaced)
+    rows = (out / "model-5lb-dispersion-partial-samples.csv").read_text().splitlines()
     assert len(rows) == k + 1  # the header and one row a finished sample
-    summary = json.loads((out / "model-5lb-dispersion-summary.json").read_text())
+    summary = json.loads((out / "model-5lb-dispersion-partial-summary.json").read_text())
     assert summary["samples"] == k and summary["study"]["n"] == 200
     assert summary["stopped"] == f"{sig.name} after {k} of 200 samples"
     assert not list(out.rglob("*.part"))
