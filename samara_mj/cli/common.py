@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import os
+import stat
 import re
 import sys
 from typing import Any
@@ -166,10 +167,32 @@ def output_path(args, path, flag: str):
     if text.endswith(os.sep) or (os.altsep and text.endswith(os.altsep)):
         raise BadInput(f"{flag}: {text} names a folder (it ends in {text[-1]!r}); give the "
                        "file's name")
+    if _is_standard_output(text) and (getattr(args, "json", False) or _stdout_is_file()):
+        # the command prints its answer there too: with --json the JSON would be spoilt, and
+        # into a file the output's rename would replace what stdout wrote (the answer lost)
+        raise BadInput(f"{flag}: {text} is standard output, where the command prints its answer"
+                       f"{' (--json)' if getattr(args, 'json', False) else ''}; give a file")
     try:
         return check_output(path, inputs=inputs(args), flag=flag)
     except OutputRefused as err:
         raise BadInput(str(err)) from None
+
+
+def _is_standard_output(text: str) -> bool:
+    """Whether the path is this process's standard output (/dev/stdout, /dev/fd/1, or the very
+    file stdout is redirected to)."""
+    try:
+        out, st = os.fstat(1), os.stat(text)
+    except (OSError, ValueError):
+        return False
+    return (out.st_dev, out.st_ino) == (st.st_dev, st.st_ino)
+
+
+def _stdout_is_file() -> bool:
+    try:
+        return stat.S_ISREG(os.fstat(1).st_mode)
+    except (OSError, ValueError):
+        return False
 
 
 def emit(args, payload: dict, text: str) -> None:
