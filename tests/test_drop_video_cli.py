@@ -22,6 +22,8 @@ from samara_mj.cli import parsers
 from samara_mj.cli import sim as cli_sim  # the drop stack, and mujoco with it
 from samara_mj.sim.video import MODES, SIZE
 
+from .test_live import _bad as _one_bad_line  # (the same check of a refusal: one line, exit 2)
+
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 SHORT = ("drop", "model-5lb", "--duration", "0.12")
 _BACKENDS: dict[str, str] = {}  # backend -> "" where it renders, else why not (found once)
@@ -149,11 +151,7 @@ def _bad(capsys, *argv: str) -> str:
     # mujoco is loaded here already, so that a drawing flag run in-process never picks a
     # MUJOCO_GL for this process (and the subprocesses of later tests)
     assert "mujoco" in sys.modules and cli_sim.__name__ in sys.modules
-    code = cli.main(list(argv))
-    out, err = capsys.readouterr()
-    assert code == EXIT_BAD_INPUT and out == "", (code, err)
-    assert err.count("\n") == 1 and err.startswith("samara: error: "), err
-    return err
+    return _one_bad_line(capsys, *argv)
 
 
 @pytest.mark.parametrize("argv, says", [

@@ -36,6 +36,8 @@ from samara_mj.studies.dispersion import plan as ds_plan
 from samara_mj.studies.dispersion import run as ds_run
 from samara_mj.studies.sweep import run as sweep_run
 
+from .test_reliability_signals import _cpu_seconds
+
 from .conftest import params
 
 posix = pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
@@ -299,16 +301,6 @@ def _start(argv, cwd) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, preexec_fn=_defaults)
 
 
-def _cpu_seconds(pids) -> float:
-    total = 0.0
-    tick = os.sysconf("SC_CLK_TCK")
-    for pid in pids:
-        try:
-            fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
-            total += (int(fields[11]) + int(fields[12])) / tick
-        except (OSError, IndexError, ValueError):
-            pass
-    return total
 
 
 def _children(pid: int) -> list[int]:
