@@ -47,3 +47,27 @@ def test_an_output_to_standard_output_beside_the_json_is_refused(tmp_path):
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr
     assert "--rrd: /dev/stdout is standard output" in lines[0]
     assert out.read_text() == "" and sorted(p.name for p in tmp_path.iterdir()) == ["x.out"]
+
+
+def test_recording_a_sample_that_has_no_drop_is_refused_before_the_study(
+        capsys, tmp_path, monkeypatch):
+    # a c.g. drawn outside the chord makes some samples invalid: recording one of them is bad
+    # input found before any drop, and nothing is written
+    from samara_mj.studies import dispersion as ds
+    from samara_mj.studies.dispersion import plan as ds_plan
+
+    import samara_mj.cli.dispersion_study as cli_ds
+
+    vary = "wing.tip_cg_pct_chord=uniform:-50:150"
+    argv = ["dispersion", "model-5lb", "--n", "8", "--duration", "1", "--vary", vary,
+            "--out", str(tmp_path / "o")]
+    from samara_mj.cli import build_parser
+
+    study = cli_ds._study(build_parser().parse_args(argv),
+                          cli_ds.load_params("model-5lb", []))
+    bad = next(i for i in range(8) if ds_plan.sample(study, i).case is None)
+    monkeypatch.setattr(ds, "run_study", _never)
+    code = cli.main(argv + ["--record", str(bad)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "that sample has no drop" in err[0], err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

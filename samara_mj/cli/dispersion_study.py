@@ -135,6 +135,10 @@ def cmd_dispersion(args) -> int:
     if args.record is not None and args.record >= study.n:
         raise BadInput(f"--record: sample {args.record} is beyond --n {study.n} (0 to "
                        f"{study.n - 1})")
+    if args.record is not None:  # before any work: a sample with no drop has nothing to record
+        recorded = ds_plan.sample(study, args.record)
+        if recorded.case is None:
+            raise BadInput(f"--record {args.record}: that sample has no drop ({recorded.error})")
     if args.method == "steady" and not study.tolerance_only:
         raise BadInput("--method steady: only a study that varies configuration keys alone "
                        "(no release.* or wind.* key, no --release tumble, no --turbulence) has a "
