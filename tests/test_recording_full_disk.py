@@ -57,3 +57,24 @@ def test_a_file_writer_that_never_finishes_is_waited_on_for_a_bounded_time(tmp_p
     finally:
         release.set()
     assert list(tmp_path.iterdir()) == []  # no file, never a truncated one
+
+
+def test_a_stop_whose_recording_cannot_be_finished_keeps_its_exit_code_and_says_so(
+        capsys, tmp_path, monkeypatch):
+    import samara_mj.cli.sim as cli_sim
+
+    def ctrl_c(self):
+        raise KeyboardInterrupt("interrupted at t = 0.100 s of simulated time")
+
+    def writer_gone(tmp, path):
+        raise OSError("File-writer thread shut down prematurely")
+
+    monkeypatch.setattr(cli_sim.Recording, "_check", ctrl_c)
+    monkeypatch.setattr(cli_sim, "_WATCH_EVERY", 1)
+    monkeypatch.setattr(recording, "move_into_place", writer_gone)
+    monkeypatch.chdir(tmp_path)
+    code = cli.main(["drop", "model-5lb", "--duration", "2", "--rrd", "d.rrd"])
+    err = capsys.readouterr().err
+    assert code == 130, err
+    assert "samara: warning: no recording was kept (it could not be finished: File-writer" in err
+    assert "samara: interrupted at t = " in err and list(tmp_path.iterdir()) == []  # the drop's time

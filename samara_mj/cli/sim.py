@@ -140,14 +140,19 @@ class Recording:
             failed = getattr(self.rec, "close_error", None)
             if exc_type is not None and failed is not None:
                 # the file could not be finished either (the disk filled while it was written):
-                # one line, and the truth about what was kept
+                # the truth about what was kept, in the one line of the failure, or beside a
+                # stop's (whose exit code stays the signal's)
+                cause = " ".join(str(failed.__cause__ or failed).split())  # (Rerun's words)
+                if not isinstance(exc, OSError):
+                    sys.stderr.write(f"samara: warning: no recording was kept (it could not be "
+                                     f"finished: {cause})\n")
+                    return
                 stopped = getattr(exc, "stopped_at", None)
                 when = (f"the drop stopped at t = {stopped:.3f} s; " if stopped is not None
                         else "")
                 free, why = room(self.path)
-                cause = failed.__cause__ or failed  # (Rerun's own words, not the wrapper's)
                 raise no_room(self.path, free, why, f"{when}no recording was kept (it could not "
-                              f"be finished: {' '.join(str(cause).split())})") from None
+                              f"be finished: {cause})") from None
             if self._folder is not None and self.rec.path_written is not None:
                 try:
                     write_atomic(self.path, Path(self.rec.path_written), flag="--rrd")
