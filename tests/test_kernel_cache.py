@@ -45,8 +45,17 @@ def cache_copy(tmp_path, kernels) -> Path:
 
 
 def _files(cache: Path, stem: str) -> list[Path]:
-    found = sorted(cache.rglob(f"{stem}*.nb[ic]"))
-    assert found, f"no cache file of {stem} in {cache}"
+    """The cache files of `stem` (a steady/ kernel) that this checkout's processes load: numba
+    keeps each source folder's kernels in a subfolder named by the folder's path, and two
+    checkouts of the same sources share the keyed cache (each has a subfolder of its own)."""
+    import hashlib
+
+    import samara_mj.steady as steady
+
+    folder = os.path.dirname(os.path.abspath(steady.__file__))
+    mine = cache / f"{os.path.basename(folder)}_{hashlib.sha1(folder.encode()).hexdigest()}"
+    found = sorted(mine.glob(f"{stem}*.nb[ic]"))
+    assert found, f"no cache file of {stem} in {mine}"
     return found
 
 
