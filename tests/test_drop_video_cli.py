@@ -87,6 +87,7 @@ def shows_the_vehicle(path) -> bool:
 
 # --- drawing ------------------------------------------------------------------------------------
 
+@pytest.mark.slow  # a fresh process drawing or serving a drop: seconds each
 @pytest.mark.gl
 def test_a_drop_draws_a_video_and_a_picture_with_no_display(tmp_path):
     proc, _ = drawn([*SHORT, "--mp4", "x.mp4", "--mp4-mode", "slow", "--snapshot", "0.05:a.png",
@@ -102,6 +103,7 @@ def test_a_drop_draws_a_video_and_a_picture_with_no_display(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "x.mp4"]  # nothing left over
 
 
+@pytest.mark.slow  # a fresh process drawing or serving a drop: seconds each
 @pytest.mark.gl
 def test_a_snapshot_the_drop_does_not_reach_is_said_and_listed(tmp_path):
     # model-5lb reaches lunar rotation at about 21 s of simulated time: 29.5 s is never drawn
@@ -120,6 +122,7 @@ def test_a_snapshot_the_drop_does_not_reach_is_said_and_listed(tmp_path):
     assert shows_the_vehicle(tmp_path / "first.png")
 
 
+@pytest.mark.slow  # a fresh process drawing or serving a drop: seconds each
 @pytest.mark.gl
 def test_without_a_display_or_mujoco_gl_the_drop_draws_with_egl(tmp_path):
     drawn([*SHORT, "--snapshot", "0:probe.png", "--no-rrd"], tmp_path)  # skips where none draws

@@ -155,6 +155,7 @@ def test_connect_to_a_closed_port_warns_once_and_records_the_file_only(tmp_path)
     assert wall - d["wall_s"] < 180  # the kernels may compile in a cold cache
 
 
+@pytest.mark.slow  # a fresh process drawing or serving a drop: seconds each
 def test_a_served_drop_reaches_a_viewer_that_connects_after_it_ended(tmp_path):
     port, viewer_port = free_port(), free_port()
     proc = subprocess.Popen([sys.executable, "-m", "samara_mj", *DROP, "--serve", str(port),

@@ -64,6 +64,7 @@ def _frames(path) -> tuple[int, int, int]:
         return n, stream.width, stream.height
 
 
+@pytest.mark.slow  # a fresh process drawing or serving a drop: seconds each
 @pytest.mark.gl
 def test_a_slow_motion_video_holds_a_frame_every_sixteenth_of_a_revolution(tmp_path):
     got, why = _draw("slow", tmp_path)
