@@ -20,7 +20,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -36,7 +35,7 @@ from samara_mj.studies.dispersion import plan as ds_plan
 from samara_mj.studies.dispersion import run as ds_run
 from samara_mj.studies.sweep import run as sweep_run
 
-from .test_reliability_signals import _cpu_seconds
+from .test_reliability_signals import _cpu_seconds, _wait_for
 
 from .conftest import params
 
@@ -309,20 +308,6 @@ def _children(pid: int) -> list[int]:
         return [c.pid for c in psutil.Process(pid).children()]
     except psutil.NoSuchProcess:
         return []
-
-
-def _wait_for(what, proc: subprocess.Popen, limit: float = 300.0):
-    """Poll `what()` every 20 ms until it is true; fails if the process ends first. The limit
-    bounds the wait only (a broken run never gets there)."""
-    deadline = time.monotonic() + limit
-    while True:
-        got = what()
-        if got:
-            return got
-        if proc.poll() is not None:
-            raise AssertionError(f"exited {proc.returncode} first: {proc.communicate()}")
-        assert time.monotonic() < deadline, "never got to work"
-        time.sleep(0.02)
 
 
 @pytest.fixture(scope="module")
